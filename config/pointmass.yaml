@@ -1,0 +1,29 @@
+# ROS 2 parameter file for the PointMass graph. `vgsd pretrain --config` reads trainer_node's
+# section too; every value not set here takes its default from vgsd_ros/learning/config.py.
+sim_node:
+  ros__parameters:
+    env: pointmass
+    lockstep: false
+    rate_hz: 10.0
+    image_width: 64
+    image_height: 64
+    publish_images: true
+
+policy_node:
+  ros__parameters:
+    checkpoint: checkpoints/pointmass_cardinal
+    default_skill: 0
+
+skill_reward_node:
+  ros__parameters:
+    checkpoint: checkpoints/pointmass_cardinal
+
+trainer_node:
+  ros__parameters:
+    env: pointmass
+    observation_topic: joint_states
+    joint_names: [root_x, root_y]
+    num_skills: 8
+    horizon: 20
+    pretrain_steps: 3000
+    train_steps: 30000

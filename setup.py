@@ -1,0 +1,65 @@
+"""vgsd_ros: an ament_python package that also installs with pip into a plain virtual environment."""
+
+from glob import glob
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+package_name = "vgsd_ros"
+
+
+def tree(src: str, dest: str) -> list[tuple[str, list[str]]]:
+    """data_files entries that install every file under ``src`` to share/vgsd_ros/``dest``."""
+    out = {}
+    for f in Path(src).rglob("*"):
+        if f.is_file():
+            target = str(Path("share", package_name, dest, f.parent.relative_to(src)))
+            out.setdefault(target, []).append(str(f))
+    return sorted(out.items())
+
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=["vgsd_ros", "vgsd_ros.*", "msg_adapters", "msg_adapters.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        *tree("bags", "bags"),
+        *tree("checkpoints", "checkpoints"),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy>=1.24",
+        "torch>=2.1",  # scripts/setup.sh installs torch==2.13.0 (the CPU wheel) first
+        "mujoco>=3.2",
+        "rosbags>=0.10",
+        "opencv-python-headless>=4.8",
+        "matplotlib>=3.7",
+        "pyyaml>=6",
+        "tqdm>=4.60",
+        "tensorboard>=2.14",
+    ],
+    extras_require={
+        # ROS 2 Jazzy from PyPI wheels, for installs without a ROS distribution
+        "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        "test": ["pytest>=7"],
+    },
+    zip_safe=True,
+    maintainer="vgsd_ros maintainers",
+    maintainer_email="maintainers@vgsd-ros.dev",
+    description="Video-guided skill discovery for ROS 2 robots",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "sim_node = vgsd_ros.nodes.sim_node:main",
+            "policy_node = vgsd_ros.nodes.policy_node:main",
+            "skill_reward_node = vgsd_ros.nodes.skill_reward_node:main",
+            "trainer_node = vgsd_ros.nodes.trainer_node:main",
+            "bag_player = vgsd_ros.nodes.bag_player:main",
+            "vgsd = vgsd_ros.cli:main",
+        ],
+    },
+)

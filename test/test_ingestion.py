@@ -1,0 +1,108 @@
+"""Bags written here, in both storage formats, read back through the project's ingestion."""
+
+import numpy as np
+import pytest
+
+from msg_adapters import array_to_image, array_to_joint_state
+from vgsd_ros.data.bag_reader import read_prior
+from vgsd_ros.data.bag_writer import BagWriter
+from vgsd_ros.data.episodes_bag import write_state_episodes
+from vgsd_ros.data.prior import write_pointmass_prior
+
+NAMES = ("root_x", "root_y")
+
+
+def episodes(n=3, T=6):
+    rng = np.random.default_rng(1)
+    return [rng.normal(size=(T, 2)) for _ in range(n)]
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_markers_split_episodes_and_labels_stay_apart(tmp_path, storage):
+    eps = episodes()
+    write_state_episodes(tmp_path / "bag", eps, ["a", "b", "c"], NAMES, 0.1, storage=storage)
+    prior = read_prior(tmp_path / "bag")
+    assert prior.kind == "state" and prior.joint_names == NAMES
+    assert prior.labels == ["a", "b", "c"]
+    for got, want in zip(prior.episodes, eps):
+        np.testing.assert_allclose(got, want)
+        assert got.dtype == np.float64  # observations only: no label column anywhere
+
+
+def test_shuffled_joint_order_and_extra_topics(tmp_path):
+    eps = episodes(2)
+    with BagWriter(tmp_path / "bag") as bag:
+        ts = bag.types
+        t = 0
+        for i, e in enumerate(eps):
+            bag.write("/episode", ts.String(data=f"ep{i}"), t)
+            for x in e:
+                t += 100_000_000
+                names, vals = (["extra", "root_y", "root_x"], [9.0, x[1], x[0]]) if t % 2 else (["root_x", "extra", "root_y"], [x[0], 9.0, x[1]])
+                bag.write("/joint_states", array_to_joint_state(names, np.array(vals), ts, stamp_ns=t), t)
+                bag.write("/camera/image_raw", array_to_image(np.zeros((2, 2, 3), np.uint8), ts), t)
+                bag.write("/rosout_like", ts.String(data="noise"), t)
+    prior = read_prior(tmp_path / "bag", joint_names=NAMES)
+    assert len(prior) == 2
+    for got, want in zip(prior.episodes, eps):
+        np.testing.assert_allclose(got, want)
+
+
+def test_no_markers_splits_on_time_gaps_or_is_one_episode(tmp_path):
+    with BagWriter(tmp_path / "gaps") as bag:
+        t = 0
+        for ep in range(3):
+            for i in range(5):
+                t += 100_000_000
+                bag.write("/joint_states", array_to_joint_state(NAMES, np.array([ep, i], float), bag.types, stamp_ns=t), t)
+            t += 2_000_000_000
+    prior = read_prior(tmp_path / "gaps")
+    assert [len(e) for e in prior.episodes] == [5, 5, 5]
+    assert prior.labels == [None, None, None]
+    one = read_prior(tmp_path / "gaps", gap_s=10.0)
+    assert [len(e) for e in one.episodes] == [15]
+
+
+def test_video_prior(tmp_path):
+    frames = np.random.default_rng(0).integers(0, 255, (4, 8, 8, 3), dtype=np.uint8)
+    with BagWriter(tmp_path / "video", storage="sqlite3") as bag:
+        bag.write("/episode", bag.types.String(data="task"), 0)
+        for i, f in enumerate(frames):
+            bag.write("/camera/image_raw", array_to_image(f, bag.types, stamp_ns=i + 1), i + 1)
+    prior = read_prior(tmp_path / "video", topic="camera/image_raw")
+    assert prior.kind == "image" and prior.labels == ["task"]
+    np.testing.assert_array_equal(prior.episodes[0], frames)
+
+
+def test_namespaced_topic_is_found(tmp_path):
+    write_state_episodes(tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1, topic="/robot_1/joint_states", marker_topic="/robot_1/episode")
+    assert read_prior(tmp_path / "bag").labels == ["x"]
+
+
+def test_bad_bags_give_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="no such file"):
+        read_prior(tmp_path / "missing")
+    (tmp_path / "corrupt").mkdir()
+    (tmp_path / "corrupt" / "metadata.yaml").write_text("not: [a bag")
+    with pytest.raises(ValueError, match="not a readable rosbag2 bag"):
+        read_prior(tmp_path / "corrupt")
+    with BagWriter(tmp_path / "empty") as bag:
+        bag.write("/episode", bag.types.String(data="x"), 1)
+    with pytest.raises(ValueError, match="no observation topic 'joint_states'"):
+        read_prior(tmp_path / "empty")
+    write_state_episodes(tmp_path / "ok", episodes(1), ["x"], NAMES, 0.1)
+    with pytest.raises(ValueError, match=r"missing \['knee'\]"):
+        read_prior(tmp_path / "ok", joint_names=["knee"])
+
+
+def test_writer_refuses_to_overwrite(tmp_path):
+    write_state_episodes(tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1)
+    with pytest.raises(FileExistsError):
+        write_state_episodes(tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1)
+
+
+def test_pointmass_prior_bag(tmp_path):
+    write_pointmass_prior("bifurcate", 16, tmp_path / "bif")
+    prior = read_prior(tmp_path / "bif")
+    assert len(prior) == 16 and len(set(prior.labels)) == 8
+    assert all(len(e) == 51 for e in prior.episodes)

@@ -1,0 +1,108 @@
+import numpy as np
+import pytest
+import torch
+
+from vgsd_ros.data.pairs import EpisodeIndex, sample_future_pairs
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.agent import VGSDAgent
+from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
+from vgsd_ros.learning.config import VGSDConfig, load_config
+from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
+
+
+def small_cfg(**kw):
+    return VGSDConfig(num_skills=4, hidden=32, repr_dim=8, pretrain_batch=32, batch_size=32, **kw)
+
+
+def test_skill_infonce_prefers_consistent_balanced_codes():
+    eye = torch.eye(4).repeat(8, 1)  # 32 samples, 4 balanced skills
+    no_mask = torch.zeros(32, 32, dtype=torch.bool)
+    good = skill_infonce_loss(eye * 0.97 + 0.0075, eye * 0.97 + 0.0075, no_mask)
+    collapsed = torch.zeros(32, 4)
+    collapsed[:, 0] = 1.0
+    bad = skill_infonce_loss(collapsed, collapsed, no_mask)
+    assert good < bad
+    assert bad == pytest.approx(np.log(32), rel=1e-3)
+
+
+def test_value_infonce_masks_same_episode_negatives():
+    phi = torch.nn.functional.normalize(torch.randn(6, 8), dim=-1)
+    same = torch.zeros(6, 6, dtype=torch.bool)
+    all_same = torch.ones(6, 6, dtype=torch.bool)
+    assert value_infonce_loss(phi, phi, same, 0.1) < np.log(6)
+    assert value_infonce_loss(phi, phi, all_same, 0.1) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_negatives_only_loss_decreases_with_similarity():
+    a = torch.nn.functional.normalize(torch.randn(5, 8), dim=-1)
+    mask = torch.ones(5, 5, dtype=torch.bool)
+    assert negatives_only_loss(a, -a, mask, 0.1) < negatives_only_loss(a, a, mask, 0.1)
+
+
+def test_future_pairs_stay_in_their_episode():
+    eps = [np.full((10, 1), i, np.float32) + np.arange(10)[:, None] / 100 for i in range(5)]
+    b = sample_future_pairs(EpisodeIndex(eps), 500, 3, np.random.default_rng(0))
+    assert np.all(np.floor(b.x) == np.floor(b.x_future))
+    assert np.all((b.offset >= 0) & (b.offset <= 3))
+    assert np.all(b.x_future >= b.x)
+
+
+def test_replay_sample_shapes():
+    r = EpisodeReplay(1000, 10, 2, 2)
+    for z in range(3):
+        r.add_episode(np.random.rand(11, 2).astype(np.float32), np.random.rand(10, 2), z)
+    b = r.sample(16, 3, 4, np.random.default_rng(0))
+    assert b["obs_seq"].shape == (16, 4, 2) and b["future_seq"].shape == (16, 3, 2)
+    with pytest.raises(ValueError, match="expected 11 observations"):
+        r.add_episode(np.zeros((5, 2)), np.zeros((10, 2)), 0)
+
+
+def test_agent_updates_and_rewards():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    rng = np.random.default_rng(0)
+    index = EpisodeIndex([np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(6)])
+    agent.fit_normalizer(index)
+    losses = [agent.skill_step(index, rng)["skill_loss"] for _ in range(60)]
+    assert np.mean(losses[-10:]) < np.mean(losses[:10])
+    values = [agent.value_step(index, rng)["value_loss"] for _ in range(60)]
+    assert np.mean(values[-10:]) < np.mean(values[:10])
+    r = EpisodeReplay(1000, 10, 2, 2)
+    for z in range(4):
+        r.add_episode(rng.normal(size=(11, 2)).astype(np.float32), rng.uniform(-1, 1, (10, 2)), z)
+    m = agent.update(r, rng)
+    assert np.isfinite(m["critic_loss"]) and np.isfinite(m["intr_reward"])
+    assert "adaptation_loss" in agent.value_step(index, rng, r)
+    a = agent.act(np.zeros(2), 1)
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1)
+    # the matching term's sign: with the value term off, the skill q_enc reads scores highest
+    agent.cfg.value_weight = 0.0
+    x = np.array([1.0, 1.0])
+    rewards = [agent.reward_for(x, k, x, x) for k in range(4)]
+    assert int(np.argmax(rewards)) == agent.skill_estimate(x)
+    assert max(rewards) <= 0.0
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path):
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    save_checkpoint(tmp_path / "run", agent, {"env_steps": 5})
+    assert not list((tmp_path / "run").glob("*.tmp"))
+    loaded, meta = load_checkpoint(tmp_path / "run")
+    assert meta["env_steps"] == 5 and loaded.num_skills == 4
+    for k, v in agent.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[k], v)
+    with pytest.raises(FileNotFoundError, match="no model.pt"):
+        load_checkpoint(tmp_path / "nowhere")
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="not a vgsd_ros model"):
+        load_checkpoint(tmp_path / "bad.pt")
+
+
+def test_config_from_ros_parameter_file(tmp_path, repo):
+    cfg = load_config(repo / "config" / "pointmass.yaml")
+    assert cfg.joint_names == ["root_x", "root_y"]
+    f = tmp_path / "c.yaml"
+    f.write_text("trainer_node:\n  ros__parameters:\n    num_skills: 5\n    bogus: 1\n")
+    with pytest.raises(ValueError, match=r"unknown trainer_node parameters \['bogus'\]"):
+        load_config(f)
+    assert load_config(None, {"num_skills": "6"}).num_skills == 6

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from vgsd_ros.envs import make_env
+from vgsd_ros.envs.experts import modes, rollout_expert
+from vgsd_ros.envs.pointmass import discretize
+
+
+def test_dynamics_follow_the_contract():
+    env = make_env("pointmass")
+    x0 = env.reset(seed=0)
+    assert env.joint_names == ("root_x", "root_y")
+    assert np.all(np.abs(x0) <= 0.01)
+    x1 = env.step(np.array([1.0, -0.5]))
+    np.testing.assert_allclose(x1 - x0, [0.025, -0.0125], atol=1e-9)  # 0.25 m/s for 0.1 s
+    x2 = env.step(np.array([0.3, 5.0]))  # 0.3 snaps to 0.5; 5 clips to 1
+    np.testing.assert_allclose(x2 - x1, [0.0125, 0.025], atol=1e-9)
+
+
+def test_walls_stop_the_point():
+    env = make_env("pointmass")
+    env.reset(seed=0)
+    for _ in range(60):
+        x = env.step(np.array([1.0, 1.0]))
+    assert np.all(x <= 1.0) and np.all(x > 0.99)
+
+
+def test_discretize_levels():
+    np.testing.assert_allclose(discretize(np.array([-0.8, -0.2, 0.26, 0.74, 2.0]), 5), [-1, 0, 0.5, 0.5, 1])
+
+
+def test_bad_actions():
+    env = make_env("pointmass")
+    env.reset()
+    with pytest.raises(ValueError, match="action: expected 2 values, got 3"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0]))
+
+
+def test_render_top_down():
+    env = make_env("pointmass")
+    env.reset(seed=0)
+    img = env.render(48, 48)
+    assert img.shape == (48, 48, 3) and img.dtype == np.uint8
+    red = (img[..., 0] > 150) & (img[..., 1] < 100)
+    assert red.any()
+    cy, cx = np.argwhere(red).mean(0)
+    assert abs(cx - 24) < 3 and abs(cy - 24) < 3  # the point starts at the centre
+
+
+@pytest.mark.parametrize("dist", ["cardinal", "diagonal", "bifurcate"])
+def test_experts_reach_their_modes(dist):
+    env = make_env("pointmass")
+    rng = np.random.default_rng(0)
+    for mode in modes(dist):
+        path = rollout_expert(env, mode, rng)
+        assert path.shape == (51, 2)
+        assert np.linalg.norm(path[-1] - mode.waypoints[-1]) < 0.06

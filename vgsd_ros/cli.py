@@ -1,0 +1,145 @@
+"""The ``vgsd`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "pointmass.yaml"
+
+
+def default_config_path() -> Path | None:
+    """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
+    if DEFAULT_CONFIG.is_file():
+        return DEFAULT_CONFIG
+    installed = Path(sys.prefix) / "share" / "vgsd_ros" / "config" / "pointmass.yaml"
+    return installed if installed.is_file() else None
+
+
+def _cmd_prior(args: argparse.Namespace) -> int:
+    if args.env == "pointmass":
+        from vgsd_ros.data.prior import write_pointmass_prior
+
+        path = write_pointmass_prior(args.dist, args.episodes, args.out, storage=args.storage, seed=args.seed)
+        print(f"wrote {args.episodes} {args.dist} episodes to {path}")
+        return 0
+    print("vgsd prior: only 'pointmass' exists in this version", file=sys.stderr)
+    return 2
+
+
+def _overrides(pairs: list[str]) -> dict:
+    import yaml
+
+    out = {}
+    for item in pairs or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def _cmd_pretrain(args: argparse.Namespace) -> int:
+    from vgsd_ros.learning.config import load_config
+    from vgsd_ros.pipeline import pretrain_run
+
+    cfg = load_config(args.config or default_config_path(), _overrides(args.set))
+    run = pretrain_run(cfg, args.prior, args.out, quiet=args.quiet)
+    print(f"pretrained {run}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from vgsd_ros.pipeline import train_run
+
+    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet)
+    print(f"trained {run}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from vgsd_ros.pipeline import eval_run
+
+    m = eval_run(args.run, args.out, args.episodes_per_skill, prior=args.prior, quiet=args.quiet)
+    print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))
+    for mode, info in m["modes"].items():
+        print(f"  {mode:24s} skills {info['skills']}  best path distance {info['best_path_distance']:.3f} m")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from vgsd_ros.demo import run_demo
+
+    return run_demo(args)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from vgsd_ros.bench import run_bench
+
+    return run_bench(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="vgsd", description="Video-guided skill discovery for ROS 2 robots.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    pr = sub.add_parser("prior", help="prior data from scripted experts, to a bag")
+    pr.add_argument("env", choices=["pointmass"])
+    pr.add_argument("--dist", default="cardinal", choices=["cardinal", "diagonal", "bifurcate"])
+    pr.add_argument("--episodes", type=int, default=40)
+    pr.add_argument("--out", required=True)
+    pr.add_argument("--storage", default="mcap", choices=["mcap", "sqlite3"])
+    pr.add_argument("--seed", type=int, default=0)
+    pr.set_defaults(func=_cmd_prior)
+
+    pt = sub.add_parser("pretrain", help="phase 1: skills and value model from prior bags")
+    pt.add_argument("--config", help="ROS 2 parameter file (default config/pointmass.yaml)")
+    pt.add_argument("--prior", nargs="+", required=True)
+    pt.add_argument("--out", required=True)
+    pt.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one parameter")
+    pt.set_defaults(func=_cmd_pretrain)
+
+    tr = sub.add_parser("train", help="phase 2: skill acquisition in process")
+    tr.add_argument("--run", required=True)
+    tr.add_argument("--steps", type=int)
+    tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
+    tr.set_defaults(func=_cmd_train)
+
+    ev = sub.add_parser("eval", help="rollouts per skill, metrics and a plot")
+    ev.add_argument("--run", required=True)
+    ev.add_argument("--out", required=True)
+    ev.add_argument("--episodes-per-skill", type=int)
+    ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
+    ev.set_defaults(func=_cmd_eval)
+
+    dm = sub.add_parser("demo", help="the main job: the node graph switching skills")
+    dm.add_argument("--checkpoint", help="run directory (default: the shipped one)")
+    dm.add_argument("--prior", help="prior bag to match against (default: the run's)")
+    dm.add_argument("--out", default="demo_out")
+    dm.add_argument("--rate-hz", type=float, default=20.0)
+    dm.set_defaults(func=_cmd_demo)
+
+    be = sub.add_parser("bench", help="the performance report")
+    be.add_argument("--out", default=None, help="write the report as JSON here too")
+    be.set_defaults(func=_cmd_bench)
+
+    for sp in (pt, tr, ev):
+        sp.add_argument("--quiet", action="store_true", help="no progress bars")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"vgsd {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

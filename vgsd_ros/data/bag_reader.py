@@ -1,0 +1,188 @@
+"""Prior data from rosbag2 bags: observations split into episodes, labels kept apart.
+
+Any rosbag2 bag (MCAP or sqlite3) read with rosbags; no ROS install needed. Observations come
+from one topic holding JointState (state priors) or Image/CompressedImage (video priors); other
+topics are ignored. Episodes start at each message on the ``episode`` topic; a bag without markers
+is split on time gaps, or is one episode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from msg_adapters import JointSelector, any_image_to_array
+from msg_adapters.types import default_typestore
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+MARKER_TYPE = "std_msgs/msg/String"
+
+
+@dataclass
+class PriorData:
+    """Episodes of observations (T_i × D arrays, or T_i × H × W × 3 frames) and, apart, labels.
+
+    Training reads ``episodes`` only; ``labels`` (the marker texts) serve evaluation.
+    """
+
+    episodes: list[np.ndarray]
+    labels: list[str | None]
+    kind: str  # "state" or "image"
+    joint_names: tuple[str, ...] = ()
+    stamps_ns: list[np.ndarray] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    @property
+    def num_frames(self) -> int:
+        return sum(len(e) for e in self.episodes)
+
+
+def _match_topic(wanted: str, topics: Sequence[str], what: str, path_desc: str) -> str | None:
+    """The bag topic for a relative name: exact ``/name`` first, then a unique namespaced match."""
+    name = wanted.lstrip("/")
+    if "/" + name in topics:
+        return "/" + name
+    hits = [t for t in topics if t.endswith("/" + name)]
+    if len(hits) == 1:
+        return hits[0]
+    if len(hits) > 1:
+        raise ValueError(f"{path_desc}: {what} topic {wanted!r} is ambiguous, matches {hits}; give the full name")
+    return None
+
+
+def _split_on_gaps(stamps: np.ndarray, gap_s: float | None) -> list[slice]:
+    if len(stamps) < 2:
+        return [slice(0, len(stamps))]
+    dt = np.diff(stamps)
+    threshold = gap_s * 1e9 if gap_s is not None else 5.0 * float(np.median(dt))
+    cuts = np.flatnonzero(dt > threshold) + 1
+    bounds = np.concatenate([[0], cuts, [len(stamps)]])
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def split_episodes(
+    frames: Sequence[np.ndarray],
+    stamps: Sequence[int],
+    marks: Sequence[tuple[int, str]],
+    gap_s: float | None = None,
+    min_length: int = 2,
+) -> list[tuple[np.ndarray, str | None, np.ndarray]]:
+    """Cut a stream of frames into (frames, label, stamps) episodes.
+
+    ``marks`` are (index of the first frame after the marker, label). Frames before the first
+    marker form an unlabelled episode; without markers the stream is split on time gaps.
+    """
+    stamp_arr = np.asarray(stamps, dtype=np.int64)
+    if marks:
+        starts = [(0, None), *marks] if marks[0][0] > 0 else list(marks)
+        ends = [s for s, _ in starts[1:]] + [len(frames)]
+        segments = [(slice(s, e), label) for (s, label), e in zip(starts, ends)]
+    else:
+        segments = [(s, None) for s in _split_on_gaps(stamp_arr, gap_s)]
+    return [
+        (np.stack(frames[seg]), label, stamp_arr[seg])
+        for seg, label in segments
+        if seg.stop - seg.start >= min_length
+    ]
+
+
+def read_prior(
+    paths: str | Path | Sequence[str | Path],
+    *,
+    topic: str = "joint_states",
+    joint_names: Sequence[str] | None = None,
+    marker_topic: str = "episode",
+    gap_s: float | None = None,
+    image_size: tuple[int, int] | None = None,
+    min_length: int = 2,
+) -> PriorData:
+    """Read prior episodes from one or more bags.
+
+    ``joint_names`` selects and orders JointState joints (default: the first message's names).
+    ``gap_s`` splits marker-less bags where consecutive stamps are further apart (default: five
+    times the median period). Episodes shorter than ``min_length`` are dropped.
+    """
+    from rosbags.highlevel import AnyReader
+
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ValueError("prior: expected at least one bag path")
+    episodes: list[np.ndarray] = []
+    labels: list[str | None] = []
+    stamps_out: list[np.ndarray] = []
+    kind = None
+    names: tuple[str, ...] = tuple(joint_names) if joint_names else ()
+    for path in paths:
+        if not path.exists():
+            raise ValueError(f"bag {path}: no such file or directory")
+        try:
+            reader = AnyReader([path], default_typestore=default_typestore())
+            reader.open()
+        except Exception as exc:  # rosbags raises several types for unreadable bags
+            raise ValueError(f"bag {path}: not a readable rosbag2 bag ({exc})") from exc
+        try:
+            topics = {c.topic: c.msgtype for c in reader.connections}
+            obs_topic = _match_topic(topic, list(topics), "observation", f"bag {path}")
+            if obs_topic is None:
+                raise ValueError(f"bag {path}: no observation topic {topic!r}; topics are {sorted(topics)}")
+            msgtype = topics[obs_topic]
+            if msgtype == JOINT_STATE:
+                this_kind = "state"
+            elif msgtype in IMAGE_TYPES:
+                this_kind = "image"
+            else:
+                raise ValueError(
+                    f"bag {path}: topic {obs_topic} holds {msgtype}; expected {JOINT_STATE} or one of {IMAGE_TYPES}"
+                )
+            if kind is not None and this_kind != kind:
+                raise ValueError(f"bag {path}: holds {this_kind} observations, earlier bags {kind}")
+            kind = this_kind
+            marker = _match_topic(marker_topic, list(topics), "marker", f"bag {path}")
+            if marker is not None and topics[marker] != MARKER_TYPE:
+                marker = None
+            wanted = [c for c in reader.connections if c.topic in (obs_topic, marker)]
+            selector = JointSelector(names) if names else None
+            frames: list[np.ndarray] = []
+            stamps: list[int] = []
+            marks: list[tuple[int, str]] = []  # (index of the next frame, label)
+            for conn, t_ns, raw in reader.messages(connections=wanted):
+                msg = reader.deserialize(raw, conn.msgtype)
+                if conn.topic == marker:
+                    marks.append((len(frames), str(msg.data)))
+                    continue
+                if kind == "state":
+                    if selector is None:
+                        names = tuple(msg.name)
+                        selector = JointSelector(names)
+                    try:
+                        frames.append(selector(msg))
+                    except ValueError as exc:
+                        raise ValueError(f"bag {path}: {obs_topic} at t={t_ns} ns: {exc}") from exc
+                else:
+                    try:
+                        frames.append(np.array(any_image_to_array(msg, expected_size=image_size)))
+                    except ValueError as exc:
+                        raise ValueError(f"bag {path}: {obs_topic} at t={t_ns} ns: {exc}") from exc
+                    if image_size is None:
+                        image_size = frames[-1].shape[:2]
+                stamps.append(t_ns)
+        finally:
+            reader.close()
+        if not frames:
+            raise ValueError(f"bag {path}: topic {obs_topic} holds no messages")
+        for frames_ep, label, stamps_ep in split_episodes(frames, stamps, marks, gap_s, min_length):
+            episodes.append(frames_ep)
+            labels.append(label)
+            stamps_out.append(stamps_ep)
+    if not episodes:
+        raise ValueError(f"prior {', '.join(map(str, paths))}: no episode of at least {min_length} frames")
+    return PriorData(episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out)

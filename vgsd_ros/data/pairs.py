@@ -1,0 +1,48 @@
+"""Sampling (x_t, x_{t+Δ}) pairs from episodes, vectorised over a flat frame array."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PairBatch:
+    x: np.ndarray
+    x_future: np.ndarray
+    episode: np.ndarray  # episode index of each pair, to keep same-trajectory futures out of negatives
+    offset: np.ndarray
+
+
+class EpisodeIndex:
+    """Episodes concatenated into one array, for O(batch) vectorised sampling."""
+
+    def __init__(self, episodes: Sequence[np.ndarray]) -> None:
+        if not episodes:
+            raise ValueError("episodes: expected at least one episode")
+        lengths = np.array([len(e) for e in episodes])
+        if np.any(lengths < 2):
+            raise ValueError("episodes: every episode needs at least 2 frames to form a pair")
+        self.frames = np.concatenate([np.asarray(e, dtype=np.float32) for e in episodes])
+        self.lengths = lengths
+        self.starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+
+    @property
+    def obs_dim(self) -> int:
+        return int(np.prod(self.frames.shape[1:]))
+
+
+def sample_future_pairs(index: EpisodeIndex, batch: int, horizon: int, rng: np.random.Generator) -> PairBatch:
+    """Pairs (x_t, x_{t+Δ}) with Δ uniform in 1..horizon, clipped to the episode's last frame.
+
+    Episodes are drawn uniformly, so in-batch negatives come mostly from other trajectories.
+    """
+    ep = rng.integers(len(index.lengths), size=batch)
+    length = index.lengths[ep]
+    t = (rng.random(batch) * (length - 1)).astype(np.int64)
+    offset = rng.integers(1, horizon + 1, size=batch)
+    tf = np.minimum(t + offset, length - 1)
+    start = index.starts[ep]
+    return PairBatch(index.frames[start + t], index.frames[start + tf], ep, tf - t)

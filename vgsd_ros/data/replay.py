@@ -1,0 +1,59 @@
+"""The online replay buffer: whole fixed-length episodes, one skill each."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class EpisodeReplay:
+    """Ring buffer of episodes: obs (T+1) × D, actions T × A, one skill per episode.
+
+    Whole episodes make the k-step futures the intrinsic reward needs a plain index shift.
+    """
+
+    def __init__(self, capacity_steps: int, episode_length: int, obs_dim: int, action_dim: int) -> None:
+        self.T = episode_length
+        self.capacity = max(1, capacity_steps // episode_length)
+        self.obs = np.zeros((self.capacity, self.T + 1, obs_dim), np.float32)
+        self.action = np.zeros((self.capacity, self.T, action_dim), np.float32)
+        self.skill = np.zeros(self.capacity, np.int64)
+        self.size = 0
+        self._next = 0
+
+    def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int) -> None:
+        if obs.shape[0] != self.T + 1 or action.shape[0] != self.T:
+            raise ValueError(f"episode: expected {self.T + 1} observations and {self.T} actions, got {obs.shape[0]} and {action.shape[0]}")
+        self.obs[self._next] = obs
+        self.action[self._next] = action
+        self.skill[self._next] = skill
+        self._next = (self._next + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    @property
+    def num_steps(self) -> int:
+        return self.size * self.T
+
+    def sample(self, batch: int, nstep: int, future: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Transitions with everything an n-step intrinsic-reward update needs.
+
+        ``obs_seq`` holds x_t … x_{t+n}; ``future_seq`` the x_{t+i+k} (clipped at the episode end)
+        for the value term of each of the n rewards.
+        """
+        ep = rng.integers(self.size, size=batch)
+        t = rng.integers(0, self.T - nstep + 1, size=batch)
+        steps = t[:, None] + np.arange(nstep + 1)[None]
+        fut = np.minimum(steps[:, :nstep] + future, self.T)
+        return {
+            "obs_seq": self.obs[ep[:, None], steps],
+            "future_seq": self.obs[ep[:, None], fut],
+            "action": self.action[ep, t],
+            "skill": self.skill[ep],
+            "episode": ep,
+        }
+
+    def sample_pairs(self, batch: int, horizon: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Agent (x_t, x_{t+Δ}) pairs with their skills, for the value model's adaptation."""
+        ep = rng.integers(self.size, size=batch)
+        t = rng.integers(0, self.T, size=batch)
+        tf = np.minimum(t + rng.integers(1, horizon + 1, size=batch), self.T)
+        return {"x": self.obs[ep, t], "x_future": self.obs[ep, tf], "skill": self.skill[ep], "episode": ep}

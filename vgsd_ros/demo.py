@@ -1,0 +1,248 @@
+"""``vgsd demo``: the node graph switching between learned skills, recorded to a bag.
+
+Starts sim_node, policy_node and skill_reward_node as separate processes; publishes each skill on
+``skill`` for one episode; records every topic to ``OUT/demo_bag`` (MCAP, opens in Foxglove);
+prints a table per skill and writes ``OUT/trajectories.png`` over the prior data.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from msg_adapters import stamp_to_ns
+from vgsd_ros.nodes.common import DISCOVERY_VAR
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+SHIPPED_CHECKPOINT = "checkpoints/pointmass_cardinal"
+
+RECORDED = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "commands": "std_msgs/msg/Float64MultiArray",
+    "skill": "std_msgs/msg/Int32",
+    "intrinsic_reward": "std_msgs/msg/Float32",
+    "skill_estimate": "std_msgs/msg/Int32",
+    "episode": "std_msgs/msg/String",
+    "camera/image_raw": "sensor_msgs/msg/Image",
+    "camera/camera_info": "sensor_msgs/msg/CameraInfo",
+}
+
+
+def shipped_path(rel: str) -> Path:
+    """A shipped file from the source checkout, or from share/vgsd_ros once installed."""
+    for base in (PACKAGE_ROOT, Path(sys.prefix) / "share" / "vgsd_ros"):
+        if (base / rel).exists():
+            return base / rel
+    raise FileNotFoundError(f"{rel}: not found in {PACKAGE_ROOT} or {sys.prefix}/share/vgsd_ros")
+
+
+def start_node(module: str, params: dict, log_dir: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", f"vgsd_ros.nodes.{module}", "--ros-args"]
+    for k, v in params.items():
+        cmd += ["-p", f"{k}:={v}"]
+    log = open(log_dir / f"{module}.log", "w")
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
+
+
+def stop_nodes(procs: list[subprocess.Popen]) -> None:
+    """SIGINT (the nodes' clean shutdown path), then terminate whatever is left."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + 10
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+class DemoDriver:
+    """An rclpy node that drives the skills and records every topic of the graph raw."""
+
+    def __init__(self, bag_path: Path, num_skills: int) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float32, Int32, String
+        from std_srvs.srv import Trigger
+
+        from vgsd_ros.data.bag_writer import BagWriter
+        from vgsd_ros.nodes.bag_player import message_class
+        from vgsd_ros.nodes.common import reliable_qos, sensor_qos
+
+        self._deserialize = deserialize_message
+        self._types = {"joint_states": JointState, "intrinsic_reward": Float32, "skill_estimate": Int32, "episode": String}
+        self.Trigger, self.Int32 = Trigger, Int32
+        self.node = rclpy.create_node("vgsd_demo")
+        self.bag = BagWriter(bag_path).__enter__()
+        self.lock = threading.Lock()
+        self.num_skills = num_skills
+        self.states: list[tuple[int, int, np.ndarray]] = []  # (stamp, received, position)
+        self.scalars: dict[str, list] = {"intrinsic_reward": [], "skill_estimate": []}
+        self.episodes: list[dict] = []
+        for topic, msgtype in RECORDED.items():
+            qos = sensor_qos() if topic.startswith("camera") else reliable_qos(depth=100)
+            self.node.create_subscription(message_class(msgtype), topic, self._make_cb(topic, msgtype), qos, raw=True)
+        self.skill_pub = self.node.create_publisher(Int32, "skill", reliable_qos())
+        self.reset = self.node.create_client(Trigger, "reset")
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _make_cb(self, topic: str, msgtype: str):
+        def cb(raw: bytes) -> None:
+            t = time.time_ns()
+            with self.lock:
+                self.bag.write_raw("/" + topic, msgtype, raw, t)
+                if topic == "joint_states":
+                    msg = self._deserialize(raw, self._types[topic])
+                    self.states.append((stamp_to_ns(msg.header.stamp), t, np.frombuffer(msg.position, np.float64).copy()))
+                elif topic in ("intrinsic_reward", "skill_estimate"):
+                    self.scalars[topic].append((t, self._deserialize(raw, self._types[topic]).data))
+        return cb
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def _check_alive(self) -> None:
+        if not self.node.context.ok():
+            raise KeyboardInterrupt
+
+    def wait_for_graph(self, timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self._check_alive()
+            # both the policy and the reward node listen on skill, and the sim offers reset
+            if self.reset.service_is_ready() and self.skill_pub.get_subscription_count() >= 3:
+                return
+            time.sleep(0.1)
+        raise RuntimeError("the node graph did not come up in time (see the node logs in the output folder)")
+
+    def run_skill(self, skill: int, steps: int, progress, timeout_s: float) -> dict:
+        """One episode of ``skill``: the T+1 states from the reset on, and what was said meanwhile."""
+        self.skill_pub.publish(self.Int32(data=skill))
+        time.sleep(0.2)  # reliable delivery of the skill before the new episode's first state
+        future = self.reset.call_async(self.Trigger.Request())
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            self._check_alive()
+            time.sleep(0.005)
+        if not future.done():
+            raise RuntimeError("sim_node did not answer the reset call")
+        start_ns = json.loads(future.result().message)["stamp_ns"]
+        seen = 0
+        while time.monotonic() < deadline:
+            self._check_alive()
+            with self.lock:
+                states = [s for s in self.states if s[0] >= start_ns][: steps + 1]
+            if len(states) > seen:
+                progress(len(states) - seen)
+                seen = len(states)
+            if seen == steps + 1:
+                break
+            time.sleep(0.02)
+        t_first, t_last = (states[0][1], states[-1][1]) if states else (0, 0)
+        with self.lock:
+            self.states = [s for s in self.states if s[0] > (states[-1][0] if states else start_ns)]
+            window = {k: [v for t, v in vals if t_first <= t <= t_last] for k, vals in self.scalars.items()}
+        ep = {"skill": skill, "positions": [s[2] for s in states], "rewards": window["intrinsic_reward"], "estimates": window["skill_estimate"]}
+        self.episodes.append(ep)
+        return ep
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        with self.lock:
+            self.bag.__exit__(None, None, None)
+
+
+def run_demo(args) -> int:
+    import shutil
+
+    from tqdm import tqdm
+
+    if not os.environ.get(DISCOVERY_VAR):
+        os.environ[DISCOVERY_VAR] = "LOCALHOST"  # the demo's whole graph is on this machine
+        print(f"{DISCOVERY_VAR} was unset: the demo runs its graph with LOCALHOST discovery")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import rclpy
+
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.envs.pointmass import PointMass
+    from vgsd_ros.evaluation.metrics import evaluate_skills, mode_mean_paths
+    from vgsd_ros.evaluation.plots import plot_trajectories
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+
+    t0 = time.perf_counter()
+    checkpoint = Path(args.checkpoint) if args.checkpoint else shipped_path(SHIPPED_CHECKPOINT)
+    agent, meta = load_checkpoint(checkpoint)
+    prior_path = Path(args.prior) if args.prior else shipped_path(meta["prior"][0]) if not Path(meta["prior"][0]).exists() else Path(meta["prior"][0])
+    prior = read_prior(prior_path, joint_names=agent.cfg.joint_names)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    bag_path = out / "demo_bag"
+    if bag_path.exists():
+        shutil.rmtree(bag_path)
+    T = PointMass.episode_length
+    print(f"checkpoint {checkpoint}: {agent.num_skills} skills; prior {prior_path}; graph at {args.rate_hz} Hz")
+
+    procs = [
+        start_node("sim_node", {"env": "pointmass", "rate_hz": args.rate_hz, "auto_reset": "false", "publish_images": "true"}, out),
+        start_node("policy_node", {"checkpoint": str(checkpoint)}, out),
+        start_node("skill_reward_node", {"checkpoint": str(checkpoint)}, out),
+    ]
+    rclpy.init()
+    driver = None
+    try:
+        driver = DemoDriver(bag_path, agent.num_skills)
+        print("starting sim_node, policy_node, skill_reward_node ...")
+        driver.wait_for_graph()
+        with tqdm(total=agent.num_skills * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
+            for z in range(agent.num_skills):
+                bar.set_postfix_str(f"skill {z}")
+                driver.run_skill(z, T, bar.update, timeout_s=10 + 3 * T / args.rate_hz)
+    except KeyboardInterrupt:
+        print("\ninterrupted: stopping the graph; the bag so far is kept")
+        return 130
+    finally:
+        if driver is not None:
+            driver.close()
+        stop_nodes(procs)
+        if rclpy.ok():
+            rclpy.shutdown()
+
+    episodes = driver.episodes
+    paths = {e["skill"]: [np.array(e["positions"])] for e in episodes if len(e["positions"]) > 1}
+    rewards = {e["skill"]: [float(np.mean(e["rewards"]))] for e in episodes if e["rewards"]}
+    metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels), rewards)
+    print()
+    print("| skill | steps | end (x, y) m | prior mode | path distance m | mean intrinsic reward | q_enc reads |")
+    print("|---|---|---|---|---|---|---|")
+    for e, s in zip(episodes, metrics["skills"]):
+        est = max(set(e["estimates"]), key=e["estimates"].count) if e["estimates"] else "-"
+        print(f"| {s['skill']} | {len(e['positions']) - 1} | ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}) | {s['mode'] or 'none'} | "
+              f"{s['path_distance']:.3f} | {s['mean_intrinsic_reward']:+.3f} | {est} |")
+    covered = [m for m, v in metrics["modes"].items() if v["skills"]]
+    print(f"\nprior modes reproduced: {len(covered)}/{len(metrics['modes'])} ({', '.join(covered)})")
+    plot_trajectories(out / "trajectories.png", prior.episodes, paths, {s["skill"]: s["mode"] for s in metrics["skills"]},
+                      title=f"vgsd demo: {checkpoint.name} over {prior_path.name}")
+    (out / "demo_metrics.json").write_text(json.dumps(metrics, indent=2))
+    print(f"bag: {bag_path}  plot: {out / 'trajectories.png'}  ({time.perf_counter() - t0:.0f} s)")
+    return 0 if len(paths) == agent.num_skills else 1

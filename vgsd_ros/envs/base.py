@@ -1,0 +1,57 @@
+"""The small interface every simulated robot offers: reset, step, render, joint names, actions."""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    dim: int
+    low: float = -1.0
+    high: float = 1.0
+
+
+class Env(abc.ABC):
+    """A MuJoCo robot stepped at a fixed control period; observations are its joint positions."""
+
+    name: str
+    joint_names: tuple[str, ...]
+    action_spec: ActionSpec
+    control_period: float
+    episode_length: int
+    camera_fovy: float
+
+    @abc.abstractmethod
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Start a new episode; returns the joint positions."""
+
+    @abc.abstractmethod
+    def step(self, action: np.ndarray) -> np.ndarray:
+        """Apply one action for one control period; returns the joint positions."""
+
+    @abc.abstractmethod
+    def render(self, width: int, height: int) -> np.ndarray:
+        """An H×W×3 uint8 RGB frame from the default camera."""
+
+    @abc.abstractmethod
+    def joint_positions(self) -> np.ndarray:
+        """Current positions of ``joint_names``."""
+
+    def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist
+        raise ValueError(f"task: {self.name} has no task {task!r}")
+
+    def close(self) -> None:
+        """Free renderer resources."""
+
+    def check_action(self, action: np.ndarray) -> np.ndarray:
+        """The action as a float array of the right length, or a ValueError saying what was expected."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.size != self.action_spec.dim:
+            raise ValueError(f"action: expected {self.action_spec.dim} values, got {a.size}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action: expected finite values, got {a.tolist()}")
+        return a

@@ -1,0 +1,1 @@
+"""Rollouts per skill, their metrics against the prior's labelled modes, and plots."""

@@ -1,0 +1,89 @@
+"""How well skills reproduce the prior's modes. Labels are read here, and only here.
+
+Path distance between two paths A and B (T×2 positions, metres) is the larger of the two mean
+nearest-point distances, max(mean_a min_b |a−b|, mean_b min_a |a−b|): a rollout that stops half
+way, or wanders off, is far from the mode even if it passes through part of it. A rollout
+*follows* a mode when its path distance to the mode's mean path is under ``PATH_THRESHOLD`` and it
+ends within ``END_THRESHOLD`` of the mode's mean end point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+PATH_THRESHOLD = 0.1  # m
+END_THRESHOLD = 0.15  # m
+
+
+def path_distance(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
+    return float(max(d.min(1).mean(), d.min(0).mean()))
+
+
+def mode_mean_paths(episodes: Sequence[np.ndarray], labels: Sequence[str | None]) -> dict[str, np.ndarray]:
+    """The mean path of each labelled mode (episodes of one mode are cut to their common length)."""
+    groups: dict[str, list[np.ndarray]] = {}
+    for e, lab in zip(episodes, labels):
+        if lab is not None:
+            groups.setdefault(lab, []).append(np.asarray(e, dtype=np.float64))
+    if not groups:
+        raise ValueError("prior: no labelled episodes; mode metrics need the bag's episode markers")
+    out = {}
+    for lab, eps in groups.items():
+        n = min(len(e) for e in eps)
+        out[lab] = np.mean([e[:n] for e in eps], axis=0)
+    return dict(sorted(out.items()))
+
+
+@dataclass
+class SkillResult:
+    skill: int
+    mode: str | None  # the mode most of its rollouts follow, or None
+    consistency: float  # fraction of its rollouts that follow that mode
+    path_distance: float  # mean over rollouts, to the nearest mode's path
+    end: list[float]  # mean final position
+    mean_intrinsic_reward: float | None = None
+
+
+def evaluate_skills(
+    rollouts: dict[int, list[np.ndarray]],
+    modes: dict[str, np.ndarray],
+    rewards: dict[int, list[float]] | None = None,
+) -> dict:
+    """Per-skill and per-mode results, coverage and consistency, as a JSON-ready dict."""
+    names = list(modes)
+    skills: list[SkillResult] = []
+    mode_best: dict[str, tuple[float, int | None]] = {m: (float("inf"), None) for m in names}
+    for z, paths in sorted(rollouts.items()):
+        follows, dists = [], []
+        for p in paths:
+            d = np.array([path_distance(p, modes[m]) for m in names])
+            e = np.array([np.linalg.norm(p[-1] - modes[m][-1]) for m in names])
+            ok = (d < PATH_THRESHOLD) & (e < END_THRESHOLD)
+            follows.append(names[int(np.argmin(np.where(ok, d, np.inf)))] if ok.any() else None)
+            dists.append(d)
+        dists_arr = np.mean(dists, axis=0)
+        for m, dm in zip(names, dists_arr):
+            if dm < mode_best[m][0]:
+                mode_best[m] = (float(dm), z)
+        labels = [f for f in follows if f is not None]
+        mode = max(set(labels), key=labels.count) if labels else None
+        skills.append(SkillResult(
+            skill=z, mode=mode,
+            consistency=(labels.count(mode) / len(paths)) if mode else 0.0,
+            path_distance=float(dists_arr.min()),
+            end=np.mean([p[-1] for p in paths], axis=0).round(4).tolist(),
+            mean_intrinsic_reward=float(np.mean(rewards[z])) if rewards and z in rewards else None,
+        ))
+    covered = {m: [s.skill for s in skills if s.mode == m] for m in names}
+    return {
+        "coverage": sum(bool(v) for v in covered.values()) / len(names),
+        "consistency": float(np.mean([s.consistency for s in skills])),
+        "modes": {m: {"skills": covered[m], "best_path_distance": mode_best[m][0], "best_skill": mode_best[m][1]} for m in names},
+        "skills": [asdict(s) for s in skills],
+        "path_threshold_m": PATH_THRESHOLD,
+        "end_threshold_m": END_THRESHOLD,
+    }

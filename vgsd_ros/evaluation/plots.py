@@ -1,0 +1,45 @@
+"""Trajectories per skill drawn over the prior data."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_trajectories(
+    out: str | Path,
+    prior_episodes: Sequence[np.ndarray],
+    rollouts: dict[int, list[np.ndarray]],
+    skill_modes: dict[int, str | None] | None = None,
+    title: str = "",
+    ax=None,
+) -> None:
+    """Prior paths in grey, each skill's rollouts in its own colour; saves a PNG if ``ax`` is None."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(5.2, 5))
+    for e in prior_episodes:
+        ax.plot(e[:, 0], e[:, 1], color="0.75", lw=0.8, zorder=1)
+    cmap = plt.get_cmap("tab10" if len(rollouts) <= 10 else "tab20")
+    for i, (z, paths) in enumerate(sorted(rollouts.items())):
+        colour = cmap(i % cmap.N)
+        label = f"skill {z}" + (f" → {skill_modes[z]}" if skill_modes and skill_modes.get(z) else "")
+        for j, p in enumerate(paths):
+            ax.plot(p[:, 0], p[:, 1], color=colour, lw=1.6, zorder=2, label=label if j == 0 else None)
+            ax.plot(p[-1, 0], p[-1, 1], "o", color=colour, ms=4, zorder=3)
+    ax.set_xlim(-1, 1)
+    ax.set_ylim(-1, 1)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=9)
+    if own:
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        fig.tight_layout()
+        fig.savefig(out, dpi=120)
+        plt.close(fig)

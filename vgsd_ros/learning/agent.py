@@ -1,0 +1,175 @@
+"""The VGSD agent: skills and value model from prior data, a skill-conditioned DDPG policy,
+and the intrinsic reward that ties them together (URLB's "meta" interface)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from vgsd_ros.data.pairs import EpisodeIndex, sample_future_pairs
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.ddpg import DDPG
+from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
+from vgsd_ros.learning.nets import one_hot
+from vgsd_ros.learning.skill_model import SkillModel
+from vgsd_ros.learning.value_model import ValueModel
+
+
+class ObsNormalizer(nn.Module):
+    """Per-dimension standardisation with the prior data's statistics (saved with the model)."""
+
+    def __init__(self, obs_dim: int) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(obs_dim))
+        self.register_buffer("std", torch.ones(obs_dim))
+
+    def fit(self, frames: np.ndarray) -> None:
+        self.mean.copy_(torch.as_tensor(frames.mean(0), dtype=torch.float32))
+        self.std.copy_(torch.as_tensor(frames.std(0), dtype=torch.float32).clamp_min(1e-3))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / self.std
+
+
+def _same(ids: torch.Tensor) -> torch.Tensor:
+    return ids[:, None] == ids[None, :]
+
+
+class VGSDAgent(nn.Module):
+    def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.obs_dim, self.action_dim, self.num_skills = obs_dim, action_dim, cfg.num_skills
+        self.normalizer = ObsNormalizer(obs_dim)
+        self.skills = SkillModel(obs_dim, cfg.num_skills, cfg.hidden)
+        self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
+        self.ddpg = DDPG(
+            obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
+            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip,
+        )
+        self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
+        self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
+
+    # ----- the skill ("meta") interface -----
+    def init_meta(self, rng: np.random.Generator) -> int:
+        """A skill for a new episode, uniform over K."""
+        return int(rng.integers(self.num_skills))
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
+        x = self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None])
+        return self.ddpg.act(x, torch.tensor([skill]), explore)[0].numpy().astype(np.float64)
+
+    @torch.no_grad()
+    def skill_estimate(self, obs: np.ndarray) -> int:
+        """The skill q_enc reads in ``obs``."""
+        return int(self.skills.skill_of(self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None]))[0])
+
+    def compute_intr_reward(
+        self, x: torch.Tensor, skill: torch.Tensor, x_future: torch.Tensor, x_next: torch.Tensor
+    ) -> torch.Tensor:
+        """r = w_v·phi(x_t, z)ᵀpsi(x_{t+k}) + sign·w_m·||z − q_enc(x_{t+1})||² on normalised inputs.
+
+        The matching term is read on the state the action led to, so it credits that action.
+        """
+        cfg = self.cfg
+        value = self.value.value(x, skill, x_future)
+        match = (one_hot(skill, self.num_skills) - self.skills.encode(x_next)).pow(2).sum(-1)
+        return cfg.value_weight * value + cfg.match_sign * cfg.match_weight * match
+
+    @torch.no_grad()
+    def reward_for(self, obs: np.ndarray, skill: int, obs_future: np.ndarray, obs_next: np.ndarray) -> float:
+        """The intrinsic reward for one transition, on raw observations (the reward node's call)."""
+        t = lambda a: self.normalizer(torch.as_tensor(np.asarray(a), dtype=torch.float32)[None])  # noqa: E731
+        return float(self.compute_intr_reward(t(obs), torch.tensor([skill]), t(obs_future), t(obs_next))[0])
+
+    # ----- phase 1 -----
+    def fit_normalizer(self, index: EpisodeIndex) -> None:
+        self.normalizer.fit(index.frames.reshape(len(index.frames), -1))
+
+    def _prior_batch(self, index: EpisodeIndex, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
+        b = sample_future_pairs(index, self.cfg.pretrain_batch, self.cfg.horizon, rng)
+        x = self.normalizer(torch.as_tensor(b.x))
+        xf = self.normalizer(torch.as_tensor(b.x_future))
+        return x, xf, torch.as_tensor(b.episode)
+
+    def skill_step(self, index: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
+        x, xf, ep = self._prior_batch(index, rng)
+        loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), _same(ep))
+        self.skill_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.skill_opt.step()
+        return {"skill_loss": loss.item()}
+
+    def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:
+        """Cosine InfoNCE on prior pairs, each labelled with the skill its future expresses.
+
+        ``agent_futures`` (normalised states the agent reached) join as negatives of every prior
+        anchor: the ``prior_anchors`` reading of the agent-data adaptation.
+        """
+        x, xf, ep = self._prior_batch(index, rng)
+        skill = self.skills.skill_of(xf)
+        extra = self.value.psi(agent_futures) if agent_futures is not None else None
+        return value_infonce_loss(self.value.phi(x, skill), self.value.psi(xf), _same(ep), self.cfg.value_temperature,
+                                  extra, self.cfg.adaptation_weight)
+
+    def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
+        adapting = replay is not None and replay.size > 1
+        if adapting and self.cfg.adaptation_negatives == "prior_anchors":
+            b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng)
+            loss = self.value_loss(index, rng, self.normalizer(torch.as_tensor(b["x_future"])))
+            out = {"value_loss": loss.item()}
+        else:
+            loss = self.value_loss(index, rng)
+            out = {"value_loss": loss.item()}
+            if adapting:
+                adapt = self.adaptation_loss(replay, rng)
+                out["adaptation_loss"] = adapt.item()
+                loss = loss + self.cfg.adaptation_weight * adapt
+        self.value_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.value_opt.step()
+        return out
+
+    # ----- phase 2 -----
+    def adaptation_loss(self, replay: EpisodeReplay, rng: np.random.Generator) -> torch.Tensor:
+        """Negatives only, from agent data: never a positive, so the agent's behaviour is never
+        declared good. ``adaptation_negatives`` picks the reading of the paper:
+
+        - ``reached`` (default): the futures the agent reached (its own and the batch's) are
+          negatives from its states. Where the agent follows the prior, the prior positives
+          outweigh them; where it leaves the prior's support, only they act, and the value it
+          extrapolated there falls. This is what keeps skills from overshooting the prior.
+        - ``unreached``: from agent states, only futures reached in episodes of other skills.
+        """
+        b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng)
+        x = self.normalizer(torch.as_tensor(b["x"]))
+        xf = self.normalizer(torch.as_tensor(b["x_future"]))
+        skill = torch.as_tensor(b["skill"])
+        if self.cfg.adaptation_negatives == "reached":
+            is_negative = torch.ones(len(skill), len(skill), dtype=torch.bool)
+        else:
+            is_negative = skill[:, None] != skill[None, :]
+        return negatives_only_loss(self.value.phi(x, skill), self.value.psi(xf), is_negative, self.cfg.value_temperature)
+
+    def update(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
+        """One DDPG update on intrinsic rewards computed from the current models (as URLB does)."""
+        cfg = self.cfg
+        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng)
+        obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
+        fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
+        skill = torch.as_tensor(b["skill"])
+        n = cfg.nstep
+        with torch.no_grad():
+            B = len(skill)
+            rew = self.compute_intr_reward(
+                obs_seq[:, :n].reshape(B * n, -1),
+                skill.repeat_interleave(n),
+                fut_seq.reshape(B * n, -1),
+                obs_seq[:, 1:].reshape(B * n, -1),
+            ).reshape(B, n)
+        metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n])
+        metrics["intr_reward"] = rew.mean().item()
+        return metrics

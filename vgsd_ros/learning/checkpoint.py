@@ -1,0 +1,78 @@
+"""Run directories and checkpoints (written atomically: temp file, then rename)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from vgsd_ros.learning.agent import VGSDAgent
+from vgsd_ros.learning.config import VGSDConfig, load_config, write_config
+
+MODEL_FILE = "model.pt"
+CONFIG_FILE = "config.yaml"
+META_FILE = "run.json"
+
+
+def atomic_write_bytes(path: Path, write: Any) -> None:
+    """Call ``write(file)`` on a temp file beside ``path``, then rename it into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(Path(path), lambda f: f.write(text.encode()))
+
+
+def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any]) -> Path:
+    """Save the agent's weights and the run's meta data; the config goes beside them."""
+    run_dir = Path(run_dir)
+    payload = {
+        "state_dict": agent.state_dict(),
+        "config": agent.cfg.to_dict(),
+        "obs_dim": agent.obs_dim,
+        "action_dim": agent.action_dim,
+        "meta": meta,
+    }
+    atomic_write_bytes(run_dir / MODEL_FILE, lambda f: torch.save(payload, f))
+    write_config(agent.cfg, run_dir / CONFIG_FILE)
+    atomic_write_text(run_dir / META_FILE, json.dumps(meta, indent=2))
+    return run_dir / MODEL_FILE
+
+
+def resolve_model_path(checkpoint: str | Path) -> Path:
+    """A run directory or a model file, to the model file; a clear error if there is none."""
+    p = Path(checkpoint)
+    model = p / MODEL_FILE if p.is_dir() else p
+    if not model.is_file():
+        raise FileNotFoundError(f"checkpoint {checkpoint}: no {MODEL_FILE} there (expected a run directory written by 'vgsd pretrain' or its model file)")
+    return model
+
+
+def load_checkpoint(checkpoint: str | Path) -> tuple[VGSDAgent, dict[str, Any]]:
+    model = resolve_model_path(checkpoint)
+    try:
+        payload = torch.load(model, map_location="cpu", weights_only=False)
+        cfg = VGSDConfig().updated(payload["config"])
+        agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"])
+        agent.load_state_dict(payload["state_dict"])
+    except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+        raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    return agent, dict(payload.get("meta", {}))
+
+
+def run_config(run_dir: str | Path) -> VGSDConfig:
+    return load_config(Path(run_dir) / CONFIG_FILE)

@@ -1,0 +1,125 @@
+"""Every VGSD hyperparameter with its default: the one home of each value.
+
+``config/*.yaml`` (ROS 2 parameter files) override them under ``trainer_node: ros__parameters``;
+the nodes declare their parameters from these fields, and ``vgsd`` reads the same files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+@dataclass
+class VGSDConfig:
+    # --- data ---
+    env: str = "pointmass"
+    observation_topic: str = "joint_states"
+    joint_names: list[str] = dataclasses.field(default_factory=list)  # empty: the bag's own
+    seed: int = 0
+    # --- phase 1: skills and value model (anchors: contrastive_rl, ICVF) ---
+    num_skills: int = 8
+    hidden: int = 256
+    repr_dim: int = 64
+    horizon: int = 20  # future offsets are drawn uniformly from 1..horizon steps
+    pretrain_steps: int = 3000
+    pretrain_batch: int = 256
+    skill_lr: float = 3e-4
+    value_lr: float = 3e-4
+    value_temperature: float = 0.1
+    # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
+    train_steps: int = 30000
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    batch_size: int = 256
+    gamma: float = 0.98
+    nstep: int = 3
+    critic_tau: float = 0.01
+    update_every: int = 2
+    stddev: float = 0.2
+    stddev_clip: float = 0.3
+    seed_frames: int = 4000
+    replay_size: int = 1_000_000
+    # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
+    value_weight: float = 1.0
+    match_weight: float = 1.0
+    match_sign: float = -1.0  # Algorithm 1 prints +; a matching reward must penalise distance
+    reward_horizon: int = 10  # x_{t+k} for the value term, in agent steps
+    # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
+    value_adaptation: bool = True
+    adaptation_negatives: str = "prior_anchors"  # | reached | unreached: see README, method
+    adaptation_weight: float = 1.0
+    adapt_every: int = 2
+    # --- evaluation ---
+    eval_episodes_per_skill: int = 3
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    def updated(self, overrides: dict[str, Any]) -> "VGSDConfig":
+        """A copy with ``overrides`` applied; unknown keys raise, values are cast to the field type."""
+        known = {f.name: f for f in dataclasses.fields(self)}
+        values = dataclasses.asdict(self)
+        for key, value in overrides.items():
+            if key not in known:
+                raise ValueError(f"config: unknown parameter {key!r}; known are {sorted(known)}")
+            default = values[key]
+            if isinstance(default, bool):
+                values[key] = bool(value)
+            elif isinstance(default, (int, float)) and not isinstance(value, bool):
+                values[key] = type(default)(value)
+            else:
+                values[key] = value
+        return VGSDConfig(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+TRAINER_SECTION = "trainer_node"
+
+#: trainer_node's own parameters (beside the VGSDConfig fields in the same section)
+TRAINER_NODE_DEFAULTS: dict[str, Any] = {
+    "mode": "bags",  # bags | live | online
+    "out": "runs/trainer",
+    "prior_bags": [""],
+    "checkpoint": "",
+    "idle_timeout_s": 3.0,
+    "save_every_episodes": 20,
+}
+_ROS_PARAMS = {"use_sim_time"}
+
+
+def read_ros_params(path: str | Path, node: str) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node`` in a ROS 2 parameter file (``/**`` applies to all)."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"config {path}: not a readable YAML file ({exc})") from exc
+    params: dict[str, Any] = {}
+    for key in ("/**", node, "/" + node):
+        section = doc.get(key) or {}
+        params.update(section.get("ros__parameters") or {})
+    return params
+
+
+def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> VGSDConfig:
+    """VGSDConfig from a parameter file's ``trainer_node`` section, then ``overrides``."""
+    cfg = VGSDConfig()
+    if path is not None:
+        params = read_ros_params(path, TRAINER_SECTION)
+        unknown = set(params) - set(VGSDConfig.field_names()) - set(TRAINER_NODE_DEFAULTS) - _ROS_PARAMS
+        if unknown:
+            raise ValueError(f"config {path}: unknown trainer_node parameters {sorted(unknown)}")
+        cfg = cfg.updated({k: v for k, v in params.items() if k in VGSDConfig.field_names()})
+    return cfg.updated(overrides or {})
+
+
+def write_config(cfg: VGSDConfig, path: str | Path) -> None:
+    Path(path).write_text(yaml.safe_dump({TRAINER_SECTION: {"ros__parameters": cfg.to_dict()}}, sort_keys=False))

@@ -1,0 +1,92 @@
+"""Skill-conditioned DDPG (URLB's core): a one-hot skill is concatenated to the observation."""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from torch import nn
+
+from vgsd_ros.learning.nets import mlp, one_hot, soft_update
+
+
+class Actor(nn.Module):
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int) -> None:
+        super().__init__()
+        self.num_skills = num_skills
+        self.net = mlp(obs_dim + num_skills, hidden, action_dim)
+
+    def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1)))
+
+
+class Critic(nn.Module):
+    """Twin Q heads; the target is the minimum of the two."""
+
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int) -> None:
+        super().__init__()
+        self.num_skills = num_skills
+        in_dim = obs_dim + num_skills + action_dim
+        self.q1 = mlp(in_dim, hidden, 1)
+        self.q2 = mlp(in_dim, hidden, 1)
+
+    def forward(self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = torch.cat([obs, one_hot(skill, self.num_skills), action], -1)
+        return self.q1(h).squeeze(-1), self.q2(h).squeeze(-1)
+
+
+class DDPG(nn.Module):
+    def __init__(
+        self,
+        obs_dim: int,
+        num_skills: int,
+        action_dim: int,
+        hidden: int,
+        actor_lr: float,
+        critic_lr: float,
+        gamma: float,
+        nstep: int,
+        critic_tau: float,
+        stddev: float,
+        stddev_clip: float,
+    ) -> None:
+        super().__init__()
+        self.actor = Actor(obs_dim, num_skills, action_dim, hidden)
+        self.critic = Critic(obs_dim, num_skills, action_dim, hidden)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)
+        self.gamma, self.nstep, self.tau = gamma, nstep, critic_tau
+        self.stddev, self.stddev_clip = stddev, stddev_clip
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, skill: torch.Tensor, explore: bool) -> torch.Tensor:
+        mu = self.actor(obs, skill)
+        if explore:
+            mu = (mu + torch.randn_like(mu) * self.stddev).clamp(-1.0, 1.0)
+        return mu
+
+    def update(
+        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor
+    ) -> dict[str, float]:
+        """One critic and one actor step on n-step returns (reward_seq: B × n)."""
+        discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
+        ret = (reward_seq * discounts).sum(1)
+        with torch.no_grad():
+            noise = (torch.randn_like(action) * self.stddev).clamp(-self.stddev_clip, self.stddev_clip)
+            next_action = (self.actor(next_obs, skill) + noise).clamp(-1.0, 1.0)
+            tq1, tq2 = self.critic_target(next_obs, skill, next_action)
+            target = ret + self.gamma ** reward_seq.shape[1] * torch.min(tq1, tq2)
+        q1, q2 = self.critic(obs, skill, action)
+        critic_loss = (q1 - target).pow(2).mean() + (q2 - target).pow(2).mean()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        pq1, pq2 = self.critic(obs, skill, self.actor(obs, skill))
+        actor_loss = -torch.min(pq1, pq2).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        soft_update(self.critic_target, self.critic, self.tau)
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q": q1.mean().item()}

@@ -1,0 +1,1 @@
+"""Thin rclpy nodes wiring topics to the pure layers; no learning logic of their own."""

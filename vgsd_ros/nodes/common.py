@@ -1,0 +1,77 @@
+"""What every node shares: the discovery check, QoS profiles, once-only error logs, main()."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from typing import Any
+
+DISCOVERY_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+
+
+def check_discovery_range() -> None:
+    """Refuse to start without an explicit discovery range.
+
+    Left unset, Fast DDS multicasts discovery on every interface; on a network that forbids it
+    (as on the machines this project is developed on) that must never happen by accident. Set
+    LOCALHOST for one machine, SUBNET to reach other machines.
+    """
+    if not os.environ.get(DISCOVERY_VAR):
+        sys.exit(
+            f"{DISCOVERY_VAR} is not set: export {DISCOVERY_VAR}=LOCALHOST (one machine) or "
+            f"SUBNET (a robot on the network) before starting a vgsd_ros node"
+        )
+
+
+def sensor_qos():
+    from rclpy.qos import qos_profile_sensor_data
+
+    return qos_profile_sensor_data
+
+
+def reliable_qos(depth: int = 10):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class OnceLogger:
+    """Log each kind of bad input once (with what was expected), then count it silently."""
+
+    def __init__(self, logger: Any) -> None:
+        self._logger = logger
+        self.counts: dict[str, int] = {}
+
+    def bad_input(self, topic: str, exc: Exception) -> None:
+        key = f"{topic}:{type(exc).__name__}:{str(exc).split(':')[0]}"
+        self.counts[key] = self.counts.get(key, 0) + 1
+        if self.counts[key] == 1:
+            self._logger.error(f"dropped a message on {topic}: {exc} (further ones like it are dropped silently)")
+
+
+def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> None:
+    """Create the node, spin it on a SingleThreadedExecutor, shut down cleanly on Ctrl-C."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    check_discovery_range()
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = make_node()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

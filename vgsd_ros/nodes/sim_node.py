@@ -1,0 +1,134 @@
+"""sim_node: a MuJoCo robot on ROS topics, in real time at ``rate_hz`` or in lockstep."""
+
+from __future__ import annotations
+
+import json
+import time
+
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from msg_adapters import (
+    array_to_image,
+    array_to_joint_state,
+    camera_info_from_intrinsics,
+    float64_multiarray_to_array,
+    intrinsics_from_fovy,
+    ns_to_stamp,
+    rclpy_types,
+)
+from vgsd_ros.envs import make_env
+from vgsd_ros.nodes.common import OnceLogger, reliable_qos, sensor_qos, spin_node
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        p = self.declare_parameter
+        self.env_name = p("env", "pointmass").value
+        self.lockstep = bool(p("lockstep", False).value)
+        self.rate_hz = float(p("rate_hz", 10.0).value)
+        self.publish_images = bool(p("publish_images", True).value)
+        self.width = int(p("image_width", 64).value)
+        self.height = int(p("image_height", 64).value)
+        self.frame_id = p("frame_id", "camera").value
+        self.auto_reset = bool(p("auto_reset", True).value)
+        self.seed = int(p("seed", 0).value)
+        self.env = make_env(self.env_name)
+        self.episode_length = int(p("episode_length", self.env.episode_length).value)
+        self.types = rclpy_types()
+        self.bad = OnceLogger(self.get_logger())
+
+        self.joint_pub = self.create_publisher(JointState, "joint_states", reliable_qos())
+        self.image_pub = self.create_publisher(Image, "camera/image_raw", sensor_qos())
+        self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", sensor_qos())
+        self.episode_pub = self.create_publisher(String, "episode", reliable_qos())
+        self.clock_pub = self.create_publisher(Clock, "clock", reliable_qos())
+        self.create_subscription(Float64MultiArray, "commands", self.on_command, reliable_qos())
+        self.create_service(Trigger, "reset", self.on_reset)
+        self._k = intrinsics_from_fovy(self.width, self.height, self.env.camera_fovy)
+
+        self.command = [0.0] * self.env.action_spec.dim
+        self.episode = -1
+        self.step_in_episode = 0
+        self.sim_time_ns = 0
+        self.last_command_wall = time.monotonic()
+        self.reset_episode()
+        if self.lockstep:
+            # Re-publish the current state while no command comes, so a policy that subscribed
+            # after the first publish still gets the observation it must answer.
+            self.create_timer(1.0, self.heartbeat)
+        else:
+            self.create_timer(1.0 / self.rate_hz, self.tick)
+        mode = "lockstep" if self.lockstep else f"real time at {self.rate_hz} Hz"
+        self.get_logger().info(f"{self.env_name} in {mode}, joints {list(self.env.joint_names)}")
+
+    def reset_episode(self) -> None:
+        self.episode += 1
+        self.step_in_episode = 0
+        self.env.reset(seed=self.seed + self.episode)
+        self.episode_pub.publish(String(data=f"episode:{self.episode}"))
+        self.publish_state()
+
+    def publish_state(self) -> None:
+        ns = self.sim_time_ns
+        stamp = ns_to_stamp(ns, self.types.Time)
+        self.clock_pub.publish(Clock(clock=stamp))
+        self.joint_pub.publish(array_to_joint_state(self.env.joint_names, self.env.joint_positions(), self.types, stamp_ns=ns))
+        if self.publish_images:
+            rgb = self.env.render(self.width, self.height)
+            self.image_pub.publish(array_to_image(rgb, self.types, stamp_ns=ns, frame_id=self.frame_id))
+            self.info_pub.publish(camera_info_from_intrinsics(self._k, self.width, self.height, self.types, stamp_ns=ns, frame_id=self.frame_id))
+
+    def step_once(self) -> None:
+        if self.step_in_episode >= self.episode_length:
+            if not self.auto_reset:
+                return
+            self.reset_episode()
+            if self.lockstep:
+                return  # the command answered the last state; the new episode's first state is out
+        self.env.step(self.command)
+        self.step_in_episode += 1
+        self.sim_time_ns += int(round(self.env.control_period * 1e9))
+        self.publish_state()
+
+    def on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            values = float64_multiarray_to_array(msg, self.env.action_spec.dim, name="commands")
+        except ValueError as exc:
+            self.bad.bad_input("commands", exc)
+            return
+        self.command = values.tolist()
+        self.last_command_wall = time.monotonic()
+        if self.lockstep:
+            self.step_once()
+
+    def tick(self) -> None:
+        self.step_once()
+
+    def heartbeat(self) -> None:
+        if time.monotonic() - self.last_command_wall > 1.0:
+            self.publish_state()
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.command = [0.0] * self.env.action_spec.dim
+        self.reset_episode()
+        response.success = True
+        # Subscribers cannot rely on the order of messages across topics, so the reply says
+        # which stamp the new episode's first state carries.
+        response.message = json.dumps({"episode": self.episode, "stamp_ns": self.sim_time_ns})
+        return response
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def main(args: list[str] | None = None) -> None:
+    spin_node(SimNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,286 @@
+"""trainer_node: phase 1 from bag files or from live topics, and phase 2 over the live graph.
+
+``mode``:
+- ``bags``: pretrain from ``prior_bags`` into ``out``.
+- ``live``: ingest the observation topic and ``episode`` markers (e.g. while ``bag_player``
+  replays a bag) until ``idle_timeout_s`` of silence or a ``~/finish`` call, then pretrain.
+- ``online``: phase 2 on the live graph from the pretrained run ``checkpoint``: the sim runs in
+  lockstep, ``policy_node`` explores; this node picks a skill per episode, resets the sim, stores
+  what happened, updates the agent, saves the checkpoint and asks the policy to reload.
+
+Learning runs in a worker thread so that status keeps flowing; ``trainer/status`` carries JSON
+{phase, step, losses}.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float32, Float64MultiArray, Int32, String
+from std_srvs.srv import Trigger
+
+from msg_adapters import JointSelector, float64_multiarray_to_array, stamp_to_ns
+from vgsd_ros.data.bag_reader import split_episodes
+from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.envs import make_env
+from vgsd_ros.learning.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
+from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
+from vgsd_ros.learning.pretrain import pretrain
+from vgsd_ros.nodes.common import OnceLogger, reliable_qos, spin_node
+from vgsd_ros.pipeline import load_prior_for, pretrain_run
+
+MODES = ("bags", "live", "online")
+
+
+def declare_config(node: Node) -> VGSDConfig:
+    """Every VGSDConfig field as a parameter, its default taken from the dataclass."""
+    overrides = {}
+    for name, default in VGSDConfig().to_dict().items():
+        if isinstance(default, list):
+            desc = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY)
+            value = node.declare_parameter(name, default or [""], desc).value
+            overrides[name] = [v for v in value if v]
+        else:
+            overrides[name] = node.declare_parameter(name, default).value
+    return VGSDConfig().updated(overrides)
+
+
+class TrainerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("trainer_node")
+        self.cfg = declare_config(self)
+        own = {k: self.declare_parameter(k, v).value for k, v in TRAINER_NODE_DEFAULTS.items()}
+        self.mode = own["mode"]
+        self.out = Path(own["out"])
+        self.prior_bags = [b for b in own["prior_bags"] if b]
+        self.checkpoint = own["checkpoint"]
+        self.idle_timeout_s = float(own["idle_timeout_s"])
+        self.save_every_episodes = int(own["save_every_episodes"])
+        if self.mode not in MODES:
+            raise SystemExit(f"trainer_node: mode must be one of {MODES}, got {self.mode!r}")
+        self.bad = OnceLogger(self.get_logger())
+        self.status_pub = self.create_publisher(String, "trainer/status", reliable_qos())
+        self.status = {"phase": "starting", "step": 0, "losses": {}}
+        self.create_timer(1.0, self.publish_status)
+        self.worker: threading.Thread | None = None
+        self.done = threading.Event()
+        if self.mode == "bags":
+            self.start_worker(self.pretrain_from_bags)
+        elif self.mode == "live":
+            self.setup_live_ingestion()
+        else:
+            self.setup_online()
+
+    # ----- status -----
+    def set_status(self, phase: str, step: int = 0, losses: dict | None = None) -> None:
+        self.status = {"phase": phase, "step": step, "losses": losses or {}}
+
+    def publish_status(self) -> None:
+        self.status_pub.publish(String(data=json.dumps(self.status)))
+
+    def start_worker(self, target) -> None:
+        def run() -> None:
+            try:
+                target()
+            except Exception as exc:  # a bad bag or config must not take the node down silently
+                self.get_logger().error(f"{self.mode}: {exc}")
+                self.set_status("error", losses={"error": str(exc)})
+            finally:
+                self.done.set()
+                self.publish_status()
+
+        self.worker = threading.Thread(target=run, daemon=True)
+        self.worker.start()
+
+    def log_metrics(self, phase: str, metrics: dict, step: int) -> None:
+        self.set_status(phase, step, {k: round(float(v), 5) for k, v in metrics.items()})
+
+    # ----- mode "bags" -----
+    def pretrain_from_bags(self) -> None:
+        if not self.prior_bags:
+            raise ValueError("parameter prior_bags: expected at least one bag path")
+        self.set_status("pretrain")
+        pretrain_run(self.cfg, self.prior_bags, self.out, quiet=True)
+        self.set_status("done", 2 * self.cfg.pretrain_steps)
+        self.get_logger().info(f"pretrained {self.out}")
+
+    # ----- mode "live" -----
+    def setup_live_ingestion(self) -> None:
+        self.frames: list[np.ndarray] = []
+        self.stamps: list[int] = []
+        self.marks: list[tuple[int, str]] = []
+        self.last_message = None
+        self.ingesting = True
+        self.selector = JointSelector(self.cfg.joint_names) if self.cfg.joint_names else None
+        self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
+        self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
+        self.create_service(Trigger, "~/finish", self.on_finish)
+        self.create_timer(0.2, self.check_idle)
+        self.set_status("ingesting")
+
+    def on_live_frame(self, msg: JointState) -> None:
+        if not self.ingesting:
+            return
+        try:
+            if self.selector is None:
+                self.selector = JointSelector(list(msg.name))
+            self.frames.append(self.selector(msg))
+        except ValueError as exc:
+            self.bad.bad_input(self.cfg.observation_topic, exc)
+            return
+        self.stamps.append(stamp_to_ns(msg.header.stamp))
+        self.last_message = time.monotonic()
+        self.set_status("ingesting", len(self.frames))
+
+    def on_live_marker(self, msg: String) -> None:
+        if self.ingesting:
+            self.marks.append((len(self.frames), msg.data))
+            self.last_message = time.monotonic()
+
+    def check_idle(self) -> None:
+        if self.ingesting and self.last_message is not None and time.monotonic() - self.last_message > self.idle_timeout_s:
+            self.finish_ingestion()
+
+    def on_finish(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self.ingesting
+        response.message = self.finish_ingestion() if self.ingesting else "ingestion already finished"
+        return response
+
+    def finish_ingestion(self) -> str:
+        self.ingesting = False
+        parts = split_episodes(self.frames, self.stamps, self.marks)
+        episodes = [e for e, _, _ in parts]
+        self.out.mkdir(parents=True, exist_ok=True)
+        # The dataset as ingested (labels beside it for inspection; training never reads them).
+        arrays = {f"episode_{i:04d}": e for i, e in enumerate(episodes)}
+        labels = json.dumps([lab for _, lab, _ in parts])
+        atomic_write_bytes(self.out / "dataset.npz", lambda f: np.savez(f, labels=np.array(labels), **arrays))
+        msg = f"ingested {len(episodes)} episodes, {sum(map(len, episodes))} frames"
+        self.get_logger().info(msg)
+        if not episodes:
+            self.set_status("error", losses={"error": "no episode ingested"})
+            self.done.set()
+            return msg
+        self.start_worker(lambda: self.pretrain_episodes(episodes))
+        return msg
+
+    def pretrain_episodes(self, episodes: list[np.ndarray]) -> None:
+        env = make_env(self.cfg.env)
+        cfg = self.cfg.updated({"joint_names": list(self.selector.joint_names)})
+        agent = pretrain(cfg, episodes, env.action_spec.dim, log=self.log_metrics)
+        save_checkpoint(self.out, agent, {"env": cfg.env, "phase": "pretrain", "env_steps": 0, "prior": [], "source": "live topics"})
+        self.set_status("done", 2 * cfg.pretrain_steps)
+
+    # ----- mode "online" -----
+    def setup_online(self) -> None:
+        self.agent, self.meta = load_checkpoint(self.checkpoint)
+        self.cfg = self.agent.cfg
+        self.prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
+        env = make_env(self.cfg.env)
+        self.T = env.episode_length
+        self.action_dim = env.action_spec.dim
+        self.replay = EpisodeReplay(self.cfg.replay_size, self.T, self.agent.obs_dim, self.action_dim)
+        self.rng = np.random.default_rng(self.cfg.seed + 2)
+        self.selector = JointSelector(self.cfg.joint_names)
+        self.env_steps = int(self.meta.get("env_steps", 0))
+        self.target_steps = self.env_steps + self.cfg.train_steps
+        self.episodes_done = 0
+        self.obs_buf: list[np.ndarray] = []
+        self.act_buf: list[np.ndarray] = []
+        self.rewards: list[float] = []
+        self.skill_pub = self.create_publisher(Int32, "skill", reliable_qos())
+        self.create_subscription(JointState, "joint_states", self.on_online_state, reliable_qos(depth=100))
+        self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
+        self.create_subscription(Float32, "intrinsic_reward", lambda m: self.rewards.append(m.data), reliable_qos(depth=100))
+        self.create_subscription(String, "episode", self.on_online_marker, reliable_qos())
+        self.reset_client = self.create_client(Trigger, "reset")
+        self.reload_clients = [self.create_client(Trigger, n) for n in ("policy_node/reload", "skill_reward_node/reload")]
+        self.collecting = False
+        self.awaiting_reset = False
+        self.create_timer(0.5, self.maybe_start_episode)
+        self.set_status("online", self.env_steps)
+
+    def maybe_start_episode(self) -> None:
+        """Pick a skill, tell the policy, reset the sim; collecting starts at its episode marker."""
+        if self.collecting or self.awaiting_reset or self.done.is_set() or not self.reset_client.service_is_ready():
+            return
+        self.skill = self.agent.init_meta(self.rng)
+        self.skill_pub.publish(Int32(data=self.skill))
+        self.awaiting_reset = True
+        self.reset_client.call_async(Trigger.Request())
+
+    def on_online_marker(self, msg: String) -> None:
+        if self.awaiting_reset:
+            self.awaiting_reset = False
+            self.obs_buf, self.act_buf, self.rewards = [], [], []
+            self.collecting = True
+
+    def on_online_state(self, msg: JointState) -> None:
+        if not self.collecting:
+            return
+        try:
+            obs = self.selector(msg)
+        except ValueError as exc:
+            self.bad.bad_input("joint_states", exc)
+            return
+        self.obs_buf.append(obs)
+        if len(self.obs_buf) == self.T + 1:
+            self.finish_episode()
+
+    def on_online_command(self, msg: Float64MultiArray) -> None:
+        if not self.collecting or len(self.act_buf) >= self.T:
+            return
+        try:
+            self.act_buf.append(float64_multiarray_to_array(msg, self.action_dim, name="commands"))
+        except ValueError as exc:
+            self.bad.bad_input("commands", exc)
+
+    def finish_episode(self) -> None:
+        self.collecting = False
+        if len(self.act_buf) != self.T:
+            self.get_logger().warning(f"episode dropped: {len(self.act_buf)} commands for {self.T} steps")
+            self.maybe_start_episode()
+            return
+        self.replay.add_episode(np.stack(self.obs_buf), np.stack(self.act_buf), self.skill)
+        self.env_steps += self.T
+        self.episodes_done += 1
+        metrics = {"live_intrinsic_reward": float(np.mean(self.rewards)) if self.rewards else 0.0}
+        if self.replay.num_steps >= min(self.cfg.seed_frames, self.cfg.train_steps // 2):
+            for i in range(self.T // self.cfg.update_every):
+                metrics.update(self.agent.update(self.replay, self.rng))
+                if self.cfg.value_adaptation and (i + 1) % self.cfg.adapt_every == 0:
+                    metrics.update(self.agent.value_step(self.prior, self.rng, self.replay))
+        self.log_metrics("online", metrics, self.env_steps)
+        finished = self.env_steps >= self.target_steps
+        if finished or self.episodes_done % self.save_every_episodes == 0:
+            self.save_and_reload()
+        if finished:
+            self.set_status("done", self.env_steps, self.status["losses"])
+            self.done.set()
+        else:
+            self.maybe_start_episode()
+
+    def save_and_reload(self) -> None:
+        # online training continues the pretrained run unless another ``out`` is given
+        out = self.out if str(self.out) != TRAINER_NODE_DEFAULTS["out"] else Path(self.checkpoint)
+        self.meta.update(phase="train", env_steps=self.env_steps)
+        save_checkpoint(out, self.agent, self.meta)
+        for client in self.reload_clients:
+            if client.service_is_ready():
+                client.call_async(Trigger.Request())
+
+
+def main(args: list[str] | None = None) -> None:
+    spin_node(TrainerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,136 @@
+"""The three run-level jobs behind ``vgsd pretrain | train | eval`` (and the trainer node)."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from vgsd_ros.data.bag_reader import PriorData, read_prior
+from vgsd_ros.data.episodes_bag import write_state_episodes
+from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.envs import make_env
+from vgsd_ros.learning.checkpoint import atomic_write_text, load_checkpoint, save_checkpoint
+from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.pretrain import pretrain
+from vgsd_ros.learning.train import train_skills
+
+
+class RunLog:
+    """TensorBoard scalars under ``RUN/tb`` plus a JSON-lines copy in ``RUN/log.jsonl``."""
+
+    def __init__(self, run_dir: Path) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self._tb = SummaryWriter(str(run_dir / "tb"))
+        self._jsonl = open(run_dir / "log.jsonl", "a")
+
+    def __call__(self, phase: str, metrics: dict[str, float], step: int) -> None:
+        for k, v in metrics.items():
+            self._tb.add_scalar(f"{phase}/{k}", v, step)
+        self._jsonl.write(json.dumps({"phase": phase, "step": step, **metrics}) + "\n")
+
+    def close(self) -> None:
+        self._tb.close()
+        self._jsonl.close()
+
+
+def _bar(total: int, desc: str, quiet: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", disable=quiet, dynamic_ncols=True, mininterval=1.0)
+
+
+def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path]) -> PriorData:
+    return read_prior(priors, topic=cfg.observation_topic, joint_names=cfg.joint_names or None)
+
+
+def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False) -> Path:
+    """Phase 1 from bags into a new run directory."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    prior = load_prior_for(cfg, priors)
+    if prior.kind != "state":
+        raise ValueError(f"prior: {prior.kind} observations; this version learns from state (joint_states) priors")
+    env = make_env(cfg.env)
+    if cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names:
+        raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
+    cfg = cfg.updated({"joint_names": list(env.joint_names)})
+    log = RunLog(out)
+    t0 = time.perf_counter()
+    with _bar(2 * cfg.pretrain_steps, "pretrain", quiet) as bar:
+        agent = pretrain(cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update)
+    log.close()
+    meta = {
+        "env": cfg.env, "phase": "pretrain", "env_steps": 0,
+        "prior": [str(p) for p in priors],  # as given, so a run in the repo stays portable
+        "joint_names": list(env.joint_names), "pretrain_seconds": round(time.perf_counter() - t0, 1),
+        "prior_episodes": len(prior),
+    }
+    save_checkpoint(out, agent, meta)
+    return out
+
+
+def _prior_paths(meta: dict[str, Any], override: Sequence[str | Path] | None) -> list[Path]:
+    paths = [Path(p) for p in (override or meta.get("prior", []))]
+    if not paths:
+        raise ValueError("prior: the run names no prior bag; pass --prior")
+    return paths
+
+
+def train_run(run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None, quiet: bool = False) -> Path:
+    """Phase 2 in process; continues from the run's checkpoint and saves over it."""
+    run = Path(run)
+    agent, meta = load_checkpoint(run)
+    cfg = agent.cfg
+    steps = cfg.train_steps if steps is None else steps
+    data = load_prior_for(cfg, _prior_paths(meta, prior))
+    env = make_env(cfg.env)
+    log = RunLog(run)
+    t0 = time.perf_counter()
+    start = int(meta.get("env_steps", 0))
+    with _bar(steps, "train", quiet) as bar:
+        train_skills(agent, env, EpisodeIndex(data.episodes), steps, log=log, progress=bar.update, start_step=start)
+    log.close()
+    meta.update(phase="train", env_steps=start + steps, train_seconds=round(time.perf_counter() - t0, 1))
+    save_checkpoint(run, agent, meta)
+    return run
+
+
+def eval_run(
+    run: str | Path,
+    out: str | Path,
+    episodes_per_skill: int | None = None,
+    prior: Sequence[str | Path] | None = None,
+    quiet: bool = False,
+) -> dict:
+    """Rollouts per skill to ``OUT/rollouts`` (a bag), ``OUT/metrics.json``, ``OUT/trajectories.png``."""
+    from vgsd_ros.evaluation.metrics import evaluate_skills, mode_mean_paths
+    from vgsd_ros.evaluation.plots import plot_trajectories
+    from vgsd_ros.evaluation.rollouts import rollout_skills
+
+    agent, meta = load_checkpoint(run)
+    n = agent.cfg.eval_episodes_per_skill if episodes_per_skill is None else episodes_per_skill
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = load_prior_for(agent.cfg, _prior_paths(meta, prior))
+    env = make_env(agent.cfg.env)
+    paths, rewards = rollout_skills(agent, env, n)
+    metrics = evaluate_skills(paths, mode_mean_paths(data.episodes, data.labels), rewards)
+    metrics["run"] = str(run)
+    metrics["env_steps"] = meta.get("env_steps", 0)
+    bag = out / "rollouts"
+    if bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+    episodes = [p for z in sorted(paths) for p in paths[z]]
+    labels = [f"skill:{z}" for z in sorted(paths) for _ in paths[z]]
+    write_state_episodes(bag, episodes, labels, env.joint_names, env.control_period)
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
+    skill_modes = {s["skill"]: s["mode"] for s in metrics["skills"]}
+    plot_trajectories(out / "trajectories.png", data.episodes, paths, skill_modes,
+                      title=f"{Path(run).name}: coverage {metrics['coverage']:.2f}")
+    return metrics
