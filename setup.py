@@ -51,7 +51,6 @@ setup(
     maintainer_email="maintainers@vgsd-ros.dev",
     description="Video-guided skill discovery for ROS 2 robots",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "sim_node = vgsd_ros.nodes.sim_node:main",

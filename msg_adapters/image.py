@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,14 @@ from msg_adapters.types import MessageTypes, make_header
 
 #: channels of each supported 8-bit encoding
 CHANNELS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
+
+
+@lru_cache(maxsize=None)
+def _to_rgb_code(encoding: str) -> int:
+    import cv2
+
+    return {"bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB,
+            "bgra8": cv2.COLOR_BGRA2RGB, "mono8": cv2.COLOR_GRAY2RGB}[encoding]
 
 
 def _channels(encoding: str, field: str = "encoding") -> int:
@@ -30,8 +39,9 @@ def image_to_array(
 ) -> np.ndarray:
     """View an Image as an array: H×W×3 RGB when ``to_rgb`` (default), else its own layout.
 
-    Row padding (``step`` > width × channels) is stripped without a copy; channel reordering costs
-    one copy. ``expected_size`` is (height, width).
+    rgb8 (and any encoding with ``to_rgb=False``) comes back as a read-only view of the message's
+    buffer, row padding (``step`` > width × channels) stripped without a copy; other encodings
+    cost one copy. ``expected_size`` is (height, width).
     """
     encoding = str(msg.encoding)
     channels = _channels(encoding)
@@ -49,14 +59,10 @@ def image_to_array(
         raise ValueError(f"data: expected {step * height} bytes (step {step} x height {height}), got {data.size}")
     arr = data.reshape(height, step)[:, :row].reshape(height, width, channels)
     if not to_rgb or encoding == "rgb8":
-        return arr if channels > 1 or not to_rgb else np.repeat(arr, 3, axis=2)
-    if encoding == "bgr8":
-        return arr[:, :, ::-1]
-    if encoding == "rgba8":
-        return arr[:, :, :3]
-    if encoding == "bgra8":
-        return arr[:, :, 2::-1]
-    return np.repeat(arr, 3, axis=2)  # mono8
+        return arr
+    import cv2  # its SIMD channel shuffles are several times faster than numpy's strided copies
+
+    return cv2.cvtColor(arr, _to_rgb_code(encoding))
 
 
 def array_to_image(

@@ -72,7 +72,15 @@ def test_agent_updates_and_rewards():
         r.add_episode(rng.normal(size=(11, 2)).astype(np.float32), rng.uniform(-1, 1, (10, 2)), z)
     m = agent.update(r, rng)
     assert np.isfinite(m["critic_loss"]) and np.isfinite(m["intr_reward"])
+    agent.cfg.adaptation_negatives = "both"
     assert "adaptation_loss" in agent.value_step(index, rng, r)
+    # agent futures as extra negatives can only raise the prior InfoNCE loss on the same batch
+    torch.manual_seed(1)
+    with torch.no_grad():
+        plain = agent.value_loss(index, np.random.default_rng(5)).item()
+        futures = agent.normalizer(torch.as_tensor(r.sample_pairs(32, 4, rng)["x_future"]))
+        with_agent = agent.value_loss(index, np.random.default_rng(5), futures).item()
+    assert with_agent > plain
     a = agent.act(np.zeros(2), 1)
     assert a.shape == (2,) and np.all(np.abs(a) <= 1)
     # the matching term's sign: with the value term off, the skill q_enc reads scores highest

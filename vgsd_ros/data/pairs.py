@@ -14,6 +14,8 @@ class PairBatch:
     x_future: np.ndarray
     episode: np.ndarray  # episode index of each pair, to keep same-trajectory futures out of negatives
     offset: np.ndarray
+    x_past: np.ndarray  # a state before x_t in the same episode (x_0 at t = 0)
+    has_past: np.ndarray  # False where t = 0
 
 
 class EpisodeIndex:
@@ -35,7 +37,8 @@ class EpisodeIndex:
 
 
 def sample_future_pairs(index: EpisodeIndex, batch: int, horizon: int, rng: np.random.Generator) -> PairBatch:
-    """Pairs (x_t, x_{t+Δ}) with Δ uniform in 1..horizon, clipped to the episode's last frame.
+    """Pairs (x_t, x_{t+Δ}) with Δ uniform in 1..horizon, clipped to the episode's last frame,
+    and a past state x_{t−Δ'} (Δ' uniform in 1..horizon, clipped to the first frame).
 
     Episodes are drawn uniformly, so in-batch negatives come mostly from other trajectories.
     """
@@ -44,5 +47,7 @@ def sample_future_pairs(index: EpisodeIndex, batch: int, horizon: int, rng: np.r
     t = (rng.random(batch) * (length - 1)).astype(np.int64)
     offset = rng.integers(1, horizon + 1, size=batch)
     tf = np.minimum(t + offset, length - 1)
+    tp = np.maximum(t - rng.integers(1, horizon + 1, size=batch), 0)
     start = index.starts[ep]
-    return PairBatch(index.frames[start + t], index.frames[start + tf], ep, tf - t)
+    f = index.frames
+    return PairBatch(f[start + t], f[start + tf], ep, tf - t, f[start + tp], t > 0)

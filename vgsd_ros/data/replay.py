@@ -51,9 +51,14 @@ class EpisodeReplay:
             "episode": ep,
         }
 
-    def sample_pairs(self, batch: int, horizon: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """Agent (x_t, x_{t+Δ}) pairs with their skills, for the value model's adaptation."""
-        ep = rng.integers(self.size, size=batch)
+    def recent_episodes(self, count: int) -> np.ndarray:
+        """Indices of the ``count`` newest episodes (all of them when ``count`` ≤ 0)."""
+        n = self.size if count <= 0 else min(count, self.size)
+        return (self._next - 1 - np.arange(n)) % self.capacity
+
+    def sample_pairs(self, batch: int, horizon: int, rng: np.random.Generator, recent: int = 0) -> dict[str, np.ndarray]:
+        """Agent (x_t, x_{t+Δ}) pairs with their skills, from the ``recent`` newest episodes."""
+        ep = rng.choice(self.recent_episodes(recent), size=batch)
         t = rng.integers(0, self.T, size=batch)
         tf = np.minimum(t + rng.integers(1, horizon + 1, size=batch), self.T)
         return {"x": self.obs[ep, t], "x_future": self.obs[ep, tf], "skill": self.skill[ep], "episode": ep}

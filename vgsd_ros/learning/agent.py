@@ -43,11 +43,13 @@ class VGSDAgent(nn.Module):
         self.cfg = cfg
         self.obs_dim, self.action_dim, self.num_skills = obs_dim, action_dim, cfg.num_skills
         self.normalizer = ObsNormalizer(obs_dim)
+        self.register_buffer("noise_low", -3 * torch.ones(obs_dim))
+        self.register_buffer("noise_high", 3 * torch.ones(obs_dim))
         self.skills = SkillModel(obs_dim, cfg.num_skills, cfg.hidden)
         self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
-            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip,
+            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2,
         )
         self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
@@ -87,16 +89,26 @@ class VGSDAgent(nn.Module):
 
     # ----- phase 1 -----
     def fit_normalizer(self, index: EpisodeIndex) -> None:
-        self.normalizer.fit(index.frames.reshape(len(index.frames), -1))
+        frames = index.frames.reshape(len(index.frames), -1)
+        self.normalizer.fit(frames)
+        z = (frames - frames.mean(0)) / np.maximum(frames.std(0), 1e-3)
+        margin = self.cfg.noise_margin * (z.max(0) - z.min(0))
+        self.noise_low.copy_(torch.as_tensor(z.min(0) - margin, dtype=torch.float32))
+        self.noise_high.copy_(torch.as_tensor(z.max(0) + margin, dtype=torch.float32))
+
+    def noise_states(self, n: int) -> torch.Tensor:
+        """Uniform states over the prior's box (normalised) widened by ``noise_margin``."""
+        return self.noise_low + (self.noise_high - self.noise_low) * torch.rand(n, self.obs_dim)
 
     def _prior_batch(self, index: EpisodeIndex, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
         b = sample_future_pairs(index, self.cfg.pretrain_batch, self.cfg.horizon, rng)
         x = self.normalizer(torch.as_tensor(b.x))
         xf = self.normalizer(torch.as_tensor(b.x_future))
-        return x, xf, torch.as_tensor(b.episode)
+        xp = self.normalizer(torch.as_tensor(b.x_past))
+        return x, xf, torch.as_tensor(b.episode), xp, torch.as_tensor(b.has_past)
 
     def skill_step(self, index: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        x, xf, ep = self._prior_batch(index, rng)
+        x, xf, ep, _, _ = self._prior_batch(index, rng)
         loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), _same(ep))
         self.skill_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -109,25 +121,28 @@ class VGSDAgent(nn.Module):
         ``agent_futures`` (normalised states the agent reached) join as negatives of every prior
         anchor: the ``prior_anchors`` reading of the agent-data adaptation.
         """
-        x, xf, ep = self._prior_batch(index, rng)
+        x, xf, ep, xp, has_past = self._prior_batch(index, rng)
         skill = self.skills.skill_of(xf)
-        extra = self.value.psi(agent_futures) if agent_futures is not None else None
+        negatives = [agent_futures] if agent_futures is not None else []
+        if self.cfg.noise_negatives > 0:
+            negatives.append(self.noise_states(self.cfg.noise_negatives))
+        extra = self.value.psi(torch.cat(negatives)) if negatives else None
+        past = self.value.psi(xp) if self.cfg.past_negatives else None
         return value_infonce_loss(self.value.phi(x, skill), self.value.psi(xf), _same(ep), self.cfg.value_temperature,
-                                  extra, self.cfg.adaptation_weight)
+                                  extra, self.cfg.adaptation_weight, past, has_past)
 
     def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
-        adapting = replay is not None and replay.size > 1
-        if adapting and self.cfg.adaptation_negatives == "prior_anchors":
-            b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng)
-            loss = self.value_loss(index, rng, self.normalizer(torch.as_tensor(b["x_future"])))
-            out = {"value_loss": loss.item()}
-        else:
-            loss = self.value_loss(index, rng)
-            out = {"value_loss": loss.item()}
-            if adapting:
-                adapt = self.adaptation_loss(replay, rng)
-                out["adaptation_loss"] = adapt.item()
-                loss = loss + self.cfg.adaptation_weight * adapt
+        mode = self.cfg.adaptation_negatives if replay is not None and replay.size > 1 else "none"
+        agent_futures = None
+        if mode in ("prior_anchors", "both"):
+            b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
+            agent_futures = self.normalizer(torch.as_tensor(b["x_future"]))
+        loss = self.value_loss(index, rng, agent_futures)
+        out = {"value_loss": loss.item()}
+        if mode in ("reached", "unreached", "both"):
+            adapt = self.adaptation_loss(replay, rng)
+            out["adaptation_loss"] = adapt.item()
+            loss = loss + self.cfg.adaptation_weight * adapt
         self.value_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.value_opt.step()
@@ -144,11 +159,11 @@ class VGSDAgent(nn.Module):
           extrapolated there falls. This is what keeps skills from overshooting the prior.
         - ``unreached``: from agent states, only futures reached in episodes of other skills.
         """
-        b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng)
+        b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
         x = self.normalizer(torch.as_tensor(b["x"]))
         xf = self.normalizer(torch.as_tensor(b["x_future"]))
         skill = torch.as_tensor(b["skill"])
-        if self.cfg.adaptation_negatives == "reached":
+        if self.cfg.adaptation_negatives in ("reached", "both"):
             is_negative = torch.ones(len(skill), len(skill), dtype=torch.bool)
         else:
             is_negative = skill[:, None] != skill[None, :]

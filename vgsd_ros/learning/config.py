@@ -31,6 +31,9 @@ class VGSDConfig:
     skill_lr: float = 3e-4
     value_lr: float = 3e-4
     value_temperature: float = 0.1
+    noise_negatives: int = 256  # uniform states around the prior's box, negatives of every anchor
+    noise_margin: float = 0.25  # how far (a fraction of the prior's range) that box reaches out
+    past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
     train_steps: int = 30000
     actor_lr: float = 3e-4
@@ -42,6 +45,7 @@ class VGSDConfig:
     update_every: int = 2
     stddev: float = 0.2
     stddev_clip: float = 0.3
+    action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     seed_frames: int = 4000
     replay_size: int = 1_000_000
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
@@ -54,6 +58,7 @@ class VGSDConfig:
     adaptation_negatives: str = "prior_anchors"  # | reached | unreached: see README, method
     adaptation_weight: float = 1.0
     adapt_every: int = 2
+    adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps
     # --- evaluation ---
     eval_episodes_per_skill: int = 3
 

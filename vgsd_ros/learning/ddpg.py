@@ -16,8 +16,11 @@ class Actor(nn.Module):
         self.num_skills = num_skills
         self.net = mlp(obs_dim + num_skills, hidden, action_dim)
 
+    def pre_tanh(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
+
     def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1)))
+        return torch.tanh(self.pre_tanh(obs, skill))
 
 
 class Critic(nn.Module):
@@ -49,6 +52,7 @@ class DDPG(nn.Module):
         critic_tau: float,
         stddev: float,
         stddev_clip: float,
+        action_l2: float = 0.0,
     ) -> None:
         super().__init__()
         self.actor = Actor(obs_dim, num_skills, action_dim, hidden)
@@ -58,6 +62,7 @@ class DDPG(nn.Module):
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)
         self.gamma, self.nstep, self.tau = gamma, nstep, critic_tau
         self.stddev, self.stddev_clip = stddev, stddev_clip
+        self.action_l2 = action_l2
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, skill: torch.Tensor, explore: bool) -> torch.Tensor:
@@ -83,8 +88,13 @@ class DDPG(nn.Module):
         critic_loss.backward()
         self.critic_opt.step()
 
-        pq1, pq2 = self.critic(obs, skill, self.actor(obs, skill))
-        actor_loss = -torch.min(pq1, pq2).mean()
+        pre = self.actor.pre_tanh(obs, skill)
+        pq1, pq2 = self.critic(obs, skill, torch.tanh(pre))
+        # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
+        # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
+        # range it costs nothing, so it does not bias the policy towards standing still.
+        tail = (pre.abs() - 2.0).clamp_min(0.0).pow(2).mean()
+        actor_loss = -torch.min(pq1, pq2).mean() + self.action_l2 * tail
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -31,12 +31,16 @@ def value_infonce_loss(
     temperature: float,
     extra_negatives: torch.Tensor | None = None,
     extra_weight: float = 1.0,
+    past: torch.Tensor | None = None,
+    has_past: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Cosine InfoNCE: the true future is the positive, futures of other trajectories negatives.
 
     ``phi`` and ``psi`` are unit vectors (B × d). ``extra_negatives`` (M × d) are further futures
     that count only as negatives for every anchor, each weighted by ``extra_weight`` in the
-    denominator: the agent-data adaptation passes the futures the agent reached.
+    denominator: the agent-data adaptation passes the futures the agent reached. ``past`` (B × d)
+    gives each anchor one hard negative from its own trajectory, a state before x_t (where
+    ``has_past``): the positive must lie *ahead*, so the value says which way the prior moves.
     """
     logits = phi @ psi.T / temperature
     negatives_mask = same_episode & ~torch.eye(len(phi), dtype=torch.bool, device=phi.device)
@@ -44,6 +48,9 @@ def value_infonce_loss(
     if extra_negatives is not None and len(extra_negatives):
         extra = phi @ extra_negatives.T / temperature + math.log(extra_weight)
         logits = torch.cat([logits, extra], dim=1)
+    if past is not None:
+        own_past = ((phi * past).sum(-1, keepdim=True) / temperature).masked_fill(~has_past[:, None], float("-inf"))
+        logits = torch.cat([logits, own_past], dim=1)
     target = torch.arange(len(phi), device=phi.device)
     return F.cross_entropy(logits, target)
 

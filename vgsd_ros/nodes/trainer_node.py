@@ -182,6 +182,9 @@ class TrainerNode(Node):
     # ----- mode "online" -----
     def setup_online(self) -> None:
         self.agent, self.meta = load_checkpoint(self.checkpoint)
+        # hyperparameters given to this node (params file, -p) override the checkpoint's
+        given = {k: self.get_parameter(k).value for k in VGSDConfig.field_names() if k in self._parameter_overrides}
+        self.agent.cfg = self.agent.cfg.updated(given)
         self.cfg = self.agent.cfg
         self.prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
         env = make_env(self.cfg.env)
@@ -214,13 +217,16 @@ class TrainerNode(Node):
             return
         self.skill = self.agent.init_meta(self.rng)
         self.skill_pub.publish(Int32(data=self.skill))
+        # Commands are kept from the reset call on: the answer to the first state can overtake
+        # the episode marker, and a late answer to the last episode's final state can come first.
+        self.act_buf = []
         self.awaiting_reset = True
         self.reset_client.call_async(Trigger.Request())
 
     def on_online_marker(self, msg: String) -> None:
         if self.awaiting_reset:
             self.awaiting_reset = False
-            self.obs_buf, self.act_buf, self.rewards = [], [], []
+            self.obs_buf, self.rewards = [], []
             self.collecting = True
 
     def on_online_state(self, msg: JointState) -> None:
@@ -236,7 +242,7 @@ class TrainerNode(Node):
             self.finish_episode()
 
     def on_online_command(self, msg: Float64MultiArray) -> None:
-        if not self.collecting or len(self.act_buf) >= self.T:
+        if not (self.collecting or self.awaiting_reset):
             return
         try:
             self.act_buf.append(float64_multiarray_to_array(msg, self.action_dim, name="commands"))
@@ -245,6 +251,8 @@ class TrainerNode(Node):
 
     def finish_episode(self) -> None:
         self.collecting = False
+        # a stale command from before the reset comes first, so the episode's are the last T
+        self.act_buf = self.act_buf[-self.T:]
         if len(self.act_buf) != self.T:
             self.get_logger().warning(f"episode dropped: {len(self.act_buf)} commands for {self.T} steps")
             self.maybe_start_episode()

@@ -1,0 +1,158 @@
+"""Real nodes in separate processes, talking over DDS (localhost discovery, own domain)."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float32, Float64MultiArray, Int32, String
+from std_srvs.srv import Trigger
+
+from graph_utils import NodeProcess, GraphHarness
+from msg_adapters import stamp_to_ns
+from vgsd_ros.data.bag_reader import read_prior
+from vgsd_ros.data.prior import write_pointmass_prior
+from vgsd_ros.envs import make_env
+from vgsd_ros.evaluation.rollouts import rollout_skills
+from vgsd_ros.learning.checkpoint import load_checkpoint
+from vgsd_ros.nodes.common import reliable_qos
+
+T = 50
+
+
+@pytest.fixture
+def graph():
+    g = GraphHarness()
+    yield g
+    g.close()
+
+
+class StateLog:
+    def __init__(self, graph: GraphHarness) -> None:
+        self.states: list[tuple[int, np.ndarray]] = []
+        graph.node.create_subscription(JointState, "joint_states", self.on_state, reliable_qos(100))
+
+    def on_state(self, msg: JointState) -> None:
+        self.states.append((stamp_to_ns(msg.header.stamp), np.array(msg.position)))
+
+    def since(self, stamp_ns: int) -> list[np.ndarray]:
+        return [x for t, x in list(self.states) if t >= stamp_ns]
+
+
+def run_episode(graph: GraphHarness, log: StateLog, reset, skill_pub, skill: int) -> np.ndarray:
+    skill_pub.publish(Int32(data=skill))
+    time.sleep(0.3)  # the skill reaches the policy before the reset's first state
+    start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+    graph.wait_for(lambda: len(log.since(start)) >= T + 1, 30, f"an episode of skill {skill}")
+    return np.stack(log.since(start)[: T + 1])
+
+
+def test_switching_skill_changes_where_the_point_goes(graph, tmp_path, shipped_checkpoint):
+    agent, _ = load_checkpoint(shipped_checkpoint)
+    expected, _ = rollout_skills(agent, make_env("pointmass"), 1)
+    ends = {z: p[0][-1] for z, p in expected.items()}
+    a, b = max(((i, j) for i in ends for j in ends), key=lambda ij: np.linalg.norm(ends[ij[0]] - ends[ij[1]]))
+    assert np.linalg.norm(ends[a] - ends[b]) > 0.5
+
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    policy = NodeProcess("policy_node", {"checkpoint": shipped_checkpoint}, tmp_path)
+    try:
+        log = StateLog(graph)
+        skill_pub = graph.node.create_publisher(Int32, "skill", reliable_qos())
+        reset = graph.node.create_client(Trigger, "reset")
+        graph.wait_for(lambda: skill_pub.get_subscription_count() >= 1, 30, "policy_node on skill")
+        path_a = run_episode(graph, log, reset, skill_pub, a)
+        path_b = run_episode(graph, log, reset, skill_pub, b)
+        # the graph does what the policy does in process (start noise is at most 1 cm)
+        assert np.linalg.norm(path_a[-1] - ends[a]) < 0.1
+        assert np.linalg.norm(path_b[-1] - ends[b]) < 0.1
+        assert np.linalg.norm(path_a[-1] - path_b[-1]) > 0.5
+    finally:
+        assert sim.stop() == 0
+        assert policy.stop() == 0
+
+
+def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    policy = NodeProcess("policy_node", {"checkpoint": shipped_checkpoint}, tmp_path)
+    reward = NodeProcess("skill_reward_node", {"checkpoint": shipped_checkpoint}, tmp_path)
+    try:
+        node = graph.node
+        commands = node.create_publisher(Float64MultiArray, "commands", reliable_qos())
+        skill = node.create_publisher(Int32, "skill", reliable_qos())
+        states = node.create_publisher(JointState, "joint_states", reliable_qos())
+        rewards = []
+        node.create_subscription(Float32, "intrinsic_reward", lambda m: rewards.append(m.data), reliable_qos(100))
+        graph.wait_for(lambda: commands.get_subscription_count() >= 1 and skill.get_subscription_count() >= 2
+                       and states.get_subscription_count() >= 2, 30, "the nodes to subscribe")
+        commands.publish(Float64MultiArray(data=[0.1, 0.2, 0.3]))  # wrong length
+        commands.publish(Float64MultiArray(data=[float("nan"), 0.0]))  # NaN
+        skill.publish(Int32(data=99))  # out of range
+        states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
+        states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
+        graph.wait_for(lambda: "dropped a message on commands" in sim.log() and "dropped a message on skill" in policy.log()
+                       and "dropped a message on joint_states" in reward.log(), 20, "the bad inputs to be logged")
+        assert "expected 2 values, got 3" in sim.log()
+        assert "expected an integer in [0, 7], got 99" in policy.log()
+        # still working: a valid episode runs through the whole graph
+        log = StateLog(graph)
+        reset = node.create_client(Trigger, "reset")
+        start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+        graph.wait_for(lambda: len(log.since(start)) >= 10, 30, "states after the bad inputs")
+        graph.wait_for(lambda: len(rewards) >= 5, 10, "intrinsic rewards")
+        assert all(np.isfinite(rewards))
+        assert sim.alive() and policy.alive() and reward.alive()
+    finally:
+        for p in (sim, policy, reward):
+            assert p.stop() == 0
+
+
+def test_bag_player_into_live_trainer_equals_reading_the_bag(graph, tmp_path):
+    bag = write_pointmass_prior("bifurcate", 12, tmp_path / "prior")
+    out = tmp_path / "live_run"
+    status = []
+    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
+    trainer = NodeProcess("trainer_node", {"mode": "live", "out": out, "pretrain_steps": 5, "idle_timeout_s": 2.0}, tmp_path)
+    player = None
+    try:
+        graph.wait_for(lambda: status, 30, "trainer status")
+        player = NodeProcess("bag_player", {"bag": bag, "rate": 20.0, "wait_for_subscribers": 1}, tmp_path)
+        graph.wait_for(lambda: status and status[-1]["phase"] == "done", 90, "the trainer to pretrain")
+        assert player.proc.wait(timeout=30) == 0
+        assert (out / "model.pt").is_file()
+        live = np.load(out / "dataset.npz")
+        from_file = read_prior(bag)
+        episodes = sorted(k for k in live.files if k.startswith("episode_"))
+        assert len(episodes) == len(from_file.episodes) == 12
+        for k, want in zip(episodes, from_file.episodes):
+            np.testing.assert_array_equal(live[k], want)
+        assert json.loads(str(live["labels"])) == from_file.labels
+    finally:
+        assert trainer.stop() == 0
+        if player is not None and player.alive():
+            player.stop()
+
+
+def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(shipped_checkpoint, run)
+    status = []
+    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    policy = NodeProcess("policy_node", {"checkpoint": run, "explore": "true"}, tmp_path)
+    reward = NodeProcess("skill_reward_node", {"checkpoint": run}, tmp_path)
+    trainer = NodeProcess("trainer_node", {"mode": "online", "checkpoint": run, "train_steps": 200,
+                                           "seed_frames": 100, "save_every_episodes": 2}, tmp_path)
+    try:
+        graph.wait_for(lambda: status and status[-1]["phase"] == "done", 120, "online training to finish")
+        _, meta = load_checkpoint(run)
+        _, before = load_checkpoint(shipped_checkpoint)
+        assert meta["env_steps"] == before["env_steps"] + 200
+        assert "critic_loss" in status[-1]["losses"]
+        assert "loaded" in policy.log().split("loaded", 1)[1]  # reloaded at least once after the start
+    finally:
+        for p in (trainer, sim, policy, reward):
+            assert p.stop() == 0

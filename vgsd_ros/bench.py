@@ -1,0 +1,99 @@
+"""``vgsd bench``: the performance report (message adapters, simulator, learning updates)."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+def timeit(fn: Callable[[], object], min_time: float = 0.3, repeat: int = 5) -> float:
+    """Best-of-``repeat`` mean seconds per call, each batch running at least ``min_time``."""
+    fn()
+    n = 1
+    while True:
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        if time.perf_counter() - t > min_time / repeat:
+            break
+        n *= 2
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t) / n)
+    return best
+
+
+def bench_adapters() -> dict[str, float]:
+    from msg_adapters import array_to_image, image_to_array, rclpy_types, rosbags_types
+
+    out = {}
+    for label, types in (("rclpy", rclpy_types()), ("rosbags", rosbags_types())):
+        for h, w in ((224, 224), (480, 640)):
+            img = np.random.default_rng(0).integers(0, 255, (h, w, 3), dtype=np.uint8)
+            msg = array_to_image(img, types)
+            bgr = array_to_image(img[:, :, ::-1].copy(), types, encoding="bgr8")
+            out[f"{label} array_to_image {w}x{h} ms"] = timeit(lambda: array_to_image(img, types)) * 1e3
+            out[f"{label} image_to_array {w}x{h} ms"] = timeit(lambda: image_to_array(msg)) * 1e3
+            out[f"{label} image_to_array bgr8->rgb contiguous {w}x{h} ms"] = timeit(
+                lambda: np.ascontiguousarray(image_to_array(bgr))) * 1e3
+            out[f"{label} memcpy {w}x{h} ms (floor)"] = timeit(lambda: img.copy()) * 1e3
+    return out
+
+
+def bench_pointmass() -> dict[str, float]:
+    from vgsd_ros.envs import make_env
+
+    env = make_env("pointmass")
+    env.reset(seed=0)
+    a = np.array([0.5, -0.5])
+    return {
+        "pointmass step us": timeit(lambda: env.step(a)) * 1e6,
+        "pointmass render 64x64 ms": timeit(lambda: env.render(64, 64)) * 1e3,
+    }
+
+
+def bench_learning() -> dict[str, float]:
+    import torch
+
+    from vgsd_ros.data.pairs import EpisodeIndex
+    from vgsd_ros.data.prior import pointmass_prior_episodes
+    from vgsd_ros.data.replay import EpisodeReplay
+    from vgsd_ros.learning.agent import VGSDAgent
+    from vgsd_ros.learning.config import VGSDConfig
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    cfg = VGSDConfig()
+    episodes, _ = pointmass_prior_episodes("cardinal", 16)
+    index = EpisodeIndex(episodes)
+    agent = VGSDAgent(cfg, 2, 2)
+    agent.fit_normalizer(index)
+    replay = EpisodeReplay(10000, 50, 2, 2)
+    for e in episodes:
+        replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
+    return {
+        "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
+        "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,
+        "ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
+        "act ms": timeit(lambda: agent.act(np.zeros(2), 0)) * 1e3,
+        "torch threads": float(torch.get_num_threads()),
+    }
+
+
+def run_bench(args) -> int:
+    report = {}
+    for name, fn in (("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning)):
+        report[name] = {k: round(v, 4) for k, v in fn().items()}
+        print(f"## {name}")
+        for k, v in report[name].items():
+            print(f"  {k:55s} {v:10.4f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(report, f, indent=2)
+    return 0
