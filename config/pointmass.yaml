@@ -20,10 +20,8 @@ skill_reward_node:
 
 trainer_node:
   ros__parameters:
+    # what the prior is; every hyperparameter (num_skills, horizon, train_steps, ...) can be set
+    # here too, and is otherwise the default in vgsd_ros/learning/config.py
     env: pointmass
     observation_topic: joint_states
     joint_names: [root_x, root_y]
-    num_skills: 8
-    horizon: 20
-    pretrain_steps: 3000
-    train_steps: 30000

@@ -156,3 +156,39 @@ def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint
     finally:
         for p in (trainer, sim, policy, reward):
             assert p.stop() == 0
+
+
+def test_sim_publishes_images_and_matching_camera_info(graph, tmp_path):
+    from sensor_msgs.msg import CameraInfo, Image
+
+    from msg_adapters import camera_info_to_intrinsics, image_to_array, intrinsics_from_fovy
+    from vgsd_ros.nodes.common import sensor_qos
+
+    sim = NodeProcess("sim_node", {"rate_hz": 20.0, "image_width": 48, "image_height": 32}, tmp_path)
+    images, infos = [], []
+    graph.node.create_subscription(Image, "camera/image_raw", images.append, sensor_qos())
+    graph.node.create_subscription(CameraInfo, "camera/camera_info", infos.append, sensor_qos())
+    try:
+        graph.wait_for(lambda: len(images) >= 3 and len(infos) >= 3, 30, "camera messages")
+        img = image_to_array(images[-1], expected_size=(32, 48))
+        assert img.shape == (32, 48, 3) and images[-1].encoding == "rgb8"
+        info = infos[-1]
+        assert (info.width, info.height) == (48, 32)
+        np.testing.assert_allclose(camera_info_to_intrinsics(info), intrinsics_from_fovy(48, 32, 45.0))
+        assert stamp_to_ns(info.header.stamp) in {stamp_to_ns(m.header.stamp) for m in images}
+    finally:
+        assert sim.stop() == 0
+
+
+def test_trainer_pretrains_from_bag_files(graph, tmp_path):
+    bag = write_pointmass_prior("diagonal", 8, tmp_path / "prior")
+    status = []
+    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
+    trainer = NodeProcess("trainer_node", {"mode": "bags", "prior_bags": f"['{bag}']", "out": tmp_path / "run",
+                                           "pretrain_steps": 5, "num_skills": 4}, tmp_path)
+    try:
+        graph.wait_for(lambda: status and status[-1]["phase"] == "done", 60, "pretraining from the bag")
+        agent, meta = load_checkpoint(tmp_path / "run")
+        assert agent.num_skills == 4 and meta["prior"] == [str(bag)]
+    finally:
+        assert trainer.stop() == 0

@@ -9,12 +9,16 @@ trainer_node:
     num_skills: 8
     hidden: 256
     repr_dim: 64
-    horizon: 20
+    horizon: 50
     pretrain_steps: 3000
     pretrain_batch: 256
     skill_lr: 0.0003
     value_lr: 0.0003
     value_temperature: 0.1
+    noise_negatives: 256
+    noise_margin: 0.25
+    noise_anchor_weight: 0.1
+    past_negatives: true
     train_steps: 30000
     actor_lr: 0.0003
     critic_lr: 0.0003
@@ -23,15 +27,18 @@ trainer_node:
     nstep: 3
     critic_tau: 0.01
     update_every: 2
-    stddev: 0.2
+    stddev: 0.4
     stddev_clip: 0.3
+    action_l2: 1.0
     seed_frames: 4000
     replay_size: 1000000
-    value_weight: 1.0
+    value_weight: 3.0
     match_weight: 1.0
     match_sign: -1.0
     reward_horizon: 10
     value_adaptation: true
-    adaptation_weight: 0.1
-    adapt_every: 10
+    adaptation_negatives: both
+    adaptation_weight: 1.0
+    adapt_every: 2
+    adapt_recent_episodes: 20
     eval_episodes_per_skill: 3

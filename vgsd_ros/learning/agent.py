@@ -128,8 +128,17 @@ class VGSDAgent(nn.Module):
             negatives.append(self.noise_states(self.cfg.noise_negatives))
         extra = self.value.psi(torch.cat(negatives)) if negatives else None
         past = self.value.psi(xp) if self.cfg.past_negatives else None
-        return value_infonce_loss(self.value.phi(x, skill), self.value.psi(xf), _same(ep), self.cfg.value_temperature,
+        psi_future = self.value.psi(xf)
+        loss = value_infonce_loss(self.value.phi(x, skill), psi_future, _same(ep), self.cfg.value_temperature,
                                   extra, self.cfg.adaptation_weight, past, has_past)
+        if self.cfg.noise_anchor_weight > 0:
+            # From states the prior never visits, no future is likely: lower phi there for all.
+            noise = self.noise_states(len(x))
+            z = torch.as_tensor(rng.integers(self.num_skills, size=len(x)))
+            every = torch.ones(len(x), len(x), dtype=torch.bool)
+            loss = loss + self.cfg.noise_anchor_weight * negatives_only_loss(
+                self.value.phi(noise, z), psi_future, every, self.cfg.value_temperature)
+        return loss
 
     def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
         mode = self.cfg.adaptation_negatives if replay is not None and replay.size > 1 else "none"

@@ -25,14 +25,15 @@ class VGSDConfig:
     num_skills: int = 8
     hidden: int = 256
     repr_dim: int = 64
-    horizon: int = 20  # future offsets are drawn uniformly from 1..horizon steps
+    horizon: int = 50  # future offsets are drawn uniformly from 1..horizon steps (a whole episode)
     pretrain_steps: int = 3000
     pretrain_batch: int = 256
     skill_lr: float = 3e-4
     value_lr: float = 3e-4
     value_temperature: float = 0.1
     noise_negatives: int = 256  # uniform states around the prior's box, negatives of every anchor
-    noise_margin: float = 0.25  # how far (a fraction of the prior's range) that box reaches out
+    noise_margin: float = 0.25
+    noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)  # how far (a fraction of the prior's range) that box reaches out
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
     train_steps: int = 30000
@@ -43,19 +44,19 @@ class VGSDConfig:
     nstep: int = 3
     critic_tau: float = 0.01
     update_every: int = 2
-    stddev: float = 0.2
+    stddev: float = 0.4  # URLB 0.2; PointMass snaps actions to levels 0.5 apart
     stddev_clip: float = 0.3
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     seed_frames: int = 4000
     replay_size: int = 1_000_000
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
-    value_weight: float = 1.0
+    value_weight: float = 3.0
     match_weight: float = 1.0
     match_sign: float = -1.0  # Algorithm 1 prints +; a matching reward must penalise distance
     reward_horizon: int = 10  # x_{t+k} for the value term, in agent steps
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
     value_adaptation: bool = True
-    adaptation_negatives: str = "prior_anchors"  # | reached | unreached: see README, method
+    adaptation_negatives: str = "both"  # prior_anchors | reached | unreached | both: README, method
     adaptation_weight: float = 1.0
     adapt_every: int = 2
     adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps

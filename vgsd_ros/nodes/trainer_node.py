@@ -120,8 +120,10 @@ class TrainerNode(Node):
         self.last_message = None
         self.ingesting = True
         self.selector = JointSelector(self.cfg.joint_names) if self.cfg.joint_names else None
-        self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
+        # The marker subscription is created first: rclpy's executor serves ready subscriptions
+        # in creation order, so a marker and the frame just after it are taken in that order.
         self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
+        self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
         self.create_service(Trigger, "~/finish", self.on_finish)
         self.create_timer(0.2, self.check_idle)
         self.set_status("ingesting")

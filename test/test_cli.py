@@ -1,0 +1,38 @@
+"""The vgsd command end to end on a tiny budget: prior bag → pretrain → train → eval."""
+
+import json
+
+import numpy as np
+
+from vgsd_ros.cli import main
+from vgsd_ros.data.bag_reader import read_prior
+from vgsd_ros.learning.checkpoint import load_checkpoint
+
+
+def test_prior_pretrain_train_eval(tmp_path, capsys):
+    bag = tmp_path / "prior"
+    assert main(["prior", "pointmass", "--dist", "cardinal", "--episodes", "8", "--out", str(bag), "--storage", "sqlite3"]) == 0
+    run = tmp_path / "run"
+    tiny = ["--set", "pretrain_steps=20", "--set", "train_steps=200", "--set", "seed_frames=100", "--set", "num_skills=4"]
+    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
+    assert (run / "model.pt").is_file() and (run / "config.yaml").is_file() and list((run / "tb").iterdir())
+    assert main(["train", "--run", str(run), "--quiet"]) == 0
+    _, meta = load_checkpoint(run)
+    assert meta["env_steps"] == 200 and meta["phase"] == "train"
+    out = tmp_path / "eval"
+    assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "2"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["modes"]) == {"cardinal_0", "cardinal_90", "cardinal_180", "cardinal_270"}
+    assert len(metrics["skills"]) == 4 and 0.0 <= metrics["coverage"] <= 1.0
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    rollouts = read_prior(out / "rollouts")
+    assert rollouts.labels == [f"skill:{z}" for z in range(4) for _ in range(2)]
+    assert all(len(e) == 51 for e in rollouts.episodes)
+    assert np.all(np.abs(np.concatenate(rollouts.episodes)) <= 1.0)
+
+
+def test_errors_are_one_line_messages(tmp_path, capsys):
+    assert main(["eval", "--run", str(tmp_path / "none"), "--out", str(tmp_path / "e")]) == 2
+    assert "no model.pt" in capsys.readouterr().err
+    assert main(["pretrain", "--prior", str(tmp_path / "missing"), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    assert "no such file" in capsys.readouterr().err

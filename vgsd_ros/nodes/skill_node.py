@@ -1,0 +1,61 @@
+"""What the policy and skill-reward nodes share: a checkpoint, the current skill, ``~/reload``."""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from std_msgs.msg import Int32
+from std_srvs.srv import Trigger
+
+from msg_adapters import JointSelector
+from vgsd_ros.learning.checkpoint import load_checkpoint
+from vgsd_ros.nodes.common import OnceLogger, reliable_qos
+
+
+def check_skill(skill: int, num_skills: int) -> int:
+    if not 0 <= skill < num_skills:
+        raise ValueError(f"skill: expected an integer in [0, {num_skills - 1}], got {skill}")
+    return skill
+
+
+class SkillNode(Node):
+    """A node acting for the skill last received on ``skill``, with a reloadable checkpoint."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.checkpoint = self.declare_parameter("checkpoint", "").value
+        self.skill = int(self.declare_parameter("default_skill", 0).value)
+        self.bad = OnceLogger(self.get_logger())
+        self.agent = None
+        self.load()
+        if self.agent is None:
+            raise SystemExit(f"{name}: cannot start without a checkpoint (parameter checkpoint={self.checkpoint!r})")
+        self.create_subscription(Int32, "skill", self.on_skill, reliable_qos())
+        self.create_service(Trigger, "~/reload", self.on_reload)
+
+    def load(self) -> str:
+        """Load the checkpoint; on failure keep the model already loaded and say why."""
+        try:
+            agent, meta = load_checkpoint(self.checkpoint)
+        except (FileNotFoundError, ValueError) as exc:
+            self.get_logger().error(str(exc))
+            return str(exc)
+        self.agent = agent
+        self.selector = JointSelector(agent.cfg.joint_names)
+        if not 0 <= self.skill < agent.num_skills:
+            self.skill = 0
+        msg = (f"loaded {self.checkpoint}: {agent.num_skills} skills, joints {agent.cfg.joint_names}, "
+               f"env steps {meta.get('env_steps', 0)}")
+        self.get_logger().info(msg)
+        return msg
+
+    def on_skill(self, msg: Int32) -> None:
+        try:
+            self.skill = check_skill(int(msg.data), self.agent.num_skills)
+        except ValueError as exc:
+            self.bad.bad_input("skill", exc)
+
+    def on_reload(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        before = self.agent
+        response.message = self.load()
+        response.success = self.agent is not before
+        return response
