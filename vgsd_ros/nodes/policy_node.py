@@ -19,10 +19,8 @@ class PolicyNode(SkillNode):
         self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
 
     def on_joint_state(self, msg: JointState) -> None:
-        try:
-            obs = self.selector(msg)
-        except ValueError as exc:
-            self.bad.bad_input("joint_states", exc)
+        obs = self.observation(msg)
+        if obs is None:
             return
         action = self.agent.act(obs, self.skill, explore=self.explore)
         self.command_pub.publish(array_to_float64_multiarray(action, self.types))

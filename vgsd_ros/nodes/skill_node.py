@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32
 from std_srvs.srv import Trigger
 
@@ -47,6 +49,14 @@ class SkillNode(Node):
                f"env steps {meta.get('env_steps', 0)}")
         self.get_logger().info(msg)
         return msg
+
+    def observation(self, msg: JointState) -> np.ndarray | None:
+        """The checkpoint's joints from a JointState, or None (logged once) if it does not fit."""
+        try:
+            return self.selector(msg)
+        except ValueError as exc:
+            self.bad.bad_input("joint_states", exc)
+            return None
 
     def on_skill(self, msg: Int32) -> None:
         try:

@@ -26,10 +26,8 @@ class SkillRewardNode(SkillNode):
         self.create_subscription(String, "episode", lambda _: self.history.clear(), reliable_qos())
 
     def on_joint_state(self, msg: JointState) -> None:
-        try:
-            obs = self.selector(msg)
-        except ValueError as exc:
-            self.bad.bad_input("joint_states", exc)
+        obs = self.observation(msg)
+        if obs is None:
             return
         self.history.append(obs)
         while len(self.history) > self.agent.cfg.reward_horizon + 1:
