@@ -93,7 +93,9 @@ def main(args: list[str] | None = None) -> None:
     import rclpy
 
     check_discovery_range()
-    rclpy.init(args=args if args is not None else sys.argv)
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = BagPlayer()

@@ -55,19 +55,25 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> No
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from rclpy.signals import SignalHandlerOptions
+
     check_discovery_range()
     os.environ.setdefault("MUJOCO_GL", "egl")
-    rclpy.init(args=args if args is not None else sys.argv)
+    # Ctrl-C raises KeyboardInterrupt in this thread between callbacks (the wait below returns
+    # every 0.1 s to let Python see the signal), rather than rclpy shutting the context down
+    # under a running callback; teardown then runs in order below.
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()
     try:
         node = make_node()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
+        executor.shutdown(timeout_sec=1.0)
         if node is not None:
             close = getattr(node, "close", None)
             if close:
