@@ -41,8 +41,9 @@ class StateLog:
 
 
 def run_episode(graph: GraphHarness, log: StateLog, reset, skill_pub, skill: int) -> np.ndarray:
-    skill_pub.publish(Int32(data=skill))
-    time.sleep(0.3)  # the skill reaches the policy before the reset's first state
+    for _ in range(3):  # a reliable message right after discovery can still miss a reader
+        skill_pub.publish(Int32(data=skill))
+        time.sleep(0.1)
     start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
     graph.wait_for(lambda: len(log.since(start)) >= T + 1, 30, f"an episode of skill {skill}")
     return np.stack(log.since(start)[: T + 1])
@@ -86,13 +87,18 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
         node.create_subscription(Float32, "intrinsic_reward", lambda m: rewards.append(m.data), reliable_qos(100))
         graph.wait_for(lambda: commands.get_subscription_count() >= 1 and skill.get_subscription_count() >= 2
                        and states.get_subscription_count() >= 2, 30, "the nodes to subscribe")
-        commands.publish(Float64MultiArray(data=[0.1, 0.2, 0.3]))  # wrong length
-        commands.publish(Float64MultiArray(data=[float("nan"), 0.0]))  # NaN
-        skill.publish(Int32(data=99))  # out of range
-        states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
-        states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
-        graph.wait_for(lambda: "dropped a message on commands" in sim.log() and "dropped a message on skill" in policy.log()
-                       and "dropped a message on joint_states" in reward.log(), 20, "the bad inputs to be logged")
+        def send_bad_inputs() -> bool:
+            # sent until seen: the first messages after discovery can miss a reader still matching
+            commands.publish(Float64MultiArray(data=[0.1, 0.2, 0.3]))  # wrong length
+            commands.publish(Float64MultiArray(data=[float("nan"), 0.0]))  # NaN
+            skill.publish(Int32(data=99))  # out of range
+            states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
+            states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
+            time.sleep(0.2)
+            return ("dropped a message on commands" in sim.log() and "dropped a message on skill" in policy.log()
+                    and "dropped a message on joint_states" in reward.log())
+
+        graph.wait_for(send_bad_inputs, 30, "the bad inputs to be logged")
         assert "expected 2 values, got 3" in sim.log()
         assert "expected an integer in [0, 7], got 99" in policy.log()
         # still working: a valid episode runs through the whole graph

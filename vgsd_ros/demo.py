@@ -137,8 +137,9 @@ class DemoDriver:
 
     def run_skill(self, skill: int, steps: int, progress, timeout_s: float) -> dict:
         """One episode of ``skill``: the T+1 states from the reset on, and what was said meanwhile."""
-        self.skill_pub.publish(self.Int32(data=skill))
-        time.sleep(0.2)  # reliable delivery of the skill before the new episode's first state
+        for _ in range(3):  # a reliable message right after discovery can still miss a reader
+            self.skill_pub.publish(self.Int32(data=skill))
+            time.sleep(0.07)
         future = self.reset.call_async(self.Trigger.Request())
         deadline = time.monotonic() + timeout_s
         while not future.done() and time.monotonic() < deadline:
