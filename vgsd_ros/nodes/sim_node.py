@@ -67,6 +67,10 @@ class SimNode(Node):
         self.get_logger().info(f"{self.env_name} in {mode}, joints {list(self.env.joint_names)}")
 
     def reset_episode(self) -> None:
+        if self.episode >= 0:
+            # A reset takes one control period of sim time, so that every published state has a
+            # stamp of its own and an episode's first state is newer than the last one's end.
+            self.sim_time_ns += int(round(self.env.control_period * 1e9))
         self.episode += 1
         self.step_in_episode = 0
         self.env.reset(seed=self.seed + self.episode)
