@@ -8,15 +8,14 @@ import os
 import sys
 from pathlib import Path
 
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "pointmass.yaml"
-
-
 def default_config_path() -> Path | None:
     """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
-    if DEFAULT_CONFIG.is_file():
-        return DEFAULT_CONFIG
-    installed = Path(sys.prefix) / "share" / "vgsd_ros" / "config" / "pointmass.yaml"
-    return installed if installed.is_file() else None
+    from vgsd_ros.paths import shipped_path
+
+    try:
+        return shipped_path("config/pointmass.yaml")
+    except FileNotFoundError:
+        return None
 
 
 def _cmd_prior(args: argparse.Namespace) -> int:

@@ -20,8 +20,8 @@ import numpy as np
 
 from msg_adapters import stamp_to_ns
 from vgsd_ros.nodes.common import DISCOVERY_VAR
+from vgsd_ros.paths import shipped_path
 
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 SHIPPED_CHECKPOINT = "checkpoints/pointmass_cardinal"
 
 RECORDED = {
@@ -34,14 +34,6 @@ RECORDED = {
     "camera/image_raw": "sensor_msgs/msg/Image",
     "camera/camera_info": "sensor_msgs/msg/CameraInfo",
 }
-
-
-def shipped_path(rel: str) -> Path:
-    """A shipped file from the source checkout, or from share/vgsd_ros once installed."""
-    for base in (PACKAGE_ROOT, Path(sys.prefix) / "share" / "vgsd_ros"):
-        if (base / rel).exists():
-            return base / rel
-    raise FileNotFoundError(f"{rel}: not found in {PACKAGE_ROOT} or {sys.prefix}/share/vgsd_ros")
 
 
 def start_node(module: str, params: dict, log_dir: Path) -> subprocess.Popen:
