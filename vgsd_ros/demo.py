@@ -123,6 +123,8 @@ class DemoDriver:
             self._check_alive()
             # both the policy and the reward node listen on skill, and the sim offers reset
             if self.reset.service_is_ready() and self.skill_pub.get_subscription_count() >= 3:
+                # a writer matches its readers before they all match it: give discovery a moment
+                time.sleep(1.0)
                 return
             time.sleep(0.1)
         raise RuntimeError("the node graph did not come up in time (see the node logs in the output folder)")
