@@ -91,10 +91,11 @@ class VGSDAgent(nn.Module):
     def fit_normalizer(self, index: EpisodeIndex) -> None:
         frames = index.frames.reshape(len(index.frames), -1)
         self.normalizer.fit(frames)
-        z = (frames - frames.mean(0)) / np.maximum(frames.std(0), 1e-3)
-        margin = self.cfg.noise_margin * (z.max(0) - z.min(0))
-        self.noise_low.copy_(torch.as_tensor(z.min(0) - margin, dtype=torch.float32))
-        self.noise_high.copy_(torch.as_tensor(z.max(0) + margin, dtype=torch.float32))
+        z = self.normalizer(torch.as_tensor(frames))
+        low, high = z.min(0).values, z.max(0).values
+        margin = self.cfg.noise_margin * (high - low)
+        self.noise_low.copy_(low - margin)
+        self.noise_high.copy_(high + margin)
 
     def noise_states(self, n: int) -> torch.Tensor:
         """Uniform states over the prior's box (normalised) widened by ``noise_margin``."""
@@ -142,14 +143,14 @@ class VGSDAgent(nn.Module):
 
     def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
         mode = self.cfg.adaptation_negatives if replay is not None and replay.size > 1 else "none"
-        agent_futures = None
-        if mode in ("prior_anchors", "both"):
-            b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
-            agent_futures = self.normalizer(torch.as_tensor(b["x_future"]))
+        agent = None
+        if mode != "none":  # one sample of agent pairs serves both adaptation terms
+            agent = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
+        agent_futures = self.normalizer(torch.as_tensor(agent["x_future"])) if mode in ("prior_anchors", "both") else None
         loss = self.value_loss(index, rng, agent_futures)
         out = {"value_loss": loss.item()}
         if mode in ("reached", "unreached", "both"):
-            adapt = self.adaptation_loss(replay, rng)
+            adapt = self.adaptation_loss(agent)
             out["adaptation_loss"] = adapt.item()
             loss = loss + self.cfg.adaptation_weight * adapt
         self.value_opt.zero_grad(set_to_none=True)
@@ -158,8 +159,8 @@ class VGSDAgent(nn.Module):
         return out
 
     # ----- phase 2 -----
-    def adaptation_loss(self, replay: EpisodeReplay, rng: np.random.Generator) -> torch.Tensor:
-        """Negatives only, from agent data: never a positive, so the agent's behaviour is never
+    def adaptation_loss(self, b: dict[str, np.ndarray]) -> torch.Tensor:
+        """Negatives only, from a sample of agent pairs ``b``: never a positive, so the agent's behaviour is never
         declared good. ``adaptation_negatives`` picks the reading of the paper:
 
         - ``reached`` (default): the futures the agent reached (its own and the batch's) are
@@ -168,7 +169,6 @@ class VGSDAgent(nn.Module):
           extrapolated there falls. This is what keeps skills from overshooting the prior.
         - ``unreached``: from agent states, only futures reached in episodes of other skills.
         """
-        b = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
         x = self.normalizer(torch.as_tensor(b["x"]))
         xf = self.normalizer(torch.as_tensor(b["x_future"]))
         skill = torch.as_tensor(b["skill"])
