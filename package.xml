@@ -24,6 +24,8 @@
   <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tensorboard-pip</exec_depend>
+  <!-- the Franka Kitchen MJCF assets (env kitchen only) -->
+  <exec_depend>python3-gymnasium-robotics-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -44,6 +44,8 @@ setup(
     extras_require={
         # ROS 2 Jazzy from PyPI wheels, for installs without a ROS distribution
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        # the Franka Kitchen MJCF assets (only the model files are used, none of its Python)
+        "kitchen": ["gymnasium-robotics==1.4.2"],
         "test": ["pytest>=7"],
     },
     zip_safe=True,

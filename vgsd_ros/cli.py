@@ -25,8 +25,21 @@ def _cmd_prior(args: argparse.Namespace) -> int:
         path = write_pointmass_prior(args.dist, args.episodes, args.out, storage=args.storage, seed=args.seed)
         print(f"wrote {args.episodes} {args.dist} episodes to {path}")
         return 0
-    print("vgsd prior: only 'pointmass' exists in this version", file=sys.stderr)
-    return 2
+    from tqdm import tqdm
+
+    from vgsd_ros.data.kitchen_prior import write_kitchen_prior
+    from vgsd_ros.envs.kitchen import TASKS
+
+    tasks = list(TASKS) if args.tasks == "all" else [t.strip() for t in args.tasks.split(",") if t.strip()]
+    with tqdm(total=len(tasks) * args.episodes, desc="kitchen prior", unit="episode") as bar:
+        report = write_kitchen_prior(
+            tasks, args.episodes, args.out, width=args.width, height=args.height, compressed=args.compressed,
+            storage=args.storage, seed=args.seed, steps=args.steps, camera=args.camera, progress=bar.update,
+        )
+    for task, rate in report.rates().items():
+        print(f"  {task:12s} expert success {report.successes[task]}/{report.episodes[task]} ({rate:.0%})")
+    print(f"wrote {sum(report.episodes.values())} episodes, {report.frames} frames to {report.path}")
+    return 0
 
 
 def _overrides(pairs: list[str]) -> dict:
@@ -86,9 +99,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     pr = sub.add_parser("prior", help="prior data from scripted experts, to a bag")
-    pr.add_argument("env", choices=["pointmass"])
-    pr.add_argument("--dist", default="cardinal", choices=["cardinal", "diagonal", "bifurcate"])
-    pr.add_argument("--episodes", type=int, default=40)
+    pr.add_argument("env", choices=["pointmass", "kitchen"])
+    pr.add_argument("--dist", default="cardinal", choices=["cardinal", "diagonal", "bifurcate"], help="pointmass")
+    pr.add_argument("--tasks", default="all", help="kitchen: comma-separated task names, or all")
+    pr.add_argument("--width", type=int, default=84, help="kitchen image width")
+    pr.add_argument("--height", type=int, default=84, help="kitchen image height")
+    pr.add_argument("--compressed", choices=["png", "jpeg"], help="kitchen: CompressedImage instead of Image")
+    pr.add_argument("--camera", default="default", help="kitchen: 'default' or a camera of the model")
+    pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: the env's)")
+    pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
     pr.add_argument("--out", required=True)
     pr.add_argument("--storage", default="mcap", choices=["mcap", "sqlite3"])
     pr.add_argument("--seed", type=int, default=0)

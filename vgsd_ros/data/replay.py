@@ -37,15 +37,18 @@ class EpisodeReplay:
         """Transitions with everything an n-step intrinsic-reward update needs.
 
         ``obs_seq`` holds x_t … x_{t+n}; ``future_seq`` the x_{t+i+k} (clipped at the episode end)
-        for the value term of each of the n rewards.
+        for the forward value term of each of the n rewards, ``past_seq`` the x_{t+i+1−k}
+        (clipped at the start) for the causal one.
         """
         ep = rng.integers(self.size, size=batch)
         t = rng.integers(0, self.T - nstep + 1, size=batch)
         steps = t[:, None] + np.arange(nstep + 1)[None]
         fut = np.minimum(steps[:, :nstep] + future, self.T)
+        past = np.maximum(steps[:, 1:] - future, 0)
         return {
             "obs_seq": self.obs[ep[:, None], steps],
             "future_seq": self.obs[ep[:, None], fut],
+            "past_seq": self.obs[ep[:, None], past],
             "action": self.action[ep, t],
             "skill": self.skill[ep],
             "episode": ep,

@@ -20,6 +20,7 @@ class Env(abc.ABC):
 
     name: str
     joint_names: tuple[str, ...]
+    object_joint_names: tuple[str, ...] = ()  # task objects (doors, switches), for evaluation
     action_spec: ActionSpec
     control_period: float
     episode_length: int
@@ -40,6 +41,10 @@ class Env(abc.ABC):
     @abc.abstractmethod
     def joint_positions(self) -> np.ndarray:
         """Current positions of ``joint_names``."""
+
+    def object_positions(self) -> np.ndarray:
+        """Current positions of ``object_joint_names`` (none by default)."""
+        return np.zeros(0)
 
     def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist
         raise ValueError(f"task: {self.name} has no task {task!r}")

@@ -49,7 +49,7 @@ class VGSDAgent(nn.Module):
         self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
-            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2,
+            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
         )
         self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
@@ -183,17 +183,27 @@ class VGSDAgent(nn.Module):
         cfg = self.cfg
         b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng)
         obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
-        fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
         skill = torch.as_tensor(b["skill"])
+        if cfg.skill_relabel > 0:
+            # The reward is a function of the states and z, and z does not change the dynamics,
+            # so every transition is valid data for every skill: relabel a fraction of the batch
+            # with random skills and every skill learns from every episode.
+            relabel = torch.rand(len(skill)) < cfg.skill_relabel
+            skill = torch.where(relabel, torch.randint(self.num_skills, skill.shape), skill)
         n = cfg.nstep
         with torch.no_grad():
             B = len(skill)
-            rew = self.compute_intr_reward(
-                obs_seq[:, :n].reshape(B * n, -1),
-                skill.repeat_interleave(n),
-                fut_seq.reshape(B * n, -1),
-                obs_seq[:, 1:].reshape(B * n, -1),
-            ).reshape(B, n)
+            flat = lambda a: a.reshape(B * n, -1)  # noqa: E731
+            nxt = obs_seq[:, 1:]
+            if cfg.reward_timing == "causal":
+                # r_t rewards arriving at x_{t+1}: how well x_{t+1} continues the prior's skill
+                # from x_{t+1−k}. Known when the action's result is, as the reward node does.
+                past = self.normalizer(torch.as_tensor(b["past_seq"]))
+                rew = self.compute_intr_reward(flat(past), skill.repeat_interleave(n), flat(nxt), flat(nxt))
+            else:
+                fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
+                rew = self.compute_intr_reward(flat(obs_seq[:, :n]), skill.repeat_interleave(n), flat(fut_seq), flat(nxt))
+            rew = rew.reshape(B, n)
         metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n])
         metrics["intr_reward"] = rew.mean().item()
         return metrics

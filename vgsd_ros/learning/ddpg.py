@@ -10,14 +10,25 @@ from torch import nn
 from vgsd_ros.learning.nets import mlp, one_hot, soft_update
 
 
+def _select(out: torch.Tensor, skill: torch.Tensor, width: int) -> torch.Tensor:
+    """The ``skill``'s slice of a multi-head output (B × K·width → B × width)."""
+    heads = out.reshape(len(out), -1, width)
+    return heads[torch.arange(len(out)), skill.long()]
+
+
 class Actor(nn.Module):
-    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int) -> None:
+    """The skill enters as a one-hot input and, with ``skill_heads``, also picks an output head:
+    a one-hot input alone only shifts the first layer's bias, and the skills' actions start out
+    all alike and separate slowly."""
+
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int, skill_heads: bool = False) -> None:
         super().__init__()
-        self.num_skills = num_skills
-        self.net = mlp(obs_dim + num_skills, hidden, action_dim)
+        self.num_skills, self.action_dim, self.skill_heads = num_skills, action_dim, skill_heads
+        self.net = mlp(obs_dim + num_skills, hidden, action_dim * (num_skills if skill_heads else 1))
 
     def pre_tanh(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
+        out = self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
+        return _select(out, skill, self.action_dim) if self.skill_heads else out
 
     def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.pre_tanh(obs, skill))
@@ -26,15 +37,18 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Twin Q heads; the target is the minimum of the two."""
 
-    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int) -> None:
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int, skill_heads: bool = False) -> None:
         super().__init__()
-        self.num_skills = num_skills
+        self.num_skills, self.skill_heads = num_skills, skill_heads
         in_dim = obs_dim + num_skills + action_dim
-        self.q1 = mlp(in_dim, hidden, 1)
-        self.q2 = mlp(in_dim, hidden, 1)
+        out = num_skills if skill_heads else 1
+        self.q1 = mlp(in_dim, hidden, out)
+        self.q2 = mlp(in_dim, hidden, out)
 
     def forward(self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = torch.cat([obs, one_hot(skill, self.num_skills), action], -1)
+        if self.skill_heads:
+            return _select(self.q1(h), skill, 1).squeeze(-1), _select(self.q2(h), skill, 1).squeeze(-1)
         return self.q1(h).squeeze(-1), self.q2(h).squeeze(-1)
 
 
@@ -53,10 +67,11 @@ class DDPG(nn.Module):
         stddev: float,
         stddev_clip: float,
         action_l2: float = 0.0,
+        skill_heads: bool = False,
     ) -> None:
         super().__init__()
-        self.actor = Actor(obs_dim, num_skills, action_dim, hidden)
-        self.critic = Critic(obs_dim, num_skills, action_dim, hidden)
+        self.actor = Actor(obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self.critic = Critic(obs_dim, num_skills, action_dim, hidden, skill_heads)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)

@@ -29,20 +29,28 @@ class SimNode(Node):
         super().__init__("sim_node")
         p = self.declare_parameter
         self.env_name = p("env", "pointmass").value
+        env_kwargs = {}
+        if self.env_name == "kitchen":
+            # camera: "default" (a free view of the whole workspace) or a camera of the model;
+            # fast_render: shadows and reflections off (about 10× faster on a CPU).
+            env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value)}
+        self.env = make_env(self.env_name, **env_kwargs)
         self.lockstep = bool(p("lockstep", False).value)
-        self.rate_hz = float(p("rate_hz", 10.0).value)
+        self.rate_hz = float(p("rate_hz", 1.0 / self.env.control_period).value)
         self.publish_images = bool(p("publish_images", True).value)
         self.width = int(p("image_width", 64).value)
         self.height = int(p("image_height", 64).value)
         self.frame_id = p("frame_id", "camera").value
         self.auto_reset = bool(p("auto_reset", True).value)
         self.seed = int(p("seed", 0).value)
-        self.env = make_env(self.env_name)
         self.episode_length = int(p("episode_length", self.env.episode_length).value)
         self.types = rclpy_types()
         self.bad = OnceLogger(self.get_logger())
 
         self.joint_pub = self.create_publisher(JointState, "joint_states", reliable_qos())
+        self.object_pub = None
+        if self.env.object_joint_names:
+            self.object_pub = self.create_publisher(JointState, "object_states", reliable_qos())
         self.image_pub = self.create_publisher(Image, "camera/image_raw", sensor_qos())
         self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", sensor_qos())
         self.episode_pub = self.create_publisher(String, "episode", reliable_qos())
@@ -82,6 +90,8 @@ class SimNode(Node):
         stamp = ns_to_stamp(ns, self.types.Time)
         self.clock_pub.publish(Clock(clock=stamp))
         self.joint_pub.publish(array_to_joint_state(self.env.joint_names, self.env.joint_positions(), self.types, stamp_ns=ns))
+        if self.object_pub is not None:
+            self.object_pub.publish(array_to_joint_state(self.env.object_joint_names, self.env.object_positions(), self.types, stamp_ns=ns))
         if self.publish_images:
             rgb = self.env.render(self.width, self.height)
             self.image_pub.publish(array_to_image(rgb, self.types, stamp_ns=ns, frame_id=self.frame_id))

@@ -1,0 +1,106 @@
+"""Franka Kitchen: the model on the installed mujoco, the experts, sim_node, and prior bags."""
+
+import numpy as np
+import pytest
+
+from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
+from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
+
+# The experts that meet the issue's 90 % bar (benchmarks/kitchen_experts.py measures them all).
+RELIABLE_TASKS = ("light_on", "sdoor_open")
+
+
+@pytest.fixture(scope="module")
+def kitchen():
+    env = Kitchen()
+    yield env
+    env.close()
+
+
+def test_kitchen_loads_and_steps(kitchen):
+    q = kitchen.reset(seed=3)
+    assert q.shape == (9,) and kitchen.joint_names == ROBOT_JOINTS
+    assert kitchen.object_positions().shape == (len(OBJECT_JOINTS),)
+    assert kitchen.control_period == pytest.approx(0.08)
+    a = np.zeros(9)
+    a[0] = 0.5  # joint 1 at 1 rad/s for 5 steps
+    for _ in range(5):
+        kitchen.step(a)
+    assert kitchen.joint_positions()[0] - q[0] == pytest.approx(0.4, abs=0.08)
+    assert not any(kitchen.task_solved(t) for t in TASKS)
+
+
+def test_start_pose_is_perturbed_per_seed(kitchen):
+    a, b, a2 = kitchen.reset(seed=1), kitchen.reset(seed=2), kitchen.reset(seed=1)
+    np.testing.assert_array_equal(a, a2)
+    assert 0 < np.abs(a - b).max() <= 0.04
+
+
+def test_kitchen_rejects_bad_actions(kitchen):
+    with pytest.raises(ValueError, match="expected 9 values"):
+        kitchen.step(np.zeros(7))
+    with pytest.raises(ValueError, match="finite"):
+        kitchen.step(np.full(9, np.nan))
+
+
+def test_render_is_the_requested_size(kitchen):
+    img = kitchen.render(96, 64)
+    assert img.shape == (64, 96, 3) and img.dtype == np.uint8 and img.std() > 10
+
+
+def test_unknown_task_and_camera_are_clear_errors(kitchen):
+    with pytest.raises(ValueError, match="task: expected one of"):
+        kitchen.task_solved("make_tea")
+    with pytest.raises(ValueError, match="camera: expected 'default' or one of"):
+        Kitchen(camera="nope")
+
+
+@pytest.mark.parametrize("task", RELIABLE_TASKS)
+def test_expert_solves_its_task(kitchen, task):
+    for seed in (0, 1):
+        r = rollout_kitchen_expert(kitchen, task, seed)
+        assert r["success"], f"{task} seed {seed}: final object state {r['objects'][-1]}"
+        assert r["joints"].shape == (kitchen.episode_length + 1, 9)
+
+
+def test_prior_bag_reads_back(tmp_path):
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.data.kitchen_prior import write_kitchen_prior
+
+    bag = tmp_path / "kitchen_prior"
+    report = write_kitchen_prior(["light_on", "sdoor_open"], 1, bag, width=32, height=24, compressed="png")
+    assert report.episodes == {"light_on": 1, "sdoor_open": 1}
+    video = read_prior(bag, topic="camera/image_raw", image_size=(24, 32))
+    assert video.labels == ["light_on", "sdoor_open"]
+    assert [len(e) for e in video.episodes] == [51, 51]
+    assert video.episodes[0].shape[1:] == (24, 32, 3)
+    states = read_prior(bag, topic="joint_states")
+    assert tuple(states.joint_names) == ROBOT_JOINTS and [len(e) for e in states.episodes] == [51, 51]
+    objects = read_prior(bag, topic="object_states")
+    light = objects.joint_names.index("light_switch")
+    assert objects.episodes[0][-1, light] < -0.6  # the light went on in the recorded episode
+
+
+def test_sim_node_kitchen_publishes_camera_and_objects(tmp_path):
+    from sensor_msgs.msg import CameraInfo, Image, JointState
+
+    from graph_utils import GraphHarness, NodeProcess
+    from msg_adapters import camera_info_to_intrinsics, image_to_array, intrinsics_from_fovy
+    from vgsd_ros.nodes.common import reliable_qos, sensor_qos
+
+    graph = GraphHarness()
+    sim = NodeProcess("sim_node", {"env": "kitchen", "image_width": 40, "image_height": 30}, tmp_path)
+    images, infos, joints, objects = [], [], [], []
+    graph.node.create_subscription(Image, "camera/image_raw", images.append, sensor_qos())
+    graph.node.create_subscription(CameraInfo, "camera/camera_info", infos.append, sensor_qos())
+    graph.node.create_subscription(JointState, "joint_states", joints.append, reliable_qos())
+    graph.node.create_subscription(JointState, "object_states", objects.append, reliable_qos())
+    try:
+        graph.wait_for(lambda: min(len(images), len(infos), len(joints), len(objects)) >= 3, 60, "kitchen topics")
+        assert image_to_array(images[-1], expected_size=(30, 40)).shape == (30, 40, 3)
+        np.testing.assert_allclose(camera_info_to_intrinsics(infos[-1]), intrinsics_from_fovy(40, 30, 45.0))
+        assert tuple(joints[-1].name) == ROBOT_JOINTS and tuple(objects[-1].name) == OBJECT_JOINTS
+    finally:
+        code = sim.stop()
+        graph.close()
+    assert code == 0, sim.log()

@@ -1,0 +1,237 @@
+"""Franka Kitchen on plain MuJoCo: the gymnasium-robotics MJCF, our own control and tasks.
+
+Only the model files come from gymnasium-robotics; its Python helpers are never imported
+(they break on mujoco ≥ 3.12, see DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vgsd_ros.envs.base import ActionSpec, Env
+
+PHYSICS_SUBSTEPS = 40  # 40 × 2 ms = 80 ms per control step (12.5 Hz), as in D4RL/Gymnasium
+EPISODE_LENGTH = 50
+VELOCITY_SCALE = 2.0  # rad/s at |action| = 1 (D4RL's act_rng)
+# The model damps the four big arm joints at 100 N·m·s/rad against 87 N·m torque limits, which
+# caps them at 0.87 rad/s although the action scale is 2 rad/s (a real Panda: 2.175 rad/s). At
+# 30 the servos reach the commanded 2 rad/s and still settle without overshoot; 100 restores
+# the original dynamics.
+ARM_DAMPING = 30.0
+MAX_LEAD = 0.3  # rad between the position target and the measured pose
+START_NOISE = 0.02  # rad, uniform per arm joint around the keyframe pose
+ROBOT_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + (
+    "robot:panda0_finger_joint1",
+    "robot:panda0_finger_joint2",
+)
+# A free view of the whole workspace: every task object and the arm (Gymnasium's default
+# view, distance 2.2 azimuth 70, cuts off the slide cabinet).
+DEFAULT_VIEW = {"distance": 2.8, "azimuth": 90.0, "elevation": -30.0, "lookat": (-0.25, 0.6, 2.05)}
+DEFAULT_FOVY = 45.0  # MuJoCo's free-camera field of view (model.vis.global_.fovy)
+
+
+@dataclass(frozen=True)
+class KitchenTask:
+    """A task is one object joint driven to a goal value.
+
+    Goals follow R3M's kitchen-v3 tasks, re-derived on this model's joint ranges and signs;
+    ``solved`` is R3M's test, the goal error under 15 % of the joint's range.
+    """
+
+    name: str
+    joint: str
+    goal: float
+    joint_range: tuple[float, float]
+
+    @property
+    def tolerance(self) -> float:
+        return 0.15 * (self.joint_range[1] - self.joint_range[0])
+
+    def solved(self, value: float) -> bool:
+        return abs(value - self.goal) < self.tolerance
+
+
+TASKS: dict[str, KitchenTask] = {
+    t.name: t
+    for t in (
+        KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0)),
+        KitchenTask("rdoor_open", "right_hinge_cabinet", 1.25, (0.0, 1.57)),
+        KitchenTask("sdoor_open", "slide_cabinet", 0.44, (0.0, 0.44)),
+        KitchenTask("light_on", "light_switch", -0.7, (-0.7, 0.0)),
+        KitchenTask("micro_open", "microwave", -1.25, (-2.094, 0.0)),
+        KitchenTask("knob1_on", "knob_Joint_1", -1.57, (-1.57, 0.0)),
+    )
+}
+OBJECT_JOINTS = tuple(t.joint for t in TASKS.values())
+EPISODE_SUCCESS_STEPS = 5  # R3M: an episode succeeds when solved on more than 5 steps
+
+
+def kitchen_model_path() -> Path:
+    """The Franka Kitchen MJCF installed with gymnasium-robotics (found without importing it)."""
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or spec.origin is None:
+        raise RuntimeError(
+            "env kitchen: the Franka Kitchen model comes from the gymnasium-robotics package; "
+            "install it with `pip install 'vgsd_ros[kitchen]'` (gymnasium-robotics==1.4.2)"
+        )
+    path = Path(spec.origin).parent / "envs/assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
+    if not path.exists():
+        raise RuntimeError(f"env kitchen: expected the kitchen model at {path}")
+    return path
+
+
+def _compile_model(arm_damping: float):
+    """The kitchen MJCF with two changes to the robot, made on the spec before compiling:
+    the big joints' damping (see ARM_DAMPING), and gravity compensation on the arm's links, as a
+    real Panda's controller does (without it the servos settle centimetres below their targets).
+    """
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    for name in ROBOT_JOINTS[:4]:
+        spec.joint(name).damping[0] = arm_damping
+    for i in range(8):
+        spec.body(f"panda0_link{i}").gravcomp = 1.0
+    for side in ("left", "right"):
+        spec.body(f"panda0_{side}finger").gravcomp = 1.0
+    return spec.compile()
+
+
+def task_by_name(name: str) -> KitchenTask:
+    if name not in TASKS:
+        raise ValueError(f"task: expected one of {', '.join(TASKS)}, got {name!r}")
+    return TASKS[name]
+
+
+class Kitchen(Env):
+    """9-d joint-velocity actions in [-1, 1] (7 arm joints, 2 fingers), 12.5 Hz, 50 steps.
+
+    An action is a joint velocity (2 rad/s at 1, D4RL's scale) integrated into the position
+    targets of the model's position actuators, clipped to the joint ranges.
+    Rendering is fast by default: shadows and reflections off.
+    """
+
+    name = "kitchen"
+    joint_names = ROBOT_JOINTS
+    object_joint_names = OBJECT_JOINTS
+    action_spec = ActionSpec(dim=9)
+    control_period = PHYSICS_SUBSTEPS * 0.002
+    episode_length = EPISODE_LENGTH
+    camera_fovy = DEFAULT_FOVY
+
+    def __init__(
+        self,
+        seed: int | None = None,
+        camera: str = "default",
+        fast_render: bool = True,
+        episode_length: int = EPISODE_LENGTH,
+        arm_damping: float = ARM_DAMPING,
+    ) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.model = _compile_model(arm_damping)
+        if fast_render:
+            self.model.vis.quality.shadowsize = 0
+            self.model.mat_reflectance[:] = 0.0
+        jid = lambda n: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+        self.data = mujoco.MjData(self.model)
+        self.episode_length = episode_length
+        self.control_period = PHYSICS_SUBSTEPS * float(self.model.opt.timestep)
+        self._rng = np.random.default_rng(seed)
+        self._renderers: dict[tuple[int, int], object] = {}
+        self._robot_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in ROBOT_JOINTS])
+        self._robot_dof = np.array([self.model.jnt_dofadr[jid(n)] for n in ROBOT_JOINTS])
+        self._object_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in OBJECT_JOINTS])
+        self._low = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 0].copy()
+        self._high = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 1].copy()
+        self.camera = self._make_camera(camera)
+        if not isinstance(self.camera, str):
+            self.camera_fovy = float(self.model.vis.global_.fovy)
+        else:
+            cid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+            self.camera_fovy = float(self.model.cam_fovy[cid])
+        self.reset()
+
+    def _make_camera(self, camera: str):
+        mujoco = self._mujoco
+        if camera == "default":
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            cam.distance = DEFAULT_VIEW["distance"]
+            cam.azimuth = DEFAULT_VIEW["azimuth"]
+            cam.elevation = DEFAULT_VIEW["elevation"]
+            cam.lookat[:] = DEFAULT_VIEW["lookat"]
+            return cam
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(self.model.ncam)]
+            raise ValueError(f"camera: expected 'default' or one of {names}, got {camera!r}")
+        return camera
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        mujoco = self._mujoco
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        arm = self._robot_qpos[:7]
+        self.data.qpos[arm] += self._rng.uniform(-START_NOISE, START_NOISE, size=7)
+        self._target = self.data.qpos[self._robot_qpos].copy()
+        self.data.ctrl[:] = self._target
+        mujoco.mj_forward(self.model, self.data)
+        return self.joint_positions()
+
+    def step(self, action: np.ndarray) -> np.ndarray:
+        a = np.clip(self.check_action(action), -1.0, 1.0)
+        # The command integrates into a held position target, so a zero action holds the pose
+        # (D4RL re-bases on the measured pose each step, which lets the arm sag under gravity).
+        # The target stays within MAX_LEAD of the measured pose: no wind-up against contacts.
+        q = self.data.qpos[self._robot_qpos]
+        target = self._target + VELOCITY_SCALE * a * self.control_period
+        target = np.clip(target, q - MAX_LEAD, q + MAX_LEAD)
+        self._target = np.clip(target, self._low, self._high)
+        self.data.ctrl[:] = self._target
+        self._mujoco.mj_step(self.model, self.data, nstep=PHYSICS_SUBSTEPS)
+        return self.joint_positions()
+
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._robot_qpos].copy()
+
+    @property
+    def position_target(self) -> np.ndarray:
+        """The servos' position targets (what the velocity commands have integrated to)."""
+        return self._target.copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._robot_dof].copy()
+
+    def object_positions(self) -> np.ndarray:
+        """Positions of ``object_joint_names`` (the task joints)."""
+        return self.data.qpos[self._object_qpos].copy()
+
+    def object_position(self, joint: str) -> float:
+        return float(self.data.qpos[self._object_qpos[OBJECT_JOINTS.index(joint)]])
+
+    def task_solved(self, task: str) -> bool:
+        """Whether ``task``'s object joint is at its goal now."""
+        t = task_by_name(task)
+        return t.solved(self.object_position(t.joint))
+
+    def task_success(self, task: str) -> bool:
+        return self.task_solved(task)
+
+    def render(self, width: int, height: int) -> np.ndarray:
+        key = (width, height)
+        if key not in self._renderers:
+            self._renderers[key] = self._mujoco.Renderer(self.model, height=height, width=width)
+        renderer = self._renderers[key]
+        renderer.update_scene(self.data, camera=self.camera)
+        return renderer.render()
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()

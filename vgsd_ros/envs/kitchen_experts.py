@@ -1,0 +1,288 @@
+"""Scripted Franka Kitchen experts: waypoints for the gripper, tracked with MuJoCo's Jacobians.
+
+Each task is a short script of gripper poses relative to its object (a handle, a switch, a
+knob), read from the model's sites at the start of the episode. A resolved-rate controller
+turns the pose error into joint velocities (damped least squares on the site Jacobian, a
+null-space pull towards the start posture), which are exactly the environment's actions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from vgsd_ros.envs.kitchen import VELOCITY_SCALE, Kitchen, task_by_name
+
+EE_SITE = "end_effector"
+MAX_SPEED = 1.0  # m/s of the reference gripper
+MAX_TURN = 2.0  # rad/s
+POSITION_GAIN = 15.0  # 1/s
+ROTATION_GAIN = 6.0  # 1/s
+DAMPING = 3e-3
+NULL_GAIN = 0.5
+SAG_RATE = 0.2  # per step
+MAX_SAG = 0.05  # m
+SAG_WINDOW = 0.06  # m
+MAX_REF_LEAD = 0.15  # rad
+JOINT_SPEED = np.array([1.8, 1.8, 1.8, 1.8, 1.1, 1.1, 1.1])  # rad/s the servos can follow
+OPEN, CLOSED = 1.0, -1.0
+KNOB_YAW = np.radians(-20.0)
+KNOB_TURN = -2.2  # rad of hand roll (the knob's joint range is 1.57)
+GRASP_DEPTH = 0.015  # m past the handle's axis, so the pads close on it, not the tips
+QUARTER = -np.pi / 2  # a quarter turn of the hand about its axis (joint 7 stays in range)
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A gripper target: position (world, m), yaw about the world z axis and roll about the
+    gripper's own axis (rad, relative to the start pose), finger command, and how close counts."""
+
+    position: np.ndarray
+    yaw: float = 0.0
+    roll: float = 0.0
+    fingers: float = OPEN
+    tolerance: float = 0.02
+    min_steps: int = 1
+    speed: float = MAX_SPEED
+    hold_rotation: bool = True  # False: position only, the wrist turns as it likes (faster)
+    joint_move: bool = False  # get there on a straight line in joint space (fastest, for free space)
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _axis_angle(axis: np.ndarray, a: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k
+
+
+def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The rotation vector that takes ``current`` to ``target`` (world frame)."""
+    r = target @ current.T
+    angle = np.arccos(np.clip((np.trace(r) - 1) / 2, -1.0, 1.0))
+    if angle < 1e-6:
+        return np.zeros(3)
+    axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (2 * np.sin(angle))
+    return axis * angle
+
+
+def _arc(center: np.ndarray, start: np.ndarray, angles: np.ndarray, **kw) -> list[Waypoint]:
+    """Waypoints that carry a handle at ``start`` round a vertical hinge at ``center``."""
+    return [Waypoint(center + _rz(a) @ (start - center), yaw=float(a), **kw) for a in angles]
+
+
+class KitchenExpert:
+    """Follows one task's script; ``act`` gives the next 9-d action."""
+
+    def __init__(self, env: Kitchen, task: str, rng: np.random.Generator | None = None) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.env, self.task = env, task_by_name(task)
+        m = env.model
+        self._site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, EE_SITE)
+        self._dofs = env._robot_dof[:7]
+        self._home = env.joint_positions()[:7]
+        self._start_rot = env.data.site_xmat[self._site].reshape(3, 3).copy()
+        self._axis = self._start_rot[:, 2].copy()  # the gripper's pointing direction
+        jitter = (rng or np.random.default_rng()).uniform(-0.01, 0.01, size=3)
+        self.waypoints = SCRIPTS[task](env, jitter)
+        self._index, self._steps_here = 0, 0
+        self._kin = mujoco.MjData(m)
+        self._kin.qpos[:] = env.data.qpos
+        self._ref = self._home.copy()
+        self._goal_q: np.ndarray | None = None
+        self._sag = np.zeros(3)
+        self._arrived = False
+
+    def site(self, name: str) -> np.ndarray:
+        sid = self._mujoco.mj_name2id(self.env.model, self._mujoco.mjtObj.mjOBJ_SITE, name)
+        return self.env.data.site_xpos[sid].copy()
+
+    @property
+    def done(self) -> bool:
+        return self._index >= len(self.waypoints)
+
+    def act(self) -> np.ndarray:
+        """The action that moves the position targets along the script's reference.
+
+        The controller runs on a kinematic copy of the arm (the reference posture), not on the
+        measured one: the servos lag their targets by a few hundredths of a radian, and closing
+        the loop through that lag would make the gripper oscillate.
+        """
+        mujoco, m, kin = self._mujoco, self.env.model, self._kin
+        wp = self.waypoints[min(self._index, len(self.waypoints) - 1)]
+        kin.qpos[self.env._robot_qpos[:7]] = self._ref
+        mujoco.mj_kinematics(m, kin)
+        mujoco.mj_comPos(m, kin)
+        pos = kin.site_xpos[self._site].copy()
+        rot = kin.site_xmat[self._site].reshape(3, 3)
+        target_rot = _rz(wp.yaw) @ _axis_angle(self._axis, wp.roll) @ self._start_rot
+        measured = self.env.data.site_xpos[self._site]
+        # The arm sags under gravity a few centimetres below its reference; aiming the reference
+        # that much higher (a slow integral term) puts the real gripper on the waypoint.
+        miss = wp.position - measured
+        if np.linalg.norm(miss) < SAG_WINDOW:  # on the way there the miss is travel, not sag
+            self._sag = np.clip(self._sag + SAG_RATE * miss, -MAX_SAG, MAX_SAG)
+        dp = wp.position + self._sag - pos
+        self._steps_here += 1
+        if not self.done and np.linalg.norm(wp.position - measured) < wp.tolerance and self._steps_here >= wp.min_steps:
+            self._index, self._steps_here, self._goal_q, self._arrived = self._index + 1, 0, None, False
+        dt = self.env.control_period
+        if wp.joint_move and self._goal_q is None and not self._arrived:
+            self._goal_q = self._solve_ik(wp.position + self._sag, target_rot)
+        if self._goal_q is not None and np.abs(self._goal_q - self._ref).max() < 1e-3:
+            self._goal_q, self._arrived = None, True  # the rest of the way is Cartesian
+        if self._goal_q is not None:
+            dq = self._goal_q - self._ref
+        else:
+            v = _clip_norm(POSITION_GAIN * dp, wp.speed) * dt
+            w = _clip_norm(ROTATION_GAIN * _rotation_error(rot, target_rot), MAX_TURN) * dt
+            rows = slice(0, 6) if wp.hold_rotation else slice(0, 3)
+            pinv, jac = self._pinv(kin, rows)
+            null = (np.eye(7) - pinv @ jac) @ (NULL_GAIN * dt * (self._home - self._ref))
+            dq = pinv @ np.concatenate([v, w])[rows] + null
+        dq *= min(1.0, float(np.min(JOINT_SPEED * dt / np.maximum(np.abs(dq), 1e-9))))
+        ref = self._ref + dq
+        # A reference that runs far ahead of the arm (a contact, the torque limits) waits for it.
+        measured_q = self.env.joint_positions()[:7]
+        ref = np.clip(ref, measured_q - MAX_REF_LEAD, measured_q + MAX_REF_LEAD)
+        self._ref = np.clip(ref, self.env._low[:7], self.env._high[:7])
+        action = np.empty(9)
+        action[:7] = np.clip((self._ref - self.env.position_target[:7]) / (VELOCITY_SCALE * dt), -1.0, 1.0)
+        action[7:] = wp.fingers
+        return action
+
+
+    def _pinv(self, kin, rows: slice = slice(0, 6)) -> tuple[np.ndarray, np.ndarray]:
+        """Damped pseudo-inverse of the gripper Jacobian (``rows``: 0:3 position, 3:6 rotation)."""
+        m = self.env.model
+        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        self._mujoco.mj_jacSite(m, kin, jacp, jacr, self._site)
+        jac = np.vstack([jacp, jacr])[rows, self._dofs]
+        return jac.T @ np.linalg.inv(jac @ jac.T + DAMPING * np.eye(len(jac))), jac
+
+    def _solve_ik(self, position: np.ndarray, rot: np.ndarray, iterations: int = 400) -> np.ndarray:
+        """Joint positions that put the gripper at (``position``, ``rot``), from the reference."""
+        mujoco, m = self._mujoco, self.env.model
+        kin = mujoco.MjData(m)
+        kin.qpos[:] = self._kin.qpos
+        q = self._ref.copy()
+        for _ in range(iterations):
+            kin.qpos[self.env._robot_qpos[:7]] = q
+            mujoco.mj_kinematics(m, kin)
+            mujoco.mj_comPos(m, kin)
+            err = np.concatenate([position - kin.site_xpos[self._site],
+                                  _rotation_error(kin.site_xmat[self._site].reshape(3, 3), rot)])
+            if np.linalg.norm(err) < 1e-4:
+                break
+            pinv, jac = self._pinv(kin)
+            null = (np.eye(7) - pinv @ jac) @ (0.05 * (self._home - q))
+            q = np.clip(q + pinv @ err + null, self.env._low[:7], self.env._high[:7])
+        return q
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v * (limit / n) if n > limit else v
+
+
+Script = Callable[[Kitchen, np.ndarray], list[Waypoint]]
+
+
+def _site(env: Kitchen, name: str) -> np.ndarray:
+    m = env._mujoco
+    return env.data.site_xpos[m.mj_name2id(env.model, m.mjtObj.mjOBJ_SITE, name)].copy()
+
+
+def _joint_anchor(env: Kitchen, joint: str) -> np.ndarray:
+    m = env._mujoco
+    return env.data.xanchor[m.mj_name2id(env.model, m.mjtObj.mjOBJ_JOINT, joint)].copy()
+
+
+def _light_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
+    # The hand turned a quarter about its axis is narrow in x, so it fits between the switch and
+    # the oven knobs to its right; then it sweeps left and flicks the switch on.
+    s = _site(env, "light_site") + j
+    return [
+        Waypoint(s + [0.05, -0.10, 0.0], roll=QUARTER, fingers=CLOSED, tolerance=0.05, joint_move=True),
+        Waypoint(s + [0.05, -0.015, 0.0], roll=QUARTER, fingers=CLOSED, tolerance=0.03),
+        Waypoint(s + [-0.15, -0.015, 0.0], roll=QUARTER, fingers=CLOSED, tolerance=0.01, hold_rotation=False),
+    ]
+
+
+def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
+    s = _site(env, "slide_site") + j
+    return [
+        Waypoint(s + [-0.08, -0.06, 0.0], fingers=CLOSED, tolerance=0.04, joint_move=True),
+        Waypoint(s + [-0.08, 0.0, 0.0], fingers=CLOSED),
+        Waypoint(s + [0.42, 0.0, 0.0], fingers=CLOSED, tolerance=0.01, hold_rotation=False),
+    ]
+
+
+def _hinge(site: str, joint: str, sign: float) -> Script:
+    def script(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
+        # The grasp must be exact (no jitter); the bar sits GRASP_DEPTH deep between the fingers.
+        s = _site(env, site)
+        c = _joint_anchor(env, joint)
+        g = s + [0.0, GRASP_DEPTH, 0.0]
+        return [
+            Waypoint(s + [0.0, -0.12, 0.0] + j, tolerance=0.05, joint_move=True),
+            Waypoint(g, tolerance=0.015),
+            Waypoint(g, fingers=CLOSED, min_steps=3, tolerance=0.03),
+            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), fingers=CLOSED, tolerance=0.05, speed=0.4),
+        ]
+
+    return script
+
+
+def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
+    # Grasp the knob's bar (the wrist cannot point straight at it: joint 6 would pass its
+    # limit, so the hand comes in KNOB_YAW off axis), then turn the hand about its axis.
+    s = _site(env, "knob1_site")
+    g = s + [0.0, -0.012, 0.0]  # the finger tips stop short of the knob's dial
+    return [
+        Waypoint(s + [0.0, -0.10, 0.0] + j, yaw=KNOB_YAW, tolerance=0.04, joint_move=True),
+        Waypoint(s + [0.0, -0.06, 0.0], yaw=KNOB_YAW, tolerance=0.01),
+        Waypoint(g, yaw=KNOB_YAW, tolerance=0.012),
+        Waypoint(g, yaw=KNOB_YAW, fingers=CLOSED, min_steps=3, tolerance=0.03),
+        Waypoint(g, yaw=KNOB_YAW, roll=KNOB_TURN, fingers=CLOSED, min_steps=30, tolerance=0.05),
+    ]
+
+
+SCRIPTS: dict[str, Script] = {
+    "light_on": _light_on,
+    "sdoor_open": _sdoor_open,
+    "ldoor_open": _hinge("hinge_site1", "left_hinge_cabinet", -1.0),
+    "rdoor_open": _hinge("hinge_site2", "right_hinge_cabinet", 1.0),
+    "micro_open": _hinge("microhandle_site", "microwave", -1.0),
+    "knob1_on": _knob1_on,
+}
+
+
+def rollout_kitchen_expert(
+    env: Kitchen, task: str, seed: int, render: Callable[[Kitchen], np.ndarray] | None = None
+) -> dict[str, np.ndarray | bool | list]:
+    """One expert episode: joint positions (T+1 × 9), object positions, frames, success."""
+    env.reset(seed=seed)
+    expert = KitchenExpert(env, task, np.random.default_rng(seed))
+    qs, objs, frames, solved = [env.joint_positions()], [env.object_positions()], [], 0
+    if render:
+        frames.append(render(env))
+    for _ in range(env.episode_length):
+        qs.append(env.step(expert.act()))
+        objs.append(env.object_positions())
+        solved += env.task_solved(task)
+        if render:
+            frames.append(render(env))
+    return {
+        "joints": np.stack(qs),
+        "objects": np.stack(objs),
+        "frames": frames,
+        "success": solved > 5,
+    }
