@@ -39,6 +39,16 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     for task, rate in report.rates().items():
         print(f"  {task:12s} expert success {report.successes[task]}/{report.episodes[task]} ({rate:.0%})")
     print(f"wrote {sum(report.episodes.values())} episodes, {report.frames} frames to {report.path}")
+    if args.contact_sheet:
+        from vgsd_ros.data.bag_reader import read_prior
+        from vgsd_ros.evaluation.plots import contact_sheet
+
+        video = read_prior(args.out, topic="camera/image_raw")
+        first = {}
+        for episode, label in zip(video.episodes, video.labels):
+            first.setdefault(label, episode)
+        contact_sheet(args.contact_sheet, list(first.values()), list(first))
+        print(f"contact sheet: {args.contact_sheet}")
     return 0
 
 
@@ -107,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--compressed", choices=["png", "jpeg"], help="kitchen: CompressedImage instead of Image")
     pr.add_argument("--camera", default="default", help="kitchen: 'default' or a camera of the model")
     pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: the env's)")
+    pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
     pr.add_argument("--out", required=True)
     pr.add_argument("--storage", default="mcap", choices=["mcap", "sqlite3"])

@@ -42,3 +42,6 @@ trainer_node:
     adapt_every: 2
     adapt_recent_episodes: 20
     eval_episodes_per_skill: 3
+    skill_heads: false
+    skill_relabel: 0.0
+    reward_timing: forward

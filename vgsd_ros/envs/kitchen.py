@@ -112,7 +112,7 @@ class Kitchen(Env):
 
     An action is a joint velocity (2 rad/s at 1, D4RL's scale) integrated into the position
     targets of the model's position actuators, clipped to the joint ranges.
-    Rendering is fast by default: shadows and reflections off.
+    Rendering is fast by default: shadows, reflections and multisampling off.
     """
 
     name = "kitchen"
@@ -136,7 +136,10 @@ class Kitchen(Env):
         self._mujoco = mujoco
         self.model = _compile_model(arm_damping)
         if fast_render:
+            # Shadows, reflections and 8× multisampling off: 36 ms a frame instead of 70–95 on
+            # this CPU at 84–224 px (EGL on Mesa; benchmarks/kitchen_sim.py).
             self.model.vis.quality.shadowsize = 0
+            self.model.vis.quality.offsamples = 0
             self.model.mat_reflectance[:] = 0.0
         jid = lambda n: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
         self.data = mujoco.MjData(self.model)

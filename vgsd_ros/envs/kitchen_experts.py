@@ -31,6 +31,7 @@ OPEN, CLOSED = 1.0, -1.0
 KNOB_YAW = np.radians(-20.0)
 KNOB_TURN = -2.2  # rad of hand roll (the knob's joint range is 1.57)
 GRASP_DEPTH = 0.015  # m past the handle's axis, so the pads close on it, not the tips
+ARC_SPEED = 0.25  # m/s: the grasp holds the handle by friction alone, so pull gently
 QUARTER = -np.pi / 2  # a quarter turn of the hand about its axis (joint 7 stays in range)
 
 
@@ -235,7 +236,7 @@ def _hinge(site: str, joint: str, sign: float) -> Script:
             Waypoint(s + [0.0, -0.12, 0.0] + j, tolerance=0.05, joint_move=True),
             Waypoint(g, tolerance=0.015),
             Waypoint(g, fingers=CLOSED, min_steps=3, tolerance=0.03),
-            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), fingers=CLOSED, tolerance=0.05, speed=0.4),
+            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), fingers=CLOSED, tolerance=0.05, speed=ARC_SPEED),
         ]
 
     return script

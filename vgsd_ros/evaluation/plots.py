@@ -43,3 +43,22 @@ def plot_trajectories(
         fig.tight_layout()
         fig.savefig(out, dpi=120)
         plt.close(fig)
+
+
+def contact_sheet(out: str | Path, videos: Sequence[np.ndarray], labels: Sequence[str], frames: int = 6) -> None:
+    """A row per video (T × H × W × 3 uint8): ``frames`` evenly spaced frames, the label on the left."""
+    rows = [(label, video) for label, video in zip(labels, videos)]
+    if not rows:
+        raise ValueError("contact sheet: expected at least one video")
+    sheet = []
+    for _, video in rows:
+        idx = np.linspace(0, len(video) - 1, frames).round().astype(int)
+        sheet.append(np.concatenate([video[i] for i in idx], axis=1))
+    image = np.concatenate(sheet, axis=0)
+    import cv2
+
+    h = rows[0][1].shape[1]
+    margin = np.full((image.shape[0], 110, 3), 255, np.uint8)
+    for r, (label, _) in enumerate(rows):
+        cv2.putText(margin, label, (4, r * h + h // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.imwrite(str(out), np.concatenate([margin, image], axis=1)[:, :, ::-1])

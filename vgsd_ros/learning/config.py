@@ -50,13 +50,13 @@ class VGSDConfig:
     seed_frames: int = 4000
     replay_size: int = 1_000_000
     skill_heads: bool = False  # actor and critic give each skill its own output head (ddpg.Actor)
-    skill_relabel: float = 0.0  # fraction of each DDPG batch given a random skill (agent.update)
+    skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
     value_weight: float = 3.0
     match_weight: float = 1.0
     match_sign: float = -1.0  # Algorithm 1 prints +; a matching reward must penalise distance
     reward_horizon: int = 10  # k of the value term, in agent steps
-    reward_timing: str = "forward"  # forward: phi(x_t)ᵀpsi(x_{t+k}); causal: phi(x_{t+1-k})ᵀpsi(x_{t+1})
+    reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
     value_adaptation: bool = True
     adaptation_negatives: str = "both"  # prior_anchors | reached | unreached | both: README, method

@@ -32,7 +32,7 @@ class SimNode(Node):
         env_kwargs = {}
         if self.env_name == "kitchen":
             # camera: "default" (a free view of the whole workspace) or a camera of the model;
-            # fast_render: shadows and reflections off (about 10× faster on a CPU).
+            # fast_render: shadows, reflections and multisampling off (several times faster on a CPU).
             env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value)}
         self.env = make_env(self.env_name, **env_kwargs)
         self.lockstep = bool(p("lockstep", False).value)
