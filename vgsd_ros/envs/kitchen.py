@@ -22,6 +22,7 @@ VELOCITY_SCALE = 2.0  # rad/s at |action| = 1 (D4RL's act_rng)
 # 30 the servos reach the commanded 2 rad/s and still settle without overshoot; 100 restores
 # the original dynamics.
 ARM_DAMPING = 30.0
+FINGER_FRICTION = 2.0  # sliding friction of the finger geoms (the model's: 1.0)
 MAX_LEAD = 0.3  # rad between the position target and the measured pose
 START_NOISE = 0.02  # rad, uniform per arm joint around the keyframe pose
 ROBOT_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + (
@@ -85,9 +86,10 @@ def kitchen_model_path() -> Path:
 
 
 def _compile_model(arm_damping: float):
-    """The kitchen MJCF with two changes to the robot, made on the spec before compiling:
-    the big joints' damping (see ARM_DAMPING), and gravity compensation on the arm's links, as a
-    real Panda's controller does (without it the servos settle centimetres below their targets).
+    """The kitchen MJCF with three changes to the robot, made on the spec before compiling:
+    the big joints' damping (see ARM_DAMPING), gravity compensation on the arm's links, as a real
+    Panda's controller does (without it the servos settle centimetres below their targets), and
+    the finger pads' friction (FINGER_FRICTION).
     """
     import mujoco
 
@@ -97,7 +99,12 @@ def _compile_model(arm_damping: float):
     for i in range(8):
         spec.body(f"panda0_link{i}").gravcomp = 1.0
     for side in ("left", "right"):
-        spec.body(f"panda0_{side}finger").gravcomp = 1.0
+        finger = spec.body(f"panda0_{side}finger")
+        finger.gravcomp = 1.0
+        for geom in finger.geoms:
+            # rubber finger pads: the model's μ = 1 lets a grasped handle slide out of the
+            # fingers as soon as a door pulls back on it
+            geom.friction[0] = FINGER_FRICTION
     return spec.compile()
 
 

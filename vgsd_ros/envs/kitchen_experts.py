@@ -31,7 +31,7 @@ OPEN, CLOSED = 1.0, -1.0
 KNOB_YAW = np.radians(-20.0)
 KNOB_TURN = -2.2  # rad of hand roll (the knob's joint range is 1.57)
 GRASP_DEPTH = 0.015  # m past the handle's axis, so the pads close on it, not the tips
-ARC_SPEED = 0.25  # m/s: the grasp holds the handle by friction alone, so pull gently
+ARC_SPEED = 0.9  # m/s of the gripper round a hinge
 QUARTER = -np.pi / 2  # a quarter turn of the hand about its axis (joint 7 stays in range)
 
 
