@@ -104,3 +104,14 @@ def test_sim_node_kitchen_publishes_camera_and_objects(tmp_path):
         code = sim.stop()
         graph.close()
     assert code == 0, sim.log()
+
+
+def test_vgsd_prior_kitchen_command(tmp_path, capsys):
+    from vgsd_ros.cli import main
+
+    bag, sheet = tmp_path / "bag", tmp_path / "sheet.png"
+    assert main(["prior", "kitchen", "--tasks", "light_on", "--episodes", "1", "--width", "24", "--height", "24",
+                 "--compressed", "jpeg", "--out", str(bag), "--contact-sheet", str(sheet)]) == 0
+    out = capsys.readouterr().out
+    assert "light_on     expert success 1/1" in out and sheet.stat().st_size > 0
+    assert main(["prior", "kitchen", "--tasks", "make_tea", "--out", str(tmp_path / "x")]) != 0

@@ -244,12 +244,13 @@ def _hinge(site: str, joint: str, sign: float) -> Script:
 
 def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     # Grasp the knob's bar (the wrist cannot point straight at it: joint 6 would pass its
-    # limit, so the hand comes in KNOB_YAW off axis), then turn the hand about its axis.
+    # limit, so the hand comes in KNOB_YAW off axis, along its own axis), then turn the hand.
     s = _site(env, "knob1_site")
-    g = s + [0.0, -0.012, 0.0]  # the finger tips stop short of the knob's dial
+    axis = _rz(KNOB_YAW) @ np.array([0.0, 1.0, 0.0])
+    g = s - 0.012 * axis  # the finger tips stop short of the knob's dial
     return [
-        Waypoint(s + [0.0, -0.10, 0.0] + j, yaw=KNOB_YAW, tolerance=0.04, joint_move=True),
-        Waypoint(s + [0.0, -0.06, 0.0], yaw=KNOB_YAW, tolerance=0.01),
+        Waypoint(g - 0.12 * axis + j, yaw=KNOB_YAW, tolerance=0.04, joint_move=True),
+        Waypoint(g - 0.06 * axis, yaw=KNOB_YAW, tolerance=0.01),
         Waypoint(g, yaw=KNOB_YAW, tolerance=0.012),
         Waypoint(g, yaw=KNOB_YAW, fingers=CLOSED, min_steps=3, tolerance=0.03),
         Waypoint(g, yaw=KNOB_YAW, roll=KNOB_TURN, fingers=CLOSED, min_steps=30, tolerance=0.05),
