@@ -49,6 +49,8 @@ class Waypoint:
     speed: float = MAX_SPEED
     hold_rotation: bool = True  # False: position only, the wrist turns as it likes (faster)
     joint_move: bool = False  # get there on a straight line in joint space (fastest, for free space)
+    ik_seed: tuple[float, ...] | None = None  # arm posture to start the IK from (another branch)
+    pitch: float = 0.0  # rad about the world x axis, after yaw
 
 
 def _rz(a: float) -> np.ndarray:
@@ -123,7 +125,7 @@ class KitchenExpert:
         mujoco.mj_comPos(m, kin)
         pos = kin.site_xpos[self._site].copy()
         rot = kin.site_xmat[self._site].reshape(3, 3)
-        target_rot = _rz(wp.yaw) @ _axis_angle(self._axis, wp.roll) @ self._start_rot
+        target_rot = _rz(wp.yaw) @ _axis_angle(np.array([1.0, 0.0, 0.0]), wp.pitch) @ _axis_angle(self._axis, wp.roll) @ self._start_rot
         measured = self.env.data.site_xpos[self._site]
         # The arm sags under gravity a few centimetres below its reference; aiming the reference
         # that much higher (a slow integral term) puts the real gripper on the waypoint.
@@ -136,8 +138,10 @@ class KitchenExpert:
             self._index, self._steps_here, self._goal_q, self._arrived = self._index + 1, 0, None, False
         dt = self.env.control_period
         if wp.joint_move and self._goal_q is None and not self._arrived:
-            self._goal_q = self._solve_ik(wp.position + self._sag, target_rot)
+            self._goal_q = self._solve_ik(wp.position + self._sag, target_rot, wp.ik_seed)
         if self._goal_q is not None and np.abs(self._goal_q - self._ref).max() < 1e-3:
+            if wp.ik_seed is not None:
+                self._home = self._goal_q.copy()  # stay near the new arm configuration from here
             self._goal_q, self._arrived = None, True  # the rest of the way is Cartesian
         if self._goal_q is not None:
             dq = self._goal_q - self._ref
@@ -168,12 +172,12 @@ class KitchenExpert:
         jac = np.vstack([jacp, jacr])[rows, self._dofs]
         return jac.T @ np.linalg.inv(jac @ jac.T + DAMPING * np.eye(len(jac))), jac
 
-    def _solve_ik(self, position: np.ndarray, rot: np.ndarray, iterations: int = 400) -> np.ndarray:
+    def _solve_ik(self, position: np.ndarray, rot: np.ndarray, seed: tuple[float, ...] | None = None, iterations: int = 400) -> np.ndarray:
         """Joint positions that put the gripper at (``position``, ``rot``), from the reference."""
         mujoco, m = self._mujoco, self.env.model
         kin = mujoco.MjData(m)
         kin.qpos[:] = self._kin.qpos
-        q = self._ref.copy()
+        q = self._ref.copy() if seed is None else np.array(seed, dtype=float)
         for _ in range(iterations):
             kin.qpos[self.env._robot_qpos[:7]] = q
             mujoco.mj_kinematics(m, kin)
@@ -226,14 +230,14 @@ def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     ]
 
 
-def _hinge(site: str, joint: str, sign: float) -> Script:
+def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = None) -> Script:
     def script(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
         # The grasp must be exact (no jitter); the bar sits GRASP_DEPTH deep between the fingers.
         s = _site(env, site)
         c = _joint_anchor(env, joint)
         g = s + [0.0, GRASP_DEPTH, 0.0]
         return [
-            Waypoint(s + [0.0, -0.12, 0.0] + j, tolerance=0.05, joint_move=True),
+            Waypoint(s + [0.0, -0.12, 0.0] + j, tolerance=0.05, joint_move=True, ik_seed=seed),
             Waypoint(g, tolerance=0.015),
             Waypoint(g, fingers=CLOSED, min_steps=3, tolerance=0.03),
             *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), fingers=CLOSED, tolerance=0.05, speed=ARC_SPEED),
@@ -262,7 +266,8 @@ SCRIPTS: dict[str, Script] = {
     "sdoor_open": _sdoor_open,
     "ldoor_open": _hinge("hinge_site1", "left_hinge_cabinet", -1.0),
     "rdoor_open": _hinge("hinge_site2", "right_hinge_cabinet", 1.0),
-    "micro_open": _hinge("microhandle_site", "microwave", -1.0),
+    # the microwave's handle is low and far left: the arm reaches it only in another configuration
+    "micro_open": _hinge("microhandle_site", "microwave", -1.0, seed=(1.49, 1.63, -0.78, -0.89, -1.06, 0.65, 2.42)),
     "knob1_on": _knob1_on,
 }
 
