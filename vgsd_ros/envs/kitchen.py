@@ -154,11 +154,12 @@ class Kitchen(Env):
         self.control_period = PHYSICS_SUBSTEPS * float(self.model.opt.timestep)
         self._rng = np.random.default_rng(seed)
         self._renderers: dict[tuple[int, int], object] = {}
-        self._robot_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in ROBOT_JOINTS])
-        self._robot_dof = np.array([self.model.jnt_dofadr[jid(n)] for n in ROBOT_JOINTS])
+        # qpos / dof indices of the robot joints and their ranges (the experts' controller reads them)
+        self.robot_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in ROBOT_JOINTS])
+        self.robot_dofs = np.array([self.model.jnt_dofadr[jid(n)] for n in ROBOT_JOINTS])
         self._object_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in OBJECT_JOINTS])
-        self._low = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 0].copy()
-        self._high = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 1].copy()
+        self.joint_low = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 0].copy()
+        self.joint_high = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 1].copy()
         self.camera = self._make_camera(camera)
         if not isinstance(self.camera, str):
             self.camera_fovy = float(self.model.vis.global_.fovy)
@@ -187,9 +188,9 @@ class Kitchen(Env):
             self._rng = np.random.default_rng(seed)
         mujoco = self._mujoco
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
-        arm = self._robot_qpos[:7]
+        arm = self.robot_qpos[:7]
         self.data.qpos[arm] += self._rng.uniform(-START_NOISE, START_NOISE, size=7)
-        self._target = self.data.qpos[self._robot_qpos].copy()
+        self._target = self.data.qpos[self.robot_qpos].copy()
         self.data.ctrl[:] = self._target
         mujoco.mj_forward(self.model, self.data)
         return self.joint_positions()
@@ -199,16 +200,16 @@ class Kitchen(Env):
         # The command integrates into a held position target, so a zero action holds the pose
         # (D4RL re-bases on the measured pose each step, which lets the arm sag under gravity).
         # The target stays within MAX_LEAD of the measured pose: no wind-up against contacts.
-        q = self.data.qpos[self._robot_qpos]
+        q = self.data.qpos[self.robot_qpos]
         target = self._target + VELOCITY_SCALE * a * self.control_period
         target = np.clip(target, q - MAX_LEAD, q + MAX_LEAD)
-        self._target = np.clip(target, self._low, self._high)
+        self._target = np.clip(target, self.joint_low, self.joint_high)
         self.data.ctrl[:] = self._target
         self._mujoco.mj_step(self.model, self.data, nstep=PHYSICS_SUBSTEPS)
         return self.joint_positions()
 
     def joint_positions(self) -> np.ndarray:
-        return self.data.qpos[self._robot_qpos].copy()
+        return self.data.qpos[self.robot_qpos].copy()
 
     @property
     def position_target(self) -> np.ndarray:
@@ -216,7 +217,7 @@ class Kitchen(Env):
         return self._target.copy()
 
     def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self._robot_dof].copy()
+        return self.data.qvel[self.robot_dofs].copy()
 
     def object_positions(self) -> np.ndarray:
         """Positions of ``object_joint_names`` (the task joints)."""

@@ -89,7 +89,7 @@ class KitchenExpert:
         self.env, self.task = env, task_by_name(task)
         m = env.model
         self._site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, EE_SITE)
-        self._dofs = env._robot_dof[:7]
+        self._dofs = env.robot_dofs[:7]
         self._home = env.joint_positions()[:7]
         self._start_rot = env.data.site_xmat[self._site].reshape(3, 3).copy()
         self._axis = self._start_rot[:, 2].copy()  # the gripper's pointing direction
@@ -102,10 +102,6 @@ class KitchenExpert:
         self._goal_q: np.ndarray | None = None
         self._sag = np.zeros(3)
         self._arrived = False
-
-    def site(self, name: str) -> np.ndarray:
-        sid = self._mujoco.mj_name2id(self.env.model, self._mujoco.mjtObj.mjOBJ_SITE, name)
-        return self.env.data.site_xpos[sid].copy()
 
     @property
     def done(self) -> bool:
@@ -120,7 +116,7 @@ class KitchenExpert:
         """
         mujoco, m, kin = self._mujoco, self.env.model, self._kin
         wp = self.waypoints[min(self._index, len(self.waypoints) - 1)]
-        kin.qpos[self.env._robot_qpos[:7]] = self._ref
+        kin.qpos[self.env.robot_qpos[:7]] = self._ref
         mujoco.mj_kinematics(m, kin)
         mujoco.mj_comPos(m, kin)
         pos = kin.site_xpos[self._site].copy()
@@ -157,7 +153,7 @@ class KitchenExpert:
         # A reference that runs far ahead of the arm (a contact, the torque limits) waits for it.
         measured_q = self.env.joint_positions()[:7]
         ref = np.clip(ref, measured_q - MAX_REF_LEAD, measured_q + MAX_REF_LEAD)
-        self._ref = np.clip(ref, self.env._low[:7], self.env._high[:7])
+        self._ref = np.clip(ref, self.env.joint_low[:7], self.env.joint_high[:7])
         action = np.empty(9)
         action[:7] = np.clip((self._ref - self.env.position_target[:7]) / (VELOCITY_SCALE * dt), -1.0, 1.0)
         action[7:] = wp.fingers
@@ -179,7 +175,7 @@ class KitchenExpert:
         kin.qpos[:] = self._kin.qpos
         q = self._ref.copy() if seed is None else np.array(seed, dtype=float)
         for _ in range(iterations):
-            kin.qpos[self.env._robot_qpos[:7]] = q
+            kin.qpos[self.env.robot_qpos[:7]] = q
             mujoco.mj_kinematics(m, kin)
             mujoco.mj_comPos(m, kin)
             err = np.concatenate([position - kin.site_xpos[self._site],
@@ -188,7 +184,7 @@ class KitchenExpert:
                 break
             pinv, jac = self._pinv(kin)
             null = (np.eye(7) - pinv @ jac) @ (0.05 * (self._home - q))
-            q = np.clip(q + pinv @ err + null, self.env._low[:7], self.env._high[:7])
+            q = np.clip(q + pinv @ err + null, self.env.joint_low[:7], self.env.joint_high[:7])
         return q
 
 
@@ -201,13 +197,15 @@ Script = Callable[[Kitchen, np.ndarray], list[Waypoint]]
 
 
 def _site(env: Kitchen, name: str) -> np.ndarray:
-    m = env._mujoco
-    return env.data.site_xpos[m.mj_name2id(env.model, m.mjtObj.mjOBJ_SITE, name)].copy()
+    import mujoco
+
+    return env.data.site_xpos[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_SITE, name)].copy()
 
 
 def _joint_anchor(env: Kitchen, joint: str) -> np.ndarray:
-    m = env._mujoco
-    return env.data.xanchor[m.mj_name2id(env.model, m.mjtObj.mjOBJ_JOINT, joint)].copy()
+    import mujoco
+
+    return env.data.xanchor[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_JOINT, joint)].copy()
 
 
 def _light_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
