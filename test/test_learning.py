@@ -114,3 +114,12 @@ def test_config_from_ros_parameter_file(tmp_path, repo):
     with pytest.raises(ValueError, match=r"unknown trainer_node parameters \['bogus'\]"):
         load_config(f)
     assert load_config(None, {"num_skills": "6"}).num_skills == 6
+
+
+def test_config_rejects_unknown_choices():
+    from vgsd_ros.learning.config import VGSDConfig
+
+    with pytest.raises(ValueError, match="reward_timing must be one of causal, forward"):
+        VGSDConfig().updated({"reward_timing": "sideways"})
+    with pytest.raises(ValueError, match="skill_relabel must be in"):
+        VGSDConfig(skill_relabel=1.5)

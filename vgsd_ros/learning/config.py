@@ -14,6 +14,12 @@ from typing import Any
 import yaml
 
 
+CHOICES = {
+    "reward_timing": ("causal", "forward"),
+    "adaptation_negatives": ("prior_anchors", "reached", "unreached", "both"),
+}
+
+
 @dataclass
 class VGSDConfig:
     # --- data ---
@@ -65,6 +71,13 @@ class VGSDConfig:
     adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps
     # --- evaluation ---
     eval_episodes_per_skill: int = 3
+
+    def __post_init__(self) -> None:
+        for key, allowed in CHOICES.items():
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
+        if not 0.0 <= self.skill_relabel <= 1.0:
+            raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
 
     @classmethod
     def field_names(cls) -> list[str]:
