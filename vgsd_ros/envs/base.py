@@ -52,6 +52,33 @@ class Env(abc.ABC):
     def close(self) -> None:
         """Free renderer resources."""
 
+
+class MujocoEnv(Env):
+    """An Env on a MuJoCo model (``self.model``, ``self.data``), with one cached renderer per size."""
+
+    camera: object  # a camera name of the model, or an mjvCamera
+
+    def render(self, width: int, height: int) -> np.ndarray:
+        renderers = self._renderer_cache()
+        if (width, height) not in renderers:
+            import mujoco
+
+            renderers[(width, height)] = mujoco.Renderer(self.model, height=height, width=width)
+        renderer = renderers[(width, height)]
+        renderer.update_scene(self.data, camera=self.camera)
+        return renderer.render()
+
+    def close(self) -> None:
+        renderers = self._renderer_cache()
+        for r in renderers.values():
+            r.close()
+        renderers.clear()
+
+    def _renderer_cache(self) -> dict:
+        if not hasattr(self, "_renderers"):
+            self._renderers: dict[tuple[int, int], object] = {}
+        return self._renderers
+
     def check_action(self, action: np.ndarray) -> np.ndarray:
         """The action as a float array of the right length, or a ValueError saying what was expected."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgsd_ros.envs.base import ActionSpec, Env
+from vgsd_ros.envs.base import ActionSpec, MujocoEnv
 
 PHYSICS_SUBSTEPS = 40  # 40 × 2 ms = 80 ms per control step (12.5 Hz), as in D4RL/Gymnasium
 EPISODE_LENGTH = 50
@@ -114,7 +114,7 @@ def task_by_name(name: str) -> KitchenTask:
     return TASKS[name]
 
 
-class Kitchen(Env):
+class Kitchen(MujocoEnv):
     """9-d joint-velocity actions in [-1, 1] (7 arm joints, 2 fingers), 12.5 Hz, 50 steps.
 
     An action is a joint velocity (2 rad/s at 1, D4RL's scale) integrated into the position
@@ -153,7 +153,6 @@ class Kitchen(Env):
         self.episode_length = episode_length
         self.control_period = PHYSICS_SUBSTEPS * float(self.model.opt.timestep)
         self._rng = np.random.default_rng(seed)
-        self._renderers: dict[tuple[int, int], object] = {}
         # qpos / dof indices of the robot joints and their ranges (the experts' controller reads them)
         self.robot_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in ROBOT_JOINTS])
         self.robot_dofs = np.array([self.model.jnt_dofadr[jid(n)] for n in ROBOT_JOINTS])
@@ -216,9 +215,6 @@ class Kitchen(Env):
         """The servos' position targets (what the velocity commands have integrated to)."""
         return self._target.copy()
 
-    def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self.robot_dofs].copy()
-
     def object_positions(self) -> np.ndarray:
         """Positions of ``object_joint_names`` (the task joints)."""
         return self.data.qpos[self._object_qpos].copy()
@@ -233,16 +229,3 @@ class Kitchen(Env):
 
     def task_success(self, task: str) -> bool:
         return self.task_solved(task)
-
-    def render(self, width: int, height: int) -> np.ndarray:
-        key = (width, height)
-        if key not in self._renderers:
-            self._renderers[key] = self._mujoco.Renderer(self.model, height=height, width=width)
-        renderer = self._renderers[key]
-        renderer.update_scene(self.data, camera=self.camera)
-        return renderer.render()
-
-    def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vgsd_ros.envs.kitchen import VELOCITY_SCALE, Kitchen, task_by_name
+from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, VELOCITY_SCALE, Kitchen, task_by_name
 
 EE_SITE = "end_effector"
 MAX_SPEED = 1.0  # m/s of the reference gripper
@@ -114,13 +114,9 @@ class KitchenExpert:
         measured one: the servos lag their targets by a few hundredths of a radian, and closing
         the loop through that lag would make the gripper oscillate.
         """
-        mujoco, m, kin = self._mujoco, self.env.model, self._kin
+        kin = self._kin
         wp = self.waypoints[min(self._index, len(self.waypoints) - 1)]
-        kin.qpos[self.env.robot_qpos[:7]] = self._ref
-        mujoco.mj_kinematics(m, kin)
-        mujoco.mj_comPos(m, kin)
-        pos = kin.site_xpos[self._site].copy()
-        rot = kin.site_xmat[self._site].reshape(3, 3)
+        pos, rot = self._gripper_pose(kin, self._ref)
         target_rot = _rz(wp.yaw) @ _axis_angle(np.array([1.0, 0.0, 0.0]), wp.pitch) @ _axis_angle(self._axis, wp.roll) @ self._start_rot
         measured = self.env.data.site_xpos[self._site]
         # The arm sags under gravity a few centimetres below its reference; aiming the reference
@@ -159,6 +155,12 @@ class KitchenExpert:
         action[7:] = wp.fingers
         return action
 
+    def _gripper_pose(self, kin, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gripper position and rotation of the arm at ``q``, on the kinematic copy ``kin``."""
+        kin.qpos[self.env.robot_qpos[:7]] = q
+        self._mujoco.mj_kinematics(self.env.model, kin)
+        self._mujoco.mj_comPos(self.env.model, kin)
+        return kin.site_xpos[self._site].copy(), kin.site_xmat[self._site].reshape(3, 3).copy()
 
     def _pinv(self, kin, rows: slice = slice(0, 6)) -> tuple[np.ndarray, np.ndarray]:
         """Damped pseudo-inverse of the gripper Jacobian (``rows``: 0:3 position, 3:6 rotation)."""
@@ -170,16 +172,12 @@ class KitchenExpert:
 
     def _solve_ik(self, position: np.ndarray, rot: np.ndarray, seed: tuple[float, ...] | None = None, iterations: int = 400) -> np.ndarray:
         """Joint positions that put the gripper at (``position``, ``rot``), from the reference."""
-        mujoco, m = self._mujoco, self.env.model
-        kin = mujoco.MjData(m)
+        kin = self._mujoco.MjData(self.env.model)
         kin.qpos[:] = self._kin.qpos
         q = self._ref.copy() if seed is None else np.array(seed, dtype=float)
         for _ in range(iterations):
-            kin.qpos[self.env.robot_qpos[:7]] = q
-            mujoco.mj_kinematics(m, kin)
-            mujoco.mj_comPos(m, kin)
-            err = np.concatenate([position - kin.site_xpos[self._site],
-                                  _rotation_error(kin.site_xmat[self._site].reshape(3, 3), rot)])
+            pos, current = self._gripper_pose(kin, q)
+            err = np.concatenate([position - pos, _rotation_error(current, rot)])
             if np.linalg.norm(err) < 1e-4:
                 break
             pinv, jac = self._pinv(kin)
@@ -289,5 +287,5 @@ def rollout_kitchen_expert(
         "joints": np.stack(qs),
         "objects": np.stack(objs),
         "frames": frames,
-        "success": solved > 5,
+        "success": solved > EPISODE_SUCCESS_STEPS,
     }

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vgsd_ros.envs.base import ActionSpec, Env
+from vgsd_ros.envs.base import ActionSpec, MujocoEnv
 
 ARENA_HALF_WIDTH = 1.0  # walls at |x|, |y| = 1 m
 MAX_SPEED = 0.25  # m/s per axis at |action| = 1
@@ -52,7 +52,7 @@ def discretize(action: np.ndarray, levels: int) -> np.ndarray:
     return np.round((a + 1.0) * 0.5 * (levels - 1)) / (levels - 1) * 2.0 - 1.0
 
 
-class PointMass(Env):
+class PointMass(MujocoEnv):
     """Action in [-1, 1]² is a velocity command; the simulator integrates it for 0.1 s.
 
     The slide joints' limits are the walls; MuJoCo's limit constraint stops the point there, and
@@ -65,6 +65,7 @@ class PointMass(Env):
     control_period = CONTROL_PERIOD
     episode_length = EPISODE_LENGTH
     camera_fovy = CAMERA_FOVY
+    camera = "top"
 
     def __init__(self, action_levels: int = 5, seed: int | None = None) -> None:
         import mujoco
@@ -75,7 +76,6 @@ class PointMass(Env):
         self.action_levels = action_levels
         self._substeps = int(round(CONTROL_PERIOD / PHYSICS_TIMESTEP))
         self._rng = np.random.default_rng(seed)
-        self._renderers: dict[tuple[int, int], object] = {}
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:
@@ -100,16 +100,3 @@ class PointMass(Env):
     def set_position(self, xy: np.ndarray) -> None:
         self.data.qpos[:2] = np.clip(xy, -ARENA_HALF_WIDTH, ARENA_HALF_WIDTH)
         self._mujoco.mj_forward(self.model, self.data)
-
-    def render(self, width: int, height: int) -> np.ndarray:
-        key = (width, height)
-        if key not in self._renderers:
-            self._renderers[key] = self._mujoco.Renderer(self.model, height=height, width=width)
-        renderer = self._renderers[key]
-        renderer.update_scene(self.data, camera="top")
-        return renderer.render()
-
-    def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
