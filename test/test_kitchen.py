@@ -7,7 +7,7 @@ from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
 from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
 
 # The experts that meet the 90 % bar (benchmarks/kitchen_experts.py measures them all).
-RELIABLE_TASKS = ("light_on", "sdoor_open", "rdoor_open")
+RELIABLE_TASKS = ("light_on", "sdoor_open", "rdoor_open", "micro_open", "knob1_on")
 
 
 @pytest.fixture(scope="module")

@@ -29,9 +29,18 @@ MAX_REF_LEAD = 0.15  # rad
 JOINT_SPEED = np.array([1.8, 1.8, 1.8, 1.8, 1.1, 1.1, 1.1])  # rad/s the servos can follow
 OPEN, CLOSED = 1.0, -1.0
 KNOB_YAW = np.radians(-20.0)
-KNOB_TURN = -2.2  # rad of hand roll (the knob's joint range is 1.57)
+FINGER_REACH = 0.045  # m from the gripper site to the closed finger tips' pads, along the hand
+KNOB_PUSH_RADIUS = 0.044  # m from the knob's axis to the finger tips, beside the bar's upper end
+KNOB_PUSH_ANGLES = (np.radians(150.0), np.radians(15.0))  # tips' sweep; the bar turns the knob's negative way
+KNOB_PUSH_SPEED = 0.3  # m/s
+KNOB_PUSH_WAYPOINTS = 4
+KNOB_PUSH_TOLERANCE = 0.02  # m
 GRASP_DEPTH = 0.015  # m past the handle's axis, so the pads close on it, not the tips
 ARC_SPEED = 0.9  # m/s of the gripper round a hinge
+MICRO_PITCH = np.radians(-30.0)  # the hand points down at the microwave's low handle
+MICRO_YAW = np.radians(20.0)  # and turned toward it, as it lies left of the arm's base
+MICRO_TURN = 0.0  # the round handle turns in the closed fingers: the hand keeps its heading
+MICRO_IK_SEED = (-1.15, -1.58, 2.12, -1.65, 0.31, 1.59, 1.34)  # an arm configuration that reaches it
 QUARTER = -np.pi / 2  # a quarter turn of the hand about its axis (joint 7 stays in range)
 
 
@@ -74,9 +83,10 @@ def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
     return axis * angle
 
 
-def _arc(center: np.ndarray, start: np.ndarray, angles: np.ndarray, **kw) -> list[Waypoint]:
-    """Waypoints that carry a handle at ``start`` round a vertical hinge at ``center``."""
-    return [Waypoint(center + _rz(a) @ (start - center), yaw=float(a), **kw) for a in angles]
+def _arc(center: np.ndarray, start: np.ndarray, angles: np.ndarray, turn: float = 1.0, yaw: float = 0.0, **kw) -> list[Waypoint]:
+    """Waypoints that carry a handle at ``start`` round a vertical hinge at ``center``; the hand
+    turns ``turn`` times the door's angle from ``yaw`` (a round bar may turn in the closed fingers)."""
+    return [Waypoint(center + _rz(a) @ (start - center), yaw=float(yaw + turn * a), **kw) for a in angles]
 
 
 class KitchenExpert:
@@ -226,34 +236,42 @@ def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     ]
 
 
-def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = None) -> Script:
+def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = None, pitch: float = 0.0, turn: float = 1.0, yaw: float = 0.0) -> Script:
     def script(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
         # The grasp must be exact (no jitter); the bar sits GRASP_DEPTH deep between the fingers.
         s = _site(env, site)
         c = _joint_anchor(env, joint)
         g = s + [0.0, GRASP_DEPTH, 0.0]
         return [
-            Waypoint(s + [0.0, -0.12, 0.0] + j, tolerance=0.05, joint_move=True, ik_seed=seed),
-            Waypoint(g, tolerance=0.015),
-            Waypoint(g, fingers=CLOSED, min_steps=3, tolerance=0.03),
-            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), fingers=CLOSED, tolerance=0.05, speed=ARC_SPEED),
+            Waypoint(s + [0.0, -0.12, 0.0] + j, yaw=yaw, tolerance=0.05, joint_move=True, ik_seed=seed, pitch=pitch),
+            Waypoint(g, yaw=yaw, tolerance=0.015, pitch=pitch),
+            Waypoint(g, yaw=yaw, fingers=CLOSED, min_steps=3, tolerance=0.03, pitch=pitch),
+            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), turn, yaw, fingers=CLOSED, tolerance=0.05, speed=ARC_SPEED, pitch=pitch),
         ]
 
     return script
 
 
 def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
-    # Grasp the knob's bar (the wrist cannot point straight at it: joint 6 would pass its
-    # limit, so the hand comes in KNOB_YAW off axis, along its own axis), then turn the hand.
+    # The knob is a bar on a dial. A grasp slips and the wrist cannot roll far enough the
+    # knob's way (joint 7's limit), so the closed finger tips push the bar's upper end round
+    # the knob's axis like a lever. The hand comes in KNOB_YAW off the axis (pointing straight
+    # at the knob, joint 6 would pass its limit), at the bar's mid depth, in front of the dial.
     s = _site(env, "knob1_site")
     axis = _rz(KNOB_YAW) @ np.array([0.0, 1.0, 0.0])
-    g = s - 0.012 * axis  # the finger tips stop short of the knob's dial
+
+    def gripper_at(angle: float, depth: float) -> np.ndarray:
+        # the gripper site that puts the finger tips at ``angle`` (rad, in the x-z plane) round
+        # the knob's centre, ``depth`` m in front of the bar's mid depth
+        tip = s + KNOB_PUSH_RADIUS * np.array([np.cos(angle), 0.0, np.sin(angle)]) - [0.0, depth, 0.0]
+        return tip - FINGER_REACH * axis
+
+    start, stop = KNOB_PUSH_ANGLES
     return [
-        Waypoint(g - 0.12 * axis + j, yaw=KNOB_YAW, tolerance=0.04, joint_move=True),
-        Waypoint(g - 0.06 * axis, yaw=KNOB_YAW, tolerance=0.01),
-        Waypoint(g, yaw=KNOB_YAW, tolerance=0.012),
-        Waypoint(g, yaw=KNOB_YAW, fingers=CLOSED, min_steps=3, tolerance=0.03),
-        Waypoint(g, yaw=KNOB_YAW, roll=KNOB_TURN, fingers=CLOSED, min_steps=30, tolerance=0.05),
+        Waypoint(gripper_at(start, 0.08) + j, yaw=KNOB_YAW, fingers=CLOSED, tolerance=0.03, joint_move=True),
+        Waypoint(gripper_at(start, 0.0), yaw=KNOB_YAW, fingers=CLOSED, tolerance=0.01),
+        *[Waypoint(gripper_at(a, 0.0), yaw=KNOB_YAW, fingers=CLOSED, tolerance=KNOB_PUSH_TOLERANCE, speed=KNOB_PUSH_SPEED)
+          for a in np.linspace(start, stop, KNOB_PUSH_WAYPOINTS + 1)[1:]],
     ]
 
 
@@ -262,8 +280,9 @@ SCRIPTS: dict[str, Script] = {
     "sdoor_open": _sdoor_open,
     "ldoor_open": _hinge("hinge_site1", "left_hinge_cabinet", -1.0),
     "rdoor_open": _hinge("hinge_site2", "right_hinge_cabinet", 1.0),
-    # the microwave's handle is low and far left: the arm reaches it only in another configuration
-    "micro_open": _hinge("microhandle_site", "microwave", -1.0, seed=(1.49, 1.63, -0.78, -0.89, -1.06, 0.65, 2.42)),
+    # the microwave's handle is low and far left: the hand reaches it pointing down and turned
+    # toward it, in another arm configuration (IK seeded there), one joint move from the start
+    "micro_open": _hinge("microhandle_site", "microwave", -1.0, seed=MICRO_IK_SEED, pitch=MICRO_PITCH, turn=MICRO_TURN, yaw=MICRO_YAW),
     "knob1_on": _knob1_on,
 }
 
