@@ -31,6 +31,22 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     assert np.all(np.abs(np.concatenate(rollouts.episodes)) <= 1.0)
 
 
+def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
+    bag = tmp_path / "prior"
+    assert main(["prior", "pointmass", "--dist", "diagonal", "--episodes", "4", "--out", str(bag)]) == 0
+    run = tmp_path / "run"
+    tiny = ["--set", "pretrain_steps=5", "--set", "seed_frames=50", "--set", "num_skills=2"]
+    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
+    config = run / "config.yaml"
+    config.write_text(config.read_text().replace("value_adaptation: true", "value_adaptation: false"))
+    assert main(["train", "--run", str(run), "--quiet", "--set", "train_steps=100"]) == 0
+    agent, meta = load_checkpoint(run)
+    assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and not agent.cfg.value_adaptation
+    assert main(["train", "--run", str(run), "--quiet", "--set", "num_skills=3"]) == 2
+    assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
+    assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing
+
+
 def test_errors_are_one_line_messages(tmp_path, capsys):
     assert main(["eval", "--run", str(tmp_path / "none"), "--out", str(tmp_path / "e")]) == 2
     assert "no model.pt" in capsys.readouterr().err

@@ -77,7 +77,7 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import train_run
 
-    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet)
+    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=_overrides(args.set))
     print(f"trained {run}")
     return 0
 
@@ -135,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--run", required=True)
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 
     ev = sub.add_parser("eval", help="rollouts per skill, metrics and a plot")

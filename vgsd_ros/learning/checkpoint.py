@@ -62,14 +62,32 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
     return model
 
 
-def load_checkpoint(checkpoint: str | Path) -> tuple[VGSDAgent, dict[str, Any]]:
+#: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
+ARCHITECTURE_FIELDS = ("env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads")
+
+
+def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
+    """The agent saved in ``checkpoint`` and the run's meta data.
+
+    ``config`` replaces the saved hyperparameters (phase 2 settings edited in a run's
+    ``config.yaml``); its architecture fields must equal the saved ones.
+    """
     model = resolve_model_path(checkpoint)
     try:
         payload = torch.load(model, map_location="cpu", weights_only=False)
-        cfg = VGSDConfig().updated(payload["config"])
+        saved = VGSDConfig().updated(payload["config"])
+    except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+        raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    cfg = saved if config is None else config
+    changed = [f for f in ARCHITECTURE_FIELDS if getattr(cfg, f) != getattr(saved, f)]
+    if changed:
+        raise ValueError(
+            f"checkpoint {model}: {', '.join(f'{f} is {getattr(saved, f)!r} there, {getattr(cfg, f)!r} in the config' for f in changed)}; "
+            "these fix the models' shapes, so change them before 'vgsd pretrain'")
+    try:
         agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"])
         agent.load_state_dict(payload["state_dict"])
-    except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+    except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return agent, dict(payload.get("meta", {}))
 
