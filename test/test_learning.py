@@ -91,6 +91,19 @@ def test_agent_updates_and_rewards():
     assert max(rewards) <= 0.0
 
 
+@pytest.mark.parametrize("timing", ["causal", "forward"])
+def test_episode_rewards_read_each_step_as_training_does(timing):
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3), 2, 2)
+    obs = np.cumsum(np.random.default_rng(0).normal(size=(9, 2)), 0)
+    k, T = 3, 8
+    if timing == "causal":  # the reward node's call: from x_{t+1-k} to x_{t+1}
+        expected = [agent.reward_for(obs[max(t + 1 - k, 0)], 2, obs[t + 1], obs[t + 1]) for t in range(T)]
+    else:
+        expected = [agent.reward_for(obs[t], 2, obs[min(t + k, T)], obs[t + 1]) for t in range(T)]
+    np.testing.assert_allclose(agent.episode_rewards(obs, 2), expected, rtol=1e-5, atol=1e-5)
+
+
 def test_checkpoint_round_trip_and_errors(tmp_path):
     agent = VGSDAgent(small_cfg(), 2, 2)
     save_checkpoint(tmp_path / "run", agent, {"env_steps": 5})

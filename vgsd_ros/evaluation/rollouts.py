@@ -9,13 +9,6 @@ from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.train import collect_episode
 
 
-def episode_intrinsic_rewards(agent: VGSDAgent, obs: np.ndarray, skill: int) -> np.ndarray:
-    """The reward of each step of one episode, with x_{t+k} clipped at its end (as in training)."""
-    T = len(obs) - 1
-    k = agent.cfg.reward_horizon
-    return np.array([agent.reward_for(obs[t], skill, obs[min(t + k, T)], obs[t + 1]) for t in range(T)])
-
-
 def rollout_skills(agent: VGSDAgent, env: Env, episodes_per_skill: int, seed: int = 123) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
     """``episodes_per_skill`` noise-free episodes of each skill: paths and mean intrinsic rewards."""
     rng = np.random.default_rng(seed)
@@ -25,5 +18,5 @@ def rollout_skills(agent: VGSDAgent, env: Env, episodes_per_skill: int, seed: in
         for _ in range(episodes_per_skill):
             obs, _ = collect_episode(env, agent, z, explore=False, rng=rng)
             paths.setdefault(z, []).append(obs)
-            rewards.setdefault(z, []).append(float(episode_intrinsic_rewards(agent, obs, z).mean()))
+            rewards.setdefault(z, []).append(float(agent.episode_rewards(obs, z).mean()))
     return paths, rewards

@@ -87,6 +87,18 @@ class VGSDAgent(nn.Module):
         t = lambda a: self.normalizer(torch.as_tensor(np.asarray(a), dtype=torch.float32)[None])  # noqa: E731
         return float(self.compute_intr_reward(t(obs), torch.tensor([skill]), t(obs_future), t(obs_next))[0])
 
+    @torch.no_grad()
+    def episode_rewards(self, obs: np.ndarray, skill: int) -> np.ndarray:
+        """The reward of each step of one episode (``obs``: T+1 raw observations), read as in
+        training (``reward_timing``), with the k-step partner clipped at the episode's ends."""
+        T, k = len(obs) - 1, self.cfg.reward_horizon
+        x = self.normalizer(torch.as_tensor(np.asarray(obs), dtype=torch.float32))
+        t = torch.arange(T)
+        z = torch.full((T,), skill)
+        if self.cfg.reward_timing == "causal":
+            return self.compute_intr_reward(x[(t + 1 - k).clamp_min(0)], z, x[t + 1], x[t + 1]).numpy()
+        return self.compute_intr_reward(x[t], z, x[(t + k).clamp_max(T)], x[t + 1]).numpy()
+
     # ----- phase 1 -----
     def fit_normalizer(self, index: EpisodeIndex) -> None:
         frames = index.frames.reshape(len(index.frames), -1)
