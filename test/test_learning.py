@@ -45,6 +45,10 @@ def test_future_pairs_stay_in_their_episode():
     assert np.all(np.floor(b.x) == np.floor(b.x_future))
     assert np.all((b.offset >= 0) & (b.offset <= 3))
     assert np.all(b.x_future >= b.x)
+    k = sample_future_pairs(EpisodeIndex(eps), 500, 3, np.random.default_rng(0), step=4)
+    t = np.round((k.x % 1) * 100)  # each frame's time in its episode
+    np.testing.assert_allclose(np.round((k.x_step % 1) * 100), np.minimum(t + 4, 9))
+    assert np.all(np.floor(k.x_step) == np.floor(k.x))
 
 
 def test_replay_sample_shapes():
@@ -53,6 +57,14 @@ def test_replay_sample_shapes():
         r.add_episode(np.random.rand(11, 2).astype(np.float32), np.random.rand(10, 2), z)
     b = r.sample(16, 3, 4, np.random.default_rng(0))
     assert b["obs_seq"].shape == (16, 4, 2) and b["future_seq"].shape == (16, 3, 2)
+    # history windows end at each x_{t+i}, the earliest states clipped to x_0
+    r.add_episode(np.repeat(np.arange(11, dtype=np.float32)[:, None], 2, 1), np.zeros((10, 2)), 0)
+    h = r.sample(64, 3, 4, np.random.default_rng(1), history=5)
+    assert h["history_seq"].shape == (64, 4, 5, 2)
+    mine = h["episode"] == 3
+    ends = h["obs_seq"][mine, :, 0]
+    np.testing.assert_array_equal(h["history_seq"][mine, :, -1, 0], ends)
+    np.testing.assert_array_equal(h["history_seq"][mine, :, 0, 0], np.maximum(ends - 4, 0))
     with pytest.raises(ValueError, match="expected 11 observations"):
         r.add_episode(np.zeros((5, 2)), np.zeros((10, 2)), 0)
 
@@ -136,3 +148,14 @@ def test_config_rejects_unknown_choices():
         VGSDConfig().updated({"reward_timing": "sideways"})
     with pytest.raises(ValueError, match="skill_relabel must be in"):
         VGSDConfig(skill_relabel=1.5)
+
+
+def test_seed_actions_are_held_uniform_actions():
+    from vgsd_ros.learning.train import held_uniform_actions
+
+    rng = np.random.default_rng(0)
+    a = held_uniform_actions(50, 2, 50, rng)
+    assert a.shape == (50, 2) and np.all(np.abs(a) <= 1.0)
+    changes = [(np.abs(np.diff(held_uniform_actions(50, 2, 50, rng), axis=0)).sum(1) > 0).sum() for _ in range(200)]
+    assert 0 < np.mean(changes) < 5  # a few long segments an episode
+    assert (np.abs(np.diff(held_uniform_actions(50, 2, 1, rng), axis=0)).sum(1) > 0).all()  # 1: fresh every step

@@ -16,6 +16,7 @@ class PairBatch:
     offset: np.ndarray
     x_past: np.ndarray  # a state before x_t in the same episode (x_0 at t = 0)
     has_past: np.ndarray  # False where t = 0
+    x_step: np.ndarray  # x_{t+step}, clipped to the episode's last frame (x_future when step is None)
 
 
 class EpisodeIndex:
@@ -36,9 +37,12 @@ class EpisodeIndex:
         return int(np.prod(self.frames.shape[1:]))
 
 
-def sample_future_pairs(index: EpisodeIndex, batch: int, horizon: int, rng: np.random.Generator) -> PairBatch:
+def sample_future_pairs(
+    index: EpisodeIndex, batch: int, horizon: int, rng: np.random.Generator, step: int | None = None
+) -> PairBatch:
     """Pairs (x_t, x_{t+Δ}) with Δ uniform in 1..horizon, clipped to the episode's last frame,
-    and a past state x_{t−Δ'} (Δ' uniform in 1..horizon, clipped to the first frame).
+    a past state x_{t−Δ'} (Δ' uniform in 1..horizon, clipped to the first frame) and, with
+    ``step``, the state exactly ``step`` frames ahead (clipped).
 
     Episodes are drawn uniformly, so in-batch negatives come mostly from other trajectories.
     """
@@ -50,4 +54,6 @@ def sample_future_pairs(index: EpisodeIndex, batch: int, horizon: int, rng: np.r
     tp = np.maximum(t - rng.integers(1, horizon + 1, size=batch), 0)
     start = index.starts[ep]
     f = index.frames
-    return PairBatch(f[start + t], f[start + tf], ep, tf - t, f[start + tp], t > 0)
+    x_future = f[start + tf]
+    x_step = x_future if step is None else f[start + np.minimum(t + step, length - 1)]
+    return PairBatch(f[start + t], x_future, ep, tf - t, f[start + tp], t > 0, x_step)

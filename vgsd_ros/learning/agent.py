@@ -50,9 +50,17 @@ class VGSDAgent(nn.Module):
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
+            obs_dim * self.critic_history,
         )
         self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
+
+    @property
+    def critic_history(self) -> int:
+        """How many recent states the critic sees: the causal reward for reaching x_{t+1} reads
+        x_{t+1−k}, so with the last k states in its input the critic's target is Markov; the
+        actor still sees x_t alone."""
+        return self.cfg.reward_horizon if self.cfg.critic_history and self.cfg.reward_timing == "causal" else 1
 
     # ----- the skill ("meta") interface -----
     def init_meta(self, rng: np.random.Generator) -> int:
@@ -114,14 +122,15 @@ class VGSDAgent(nn.Module):
         return self.noise_low + (self.noise_high - self.noise_low) * torch.rand(n, self.obs_dim)
 
     def _prior_batch(self, index: EpisodeIndex, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
-        b = sample_future_pairs(index, self.cfg.pretrain_batch, self.cfg.horizon, rng)
-        x = self.normalizer(torch.as_tensor(b.x))
-        xf = self.normalizer(torch.as_tensor(b.x_future))
-        xp = self.normalizer(torch.as_tensor(b.x_past))
-        return x, xf, torch.as_tensor(b.episode), xp, torch.as_tensor(b.has_past)
+        """Normalised x_t, x_{t+Δ} (Δ uniform in 1..horizon), episode ids, a past state, whether
+        there is one, and the value's positive (x_{t+k} or x_{t+Δ}, by ``value_future``)."""
+        step = self.cfg.reward_horizon if self.cfg.value_future == "reward_horizon" else None
+        b = sample_future_pairs(index, self.cfg.pretrain_batch, self.cfg.horizon, rng, step)
+        n = lambda a: self.normalizer(torch.as_tensor(a))  # noqa: E731
+        return n(b.x), n(b.x_future), torch.as_tensor(b.episode), n(b.x_past), torch.as_tensor(b.has_past), n(b.x_step)
 
     def skill_step(self, index: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        x, xf, ep, _, _ = self._prior_batch(index, rng)
+        x, xf, ep, *_ = self._prior_batch(index, rng)
         loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), _same(ep))
         self.skill_opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -134,14 +143,17 @@ class VGSDAgent(nn.Module):
         ``agent_futures`` (normalised states the agent reached) join as negatives of every prior
         anchor: the ``prior_anchors`` reading of the agent-data adaptation.
         """
-        x, xf, ep, xp, has_past = self._prior_batch(index, rng)
+        x, xf, ep, xp, has_past, x_pos = self._prior_batch(index, rng)
+        # The label is the skill q_enc reads in a future up to ``horizon`` ahead ("from here the
+        # prior moves into z"), so every skill is labelled from the start of its paths; the
+        # positive is the state k steps ahead, the pair the reward asks about.
         skill = self.skills.skill_of(xf)
         negatives = [agent_futures] if agent_futures is not None else []
         if self.cfg.noise_negatives > 0:
             negatives.append(self.noise_states(self.cfg.noise_negatives))
         extra = self.value.psi(torch.cat(negatives)) if negatives else None
         past = self.value.psi(xp) if self.cfg.past_negatives else None
-        psi_future = self.value.psi(xf)
+        psi_future = self.value.psi(x_pos)
         loss = value_infonce_loss(self.value.phi(x, skill), psi_future, _same(ep), self.cfg.value_temperature,
                                   extra, self.cfg.adaptation_weight, past, has_past)
         if self.cfg.noise_anchor_weight > 0:
@@ -175,11 +187,12 @@ class VGSDAgent(nn.Module):
         """Negatives only, from a sample of agent pairs ``b``: never a positive, so the agent's behaviour is never
         declared good. ``adaptation_negatives`` picks the reading of the paper:
 
-        - ``reached`` (default): the futures the agent reached (its own and the batch's) are
-          negatives from its states. Where the agent follows the prior, the prior positives
-          outweigh them; where it leaves the prior's support, only they act, and the value it
-          extrapolated there falls. This is what keeps skills from overshooting the prior.
-        - ``unreached``: from agent states, only futures reached in episodes of other skills.
+        - ``unreached`` (default, DESIGN.md's "futures the agent did not reach"): from agent
+          states under z, the futures reached in episodes of other skills.
+        - ``reached``: the futures the agent reached (its own and the batch's) are negatives
+          from its states. This lowers the value of whatever the agent does, on the prior's
+          paths too: in runs on PointMass the reward along each mode's path fell below that of
+          stopping short of it.
         """
         x = self.normalizer(torch.as_tensor(b["x"]))
         xf = self.normalizer(torch.as_tensor(b["x_future"]))
@@ -193,7 +206,8 @@ class VGSDAgent(nn.Module):
     def update(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
         """One DDPG update on intrinsic rewards computed from the current models (as URLB does)."""
         cfg = self.cfg
-        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng)
+        h = self.critic_history
+        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng, history=h if h > 1 else 0)
         obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
         skill = torch.as_tensor(b["skill"])
         if cfg.skill_relabel > 0:
@@ -216,6 +230,10 @@ class VGSDAgent(nn.Module):
                 fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
                 rew = self.compute_intr_reward(flat(obs_seq[:, :n]), skill.repeat_interleave(n), flat(fut_seq), flat(nxt))
             rew = rew.reshape(B, n)
-        metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n])
+        critic_obs = next_critic_obs = None
+        if h > 1:
+            windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
+            critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
+        metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n], critic_obs, next_critic_obs)
         metrics["intr_reward"] = rew.mean().item()
         return metrics

@@ -63,7 +63,12 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
 
 
 #: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
-ARCHITECTURE_FIELDS = ("env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads")
+ARCHITECTURE_FIELDS = (
+    "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
+    "critic_history", "reward_horizon", "reward_timing",
+)
+#: fields added after checkpoints were first written, with the value those checkpoints used
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1}
 
 
 def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
@@ -75,7 +80,7 @@ def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) ->
     model = resolve_model_path(checkpoint)
     try:
         payload = torch.load(model, map_location="cpu", weights_only=False)
-        saved = VGSDConfig().updated(payload["config"])
+        saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     cfg = saved if config is None else config

@@ -17,6 +17,7 @@ import yaml
 CHOICES = {
     "reward_timing": ("causal", "forward"),
     "adaptation_negatives": ("prior_anchors", "reached", "unreached", "both"),
+    "value_future": ("reward_horizon", "uniform"),
 }
 
 
@@ -41,6 +42,7 @@ class VGSDConfig:
     noise_margin: float = 0.25
     noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)  # how far (a fraction of the prior's range) that box reaches out
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
+    value_future: str = "reward_horizon"  # the value's positive: x_{t+k} (k = reward_horizon) or x_{t+Δ}, Δ uniform
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
     train_steps: int = 30000
     actor_lr: float = 3e-4
@@ -54,8 +56,10 @@ class VGSDConfig:
     stddev_clip: float = 0.3
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     seed_frames: int = 4000
+    seed_hold_max: int = 50  # each seed-phase random action is held 1..this many steps (train.held_uniform_actions)
     replay_size: int = 1_000_000
     skill_heads: bool = False  # actor and critic give each skill its own output head (ddpg.Actor)
+    critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
     value_weight: float = 3.0
@@ -65,7 +69,7 @@ class VGSDConfig:
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
     value_adaptation: bool = True
-    adaptation_negatives: str = "both"  # prior_anchors | reached | unreached | both: README, method
+    adaptation_negatives: str = "unreached"  # prior_anchors | reached | unreached | both: README, method
     adaptation_weight: float = 1.0
     adapt_every: int = 2
     adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps

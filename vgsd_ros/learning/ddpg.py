@@ -68,10 +68,13 @@ class DDPG(nn.Module):
         stddev_clip: float,
         action_l2: float = 0.0,
         skill_heads: bool = False,
+        critic_obs_dim: int | None = None,
     ) -> None:
         super().__init__()
         self.actor = Actor(obs_dim, num_skills, action_dim, hidden, skill_heads)
-        self.critic = Critic(obs_dim, num_skills, action_dim, hidden, skill_heads)
+        # The critic may see more than the actor (asymmetric actor-critic): a window of recent
+        # states, where the reward depends on them; it is needed in training only.
+        self.critic = Critic(critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)
@@ -87,24 +90,28 @@ class DDPG(nn.Module):
         return mu
 
     def update(
-        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor
+        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
+        critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
     ) -> dict[str, float]:
-        """One critic and one actor step on n-step returns (reward_seq: B × n)."""
+        """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
+        ``next_critic_obs`` are the critic's inputs where they differ from the actor's."""
+        critic_obs = obs if critic_obs is None else critic_obs
+        next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
         ret = (reward_seq * discounts).sum(1)
         with torch.no_grad():
             noise = (torch.randn_like(action) * self.stddev).clamp(-self.stddev_clip, self.stddev_clip)
             next_action = (self.actor(next_obs, skill) + noise).clamp(-1.0, 1.0)
-            tq1, tq2 = self.critic_target(next_obs, skill, next_action)
+            tq1, tq2 = self.critic_target(next_critic_obs, skill, next_action)
             target = ret + self.gamma ** reward_seq.shape[1] * torch.min(tq1, tq2)
-        q1, q2 = self.critic(obs, skill, action)
+        q1, q2 = self.critic(critic_obs, skill, action)
         critic_loss = (q1 - target).pow(2).mean() + (q2 - target).pow(2).mean()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
 
         pre = self.actor.pre_tanh(obs, skill)
-        pq1, pq2 = self.critic(obs, skill, torch.tanh(pre))
+        pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
         # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
         # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
         # range it costs nothing, so it does not bias the policy towards standing still.

@@ -15,13 +15,32 @@ from vgsd_ros.learning.agent import VGSDAgent
 Logger = Callable[[str, dict[str, float], int], None]
 
 
+def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Generator) -> np.ndarray:
+    """``steps`` × ``dim`` uniform random actions, each held for a duration drawn uniformly in
+    1..``hold_max`` steps.
+
+    A fresh action every step is a random walk that stays within a few step lengths of the start
+    (PointMass: about 0.2 m in 50 steps); held actions also travel far in straight lines, so the
+    critic sees from the start what lies along the prior's paths, not only around the origin.
+    """
+    out = np.empty((steps, dim))
+    t = 0
+    while t < steps:
+        hold = int(rng.integers(1, max(hold_max, 1) + 1))
+        out[t:t + hold] = rng.uniform(-1.0, 1.0, size=dim)
+        t += hold
+    return out
+
+
 def collect_episode(env: Env, agent: VGSDAgent, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """One episode under ``skill``: observations (T+1) × D and actions T × A."""
+    """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
+    seed phase's held random actions instead of the policy's)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     actions = []
-    for _ in range(env.episode_length):
-        if uniform:
-            a = rng.uniform(-1.0, 1.0, size=env.action_spec.dim)
+    seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
+    for t in range(env.episode_length):
+        if seed_actions is not None:
+            a = seed_actions[t]
         else:
             a = agent.act(obs[-1], skill, explore=explore)
         actions.append(a)

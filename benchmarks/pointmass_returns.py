@@ -1,0 +1,62 @@
+"""Does a run's intrinsic reward prefer each prior mode's path over the ways a skill can fail?
+
+    .venv/bin/python benchmarks/pointmass_returns.py RUN BAG
+
+For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the discounted
+intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the
+start; a small move (0.08 m) and a stop; the path at half speed; stopping at 60 % of its length;
+running on past its end into the wall. A reward a policy can learn from ranks the path first.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def _stop_at(path: np.ndarray, distance: float) -> np.ndarray:
+    """``path`` cut off ``distance`` m from its start (it stays there)."""
+    d = path - path[0]
+    r = np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    return path[0] + d * np.minimum(1.0, distance / r)
+
+
+def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
+    length = float(np.linalg.norm(path[-1] - path[0]))
+    return {
+        "mode path": path,
+        "stay at start": np.repeat(path[:1], len(path), 0),
+        "move 0.08 m, stop": _stop_at(path, 0.08),
+        "half speed": path[0] + (path - path[0]) * 0.5,
+        "stop at 60 %": _stop_at(path, 0.6 * length),
+        "overshoot to wall": np.clip(path[0] + (path - path[0]) * 1.6, -1.0, 1.0),
+    }
+
+
+def main() -> int:
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.envs.pointmass import EPISODE_LENGTH
+    from vgsd_ros.evaluation.metrics import mode_mean_paths
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+
+    if len(sys.argv) != 3:
+        print(__doc__)
+        return 2
+    agent, _ = load_checkpoint(sys.argv[1])
+    prior = read_prior(sys.argv[2])
+    T = EPISODE_LENGTH
+    discount = agent.cfg.gamma ** np.arange(T)
+    for name, path in mode_mean_paths(prior.episodes, prior.labels).items():
+        path = path[: T + 1]
+        z = agent.skill_estimate(path[-1])
+        returns = {k: float((agent.episode_rewards(p, z) * discount).sum()) for k, p in alternatives(path).items()}
+        print(f"{name:22s} skill {z}: " + " | ".join(f"{k} {v:+.1f}" for k, v in returns.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
