@@ -19,6 +19,7 @@ trainer_node:
     noise_margin: 0.25
     noise_anchor_weight: 0.1
     past_negatives: true
+    value_future: reward_horizon
     train_steps: 30000
     actor_lr: 0.0003
     critic_lr: 0.0003
@@ -31,17 +32,19 @@ trainer_node:
     stddev_clip: 0.3
     action_l2: 1.0
     seed_frames: 4000
+    seed_hold_max: 50
     replay_size: 1000000
+    skill_heads: false
+    critic_history: true
+    skill_relabel: 0.5
     value_weight: 3.0
     match_weight: 1.0
     match_sign: -1.0
     reward_horizon: 10
+    reward_timing: causal
     value_adaptation: true
-    adaptation_negatives: both
+    adaptation_negatives: unreached
     adaptation_weight: 1.0
     adapt_every: 2
     adapt_recent_episodes: 20
     eval_episodes_per_skill: 3
-    skill_heads: false
-    skill_relabel: 0.0
-    reward_timing: forward
