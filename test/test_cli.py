@@ -38,7 +38,9 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     tiny = ["--set", "pretrain_steps=5", "--set", "seed_frames=50", "--set", "num_skills=2"]
     assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     config = run / "config.yaml"
-    config.write_text(config.read_text().replace("value_adaptation: true", "value_adaptation: false"))
+    # an edited setting applies; a missing one (an older run's file) keeps the checkpoint's value
+    lines = config.read_text().replace("value_adaptation: true", "value_adaptation: false").splitlines()
+    config.write_text("\n".join(line for line in lines if "critic_history" not in line) + "\n")
     assert main(["train", "--run", str(run), "--quiet", "--set", "train_steps=100"]) == 0
     agent, meta = load_checkpoint(run)
     assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and not agent.cfg.value_adaptation

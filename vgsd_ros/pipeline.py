@@ -12,7 +12,7 @@ from vgsd_ros.data.bag_reader import PriorData, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.envs import make_env
-from vgsd_ros.learning.checkpoint import CONFIG_FILE, atomic_write_text, load_checkpoint, run_config, save_checkpoint
+from vgsd_ros.learning.checkpoint import atomic_write_text, load_checkpoint, run_settings, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import train_skills
@@ -90,10 +90,8 @@ def train_run(
     settings can be changed between ``vgsd pretrain`` and ``vgsd train``.
     """
     run = Path(run)
-    config = run_config(run) if (run / CONFIG_FILE).is_file() else None
-    if overrides:
-        config = (config or load_checkpoint(run)[0].cfg).updated(overrides)
-    agent, meta = load_checkpoint(run, config)
+    # settings missing from an older run's config.yaml keep the checkpoint's values
+    agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
     cfg = agent.cfg
     steps = cfg.train_steps if steps is None else steps
     data = load_prior_for(cfg, _prior_paths(meta, prior))

@@ -11,7 +11,7 @@ from typing import Any
 import torch
 
 from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.config import VGSDConfig, load_config, write_config
+from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, read_ros_params, write_config
 
 MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.yaml"
@@ -71,11 +71,11 @@ ARCHITECTURE_FIELDS = (
 LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1}
 
 
-def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
+def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
     """The agent saved in ``checkpoint`` and the run's meta data.
 
-    ``config`` replaces the saved hyperparameters (phase 2 settings edited in a run's
-    ``config.yaml``); its architecture fields must equal the saved ones.
+    ``overrides`` change saved hyperparameters (phase 2 settings edited in a run's
+    ``config.yaml``); the architecture fields must keep their saved values.
     """
     model = resolve_model_path(checkpoint)
     try:
@@ -83,7 +83,7 @@ def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) ->
         saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
-    cfg = saved if config is None else config
+    cfg = saved.updated(overrides or {})
     changed = [f for f in ARCHITECTURE_FIELDS if getattr(cfg, f) != getattr(saved, f)]
     if changed:
         raise ValueError(
@@ -97,5 +97,7 @@ def load_checkpoint(checkpoint: str | Path, config: VGSDConfig | None = None) ->
     return agent, dict(payload.get("meta", {}))
 
 
-def run_config(run_dir: str | Path) -> VGSDConfig:
-    return load_config(Path(run_dir) / CONFIG_FILE)
+def run_settings(run_dir: str | Path) -> dict[str, Any]:
+    """The settings written in a run's ``config.yaml`` (none if it has no such file)."""
+    path = Path(run_dir) / CONFIG_FILE
+    return read_ros_params(path, TRAINER_SECTION) if path.is_file() else {}
