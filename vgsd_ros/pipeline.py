@@ -25,7 +25,7 @@ class RunLog:
         from torch.utils.tensorboard import SummaryWriter
 
         self._tb = SummaryWriter(str(run_dir / "tb"))
-        self._jsonl = open(run_dir / "log.jsonl", "a")
+        self._jsonl = open(run_dir / "log.jsonl", "a", buffering=1)  # line-buffered: readable while a run goes on
 
     def __call__(self, phase: str, metrics: dict[str, float], step: int) -> None:
         for k, v in metrics.items():
