@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -59,16 +61,20 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> No
 
     check_discovery_range()
     os.environ.setdefault("MUJOCO_GL", "egl")
-    # Ctrl-C raises KeyboardInterrupt in this thread between callbacks (the wait below returns
-    # every 0.1 s to let Python see the signal), rather than rclpy shutting the context down
-    # under a running callback; teardown then runs in order below.
+    # Ctrl-C (or SIGTERM) only sets a flag that the loop below reads between callbacks (the wait
+    # returns every 0.1 s). A KeyboardInterrupt raised wherever the signal lands can surface
+    # inside rclpy's C++ message take as a RuntimeError and kill the node uncleanly; rclpy's own
+    # handler would shut the context down under a running callback. Teardown runs in order below.
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()
     try:
         node = make_node()
         executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
