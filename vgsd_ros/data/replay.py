@@ -39,14 +39,14 @@ class EpisodeReplay:
         ``obs_seq`` holds x_t … x_{t+n}; ``future_seq`` the x_{t+i+k} (clipped at the episode end)
         for the forward value term of each of the n rewards, ``past_seq`` the x_{t+i+1−k}
         (clipped at the start) for the causal one. With ``history`` h, ``history_seq``
-        (B × n+1 × h × D) holds the h states up to each of x_t … x_{t+n} (clipped at the start).
+        (B × n+1 × h × D, for h > 1) holds the h states up to each of x_t … x_{t+n} (clipped at the start).
         """
         ep = rng.integers(self.size, size=batch)
         t = rng.integers(0, self.T - nstep + 1, size=batch)
         steps = t[:, None] + np.arange(nstep + 1)[None]
         fut = np.minimum(steps[:, :nstep] + future, self.T)
         past = np.maximum(steps[:, 1:] - future, 0)
-        out = {} if history < 1 else {
+        out = {} if history <= 1 else {  # a one-state window is obs_seq itself
             "history_seq": self.obs[ep[:, None, None], np.maximum(steps[:, :, None] - np.arange(history - 1, -1, -1), 0)]}
         return out | {
             "obs_seq": self.obs[ep[:, None], steps],

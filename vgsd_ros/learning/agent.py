@@ -207,7 +207,7 @@ class VGSDAgent(nn.Module):
         """One DDPG update on intrinsic rewards computed from the current models (as URLB does)."""
         cfg = self.cfg
         h = self.critic_history
-        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng, history=h if h > 1 else 0)
+        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng, history=h)
         obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
         skill = torch.as_tensor(b["skill"])
         if cfg.skill_relabel > 0:

@@ -76,7 +76,7 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> No
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:  # Ctrl-C no longer raises: it sets ``stop``
         pass
     finally:
         executor.shutdown(timeout_sec=1.0)
