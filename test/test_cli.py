@@ -54,3 +54,42 @@ def test_errors_are_one_line_messages(tmp_path, capsys):
     assert "no model.pt" in capsys.readouterr().err
     assert main(["pretrain", "--prior", str(tmp_path / "missing"), "--out", str(tmp_path / "r"), "--quiet"]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint, capsys):
+    before = (shipped_checkpoint / "model.pt").read_bytes()
+    out = tmp_path / "ft"
+    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--steps", "100", "--out", str(out), "--quiet"]) == 0
+    result = json.loads((out / "finetune.json").read_text())
+    assert result["task"] == "reach:0,0.8" and [s for s, _ in result["curve"]] == [0, 100]
+    agent, meta = load_checkpoint(out)
+    assert meta["phase"] == "finetune" and meta["finetune_skill"] == result["skill"] and meta["pretrained_run"] == str(shipped_checkpoint)
+    assert (out / "finetune.png").stat().st_size > 5_000
+    assert (shipped_checkpoint / "model.pt").read_bytes() == before
+    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:north", "--out", str(out)]) == 2
+    assert "expected 'reach:X,Y'" in capsys.readouterr().err
+
+
+def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
+    out = tmp_path / "t1"
+    assert main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+    table = json.loads((out / "table1.json").read_text())
+    from vgsd_ros.envs.experts import DISTRIBUTIONS
+    from vgsd_ros.evaluation.table1 import ABLATIONS, METHODS
+
+    assert table["methods"] == list(METHODS) + list(ABLATIONS) and table["distributions"] == list(DISTRIBUTIONS)
+    assert table["cells_run_this_call"] == (len(METHODS) + len(ABLATIONS)) * len(DISTRIBUTIONS) + 1  # + scratch
+    for m in table["methods"]:
+        for d in DISTRIBUTIONS:
+            cell = table["rows"][m][d]
+            assert cell["coverage"]["n"] == 1 and 0.0 <= cell["coverage"]["mean"] <= 1.0
+    assert set(table["finetune"]["runs"]) == {"vgsd", "diayn", "scratch"}
+    md = (out / "table1.md").read_text()
+    assert "| vgsd |" in md and "detour" in md and "finetuning on `reach:0,0.8`" in md
+    assert (out / "table1.png").stat().st_size > 20_000
+    assert (out / "table1_ablations.png").is_file() and (out / "table1_finetune.png").is_file()
+    # a second call finds every cell done with this budget and only rewrites the table
+    assert main(["table1", "--quick", "--out", str(out), "--quiet", "--methods", "vgsd,gcrl", "--dists", "cardinal"]) == 0
+    assert json.loads((out / "table1.json").read_text())["cells_run_this_call"] == 0
+    assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
+    assert "unknown methods ['bc']" in capsys.readouterr().err

@@ -8,6 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from vgsd_ros.envs.experts import DISTRIBUTIONS
+
 def default_config_path() -> Path | None:
     """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
     from vgsd_ros.paths import shipped_path
@@ -92,6 +94,36 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_finetune(args: argparse.Namespace) -> int:
+    from vgsd_ros.pipeline import finetune_run
+
+    result = finetune_run(args.run, args.task, steps=args.steps, out=args.out, quiet=args.quiet)
+    curve = ", ".join(f"{s}:{r:.2f}" for s, r in result["curve"])
+    print(f"finetuned skill {result['skill']} on {result['task']} → {result['out']}")
+    print(f"  success rate by step: {curve}")
+    print(f"  steps to {result['success_rate_target']:.0%} success: {result['steps_to_success'] or 'not reached'}")
+    return 0
+
+
+def _cmd_table1(args: argparse.Namespace) -> int:
+    from vgsd_ros.evaluation.table1 import ABLATIONS, FULL, METHODS, QUICK, run_table
+
+    methods = args.methods.split(",") if args.methods else list(METHODS) + ([] if args.no_ablations else list(ABLATIONS))
+    dists = args.dists.split(",") if args.dists else list(DISTRIBUTIONS)
+    seeds = list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3))
+    budget = QUICK if args.quick else FULL
+    if args.steps:
+        from dataclasses import replace
+
+        budget = replace(budget, steps=args.steps)
+    out = args.out or ("runs/table1_quick" if args.quick else "results")
+    table = run_table(out, methods, dists, seeds, budget, jobs=args.jobs, finetune=not args.no_finetune,
+                      force=args.force, quiet=args.quiet)
+    print((Path(out) / "table1.md").read_text())
+    print(f"wrote {out}/table1.md, table1.json, table1.png in {table['wall_seconds_this_call']:.0f} s")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from vgsd_ros.demo import run_demo
 
@@ -110,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pr = sub.add_parser("prior", help="prior data from scripted experts, to a bag")
     pr.add_argument("env", choices=["pointmass", "kitchen"])
-    pr.add_argument("--dist", default="cardinal", choices=["cardinal", "diagonal", "bifurcate"], help="pointmass")
+    pr.add_argument("--dist", default="cardinal", choices=DISTRIBUTIONS, help="pointmass")
     pr.add_argument("--tasks", default="all", help="kitchen: comma-separated task names, or all")
     pr.add_argument("--width", type=int, default=84, help="kitchen image width")
     pr.add_argument("--height", type=int, default=84, help="kitchen image height")
@@ -145,6 +177,26 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
     ev.set_defaults(func=_cmd_eval)
 
+    ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")
+    ft.add_argument("--run", required=True)
+    ft.add_argument("--task", required=True, help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y)")
+    ft.add_argument("--steps", type=int, default=10000)
+    ft.add_argument("--out", help="run directory for the finetuned model (default RUN/finetune)")
+    ft.set_defaults(func=_cmd_finetune)
+
+    t1 = sub.add_parser("table1", help="PointMass: all methods x prior distributions, several seeds")
+    t1.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
+    t1.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
+    t1.add_argument("--methods", help="comma-separated (default: all and the ablations)")
+    t1.add_argument("--dists", help="comma-separated prior distributions (default: all)")
+    t1.add_argument("--steps", type=int, help="phase 2 environment steps for every method (default: VGSD's train_steps)")
+    t1.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
+    t1.add_argument("--no-ablations", action="store_true")
+    t1.add_argument("--no-finetune", action="store_true")
+    t1.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
+    t1.add_argument("--out", help="results directory (default results/, or runs/table1_quick with --quick)")
+    t1.set_defaults(func=_cmd_table1)
+
     dm = sub.add_parser("demo", help="the main job: the node graph switching skills")
     dm.add_argument("--checkpoint", help="run directory (default: the shipped one)")
     dm.add_argument("--prior", help="prior bag to match against (default: the run's)")
@@ -156,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--out", default=None, help="write the report as JSON here too")
     be.set_defaults(func=_cmd_bench)
 
-    for sp in (pt, tr, ev):
+    for sp in (pt, tr, ev, ft, t1):
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 

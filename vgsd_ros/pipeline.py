@@ -142,3 +142,34 @@ def eval_run(
     plot_trajectories(out / "trajectories.png", data.episodes, paths, skill_modes,
                       title=f"{Path(run).name}: coverage {metrics['coverage']:.2f}")
     return metrics
+
+
+def finetune_run(
+    run: str | Path, task: str, steps: int = 10000, out: str | Path | None = None, quiet: bool = False,
+) -> dict:
+    """Phase 3: finetune a trained run's best skill for ``task`` into ``out`` (default RUN/finetune),
+    a run directory of its own (the pretrained run is left as it was); the learning curve goes to
+    ``out/finetune.json`` and ``out/finetune.png``."""
+    from vgsd_ros.evaluation.table1 import plot_finetune
+    from vgsd_ros.learning.finetune import SUCCESS_RATE, finetune, parse_task
+
+    reach = parse_task(task)
+    run = Path(run)
+    agent, meta = load_checkpoint(run, run_settings(run))
+    env = make_env(agent.cfg.env)
+    if len(reach.target) > agent.obs_dim:
+        raise ValueError(f"task {task!r}: {len(reach.target)} target values for {agent.obs_dim}-dimensional observations")
+    out = Path(out) if out is not None else run / "finetune"
+    out.mkdir(parents=True, exist_ok=True)
+    log = RunLog(out)
+    t0 = time.perf_counter()
+    with _bar(steps, "finetune", quiet) as bar:
+        result = finetune(agent, env, reach, steps, pretrained=True, seed=agent.cfg.seed, log=log, progress=bar.update)
+    log.close()
+    meta.update(phase="finetune", task=reach.name, finetune_skill=result["skill"], finetune_steps=steps,
+                finetune_seconds=round(time.perf_counter() - t0, 1), pretrained_run=str(run))
+    save_checkpoint(out, agent, meta)
+    result |= {"out": str(out), "success_rate_target": SUCCESS_RATE}
+    atomic_write_text(out / "finetune.json", json.dumps(result, indent=1))
+    plot_finetune(out / "finetune.png", {"task": reach.name, "dist": Path(_prior_paths(meta, None)[0]).name, "runs": {"vgsd": [result]}})
+    return result

@@ -55,6 +55,7 @@ class EpisodeReplay:
             "action": self.action[ep, t],
             "skill": self.skill[ep],
             "episode": ep,
+            "t": t,
         }
 
     def recent_episodes(self, count: int) -> np.ndarray:

@@ -28,7 +28,7 @@ def _unit(deg: float) -> np.ndarray:
 
 
 def modes(dist: str) -> list[Mode]:
-    """The modes of a shipped prior distribution (``cardinal``, ``diagonal`` or ``bifurcate``)."""
+    """The modes of a shipped prior distribution (one of ``DISTRIBUTIONS``)."""
     if dist == "cardinal":
         return [Mode(f"cardinal_{a}", RADIUS * _unit(a)[None]) for a in (0, 90, 180, 270)]
     if dist == "diagonal":
@@ -41,10 +41,21 @@ def modes(dist: str) -> list[Mode]:
                 end = trunk + BRANCH_LENGTH * _unit(a + da)
                 out.append(Mode(f"bifurcate_{a}_{side}", np.stack([trunk, end])))
         return out
-    raise ValueError(f"dist: expected cardinal, diagonal or bifurcate, got {dist!r}")
+    if dist == "detour":
+        # Behaviour, not state occupancy: three modes end at the same point by different paths
+        # (straight, or round either side), a fourth goes the other way.
+        end = np.array([RADIUS, 0.0])
+        return [
+            Mode("detour_direct", end[None]),
+            Mode("detour_north", np.stack([np.array([RADIUS / 2, RADIUS / 2]), end])),
+            Mode("detour_south", np.stack([np.array([RADIUS / 2, -RADIUS / 2]), end])),
+            Mode("detour_west", -end[None]),
+        ]
+    raise ValueError(f"dist: expected one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
 
 
-DISTRIBUTIONS = ("cardinal", "diagonal", "bifurcate")
+#: the three of DESIGN.md, then the project's own test of behaviour over end points
+DISTRIBUTIONS = ("cardinal", "diagonal", "bifurcate", "detour")
 
 
 def waypoint_action(position: np.ndarray, target: np.ndarray, control_period: float) -> np.ndarray:

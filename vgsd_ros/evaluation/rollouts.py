@@ -1,22 +1,24 @@
-"""Deterministic rollouts of every skill, with the intrinsic reward along them."""
+"""Deterministic rollouts of every skill, with the intrinsic reward along them where there is one."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.train import collect_episode
+from vgsd_ros.learning.train import SkillLearner, collect_episode
 
 
-def rollout_skills(agent: VGSDAgent, env: Env, episodes_per_skill: int, seed: int = 123) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
-    """``episodes_per_skill`` noise-free episodes of each skill: paths and mean intrinsic rewards."""
+def rollout_skills(agent: SkillLearner, env: Env, episodes_per_skill: int, seed: int = 123) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
+    """``episodes_per_skill`` noise-free episodes of each of the learner's ``eval_skills()``
+    (keyed 0..K−1 in that order): paths, and mean intrinsic rewards for a VGSD agent."""
     rng = np.random.default_rng(seed)
     paths: dict[int, list[np.ndarray]] = {}
     rewards: dict[int, list[float]] = {}
-    for z in range(agent.num_skills):
+    episode_rewards = getattr(agent, "episode_rewards", None)
+    for i, z in enumerate(agent.eval_skills()):
         for _ in range(episodes_per_skill):
             obs, _ = collect_episode(env, agent, z, explore=False, rng=rng)
-            paths.setdefault(z, []).append(obs)
-            rewards.setdefault(z, []).append(float(agent.episode_rewards(obs, z).mean()))
+            paths.setdefault(i, []).append(obs)
+            if episode_rewards is not None:
+                rewards.setdefault(i, []).append(float(episode_rewards(obs, z).mean()))
     return paths, rewards

@@ -3,6 +3,8 @@ and the intrinsic reward that ties them together (URLB's "meta" interface)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 from torch import nn
@@ -10,11 +12,15 @@ from torch import nn
 from vgsd_ros.data.pairs import EpisodeIndex, sample_future_pairs
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.ddpg import DDPG
+from vgsd_ros.learning.ddpg import DDPG, relabel_skills
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import one_hot
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
+
+
+#: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
+TaskReward = Callable[[torch.Tensor], torch.Tensor]
 
 
 class ObsNormalizer(nn.Module):
@@ -203,25 +209,40 @@ class VGSDAgent(nn.Module):
             is_negative = skill[:, None] != skill[None, :]
         return negatives_only_loss(self.value.phi(x, skill), self.value.psi(xf), is_negative, self.cfg.value_temperature)
 
-    def update(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
-        """One DDPG update on intrinsic rewards computed from the current models (as URLB does)."""
+    def eval_skills(self) -> list[int]:
+        """The skills evaluation rolls out: all K."""
+        return list(range(self.num_skills))
+
+    def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
+        """The updates due after one episode of T steps: T / update_every DDPG updates, and a
+        value-model step (prior pairs plus the agent-data adaptation) every ``adapt_every`` of them."""
+        cfg = self.cfg
+        metrics: dict[str, float] = {}
+        for i in range(replay.T // cfg.update_every):
+            metrics.update(self.update(replay, rng))
+            if cfg.value_adaptation and (i + 1) % cfg.adapt_every == 0:
+                metrics.update(self.value_step(prior, rng, replay))
+        return metrics
+
+    def update(self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None) -> dict[str, float]:
+        """One DDPG update on intrinsic rewards computed from the current models (as URLB does),
+        or, with ``task_reward`` (phase 3), on that extrinsic reward of the raw next states."""
         cfg = self.cfg
         h = self.critic_history
         b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng, history=h)
-        obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
+        raw_seq = torch.as_tensor(b["obs_seq"])
+        obs_seq = self.normalizer(raw_seq)
         skill = torch.as_tensor(b["skill"])
-        if cfg.skill_relabel > 0:
-            # The reward is a function of the states and z, and z does not change the dynamics,
-            # so every transition is valid data for every skill: relabel a fraction of the batch
-            # with random skills and every skill learns from every episode.
-            relabel = torch.rand(len(skill)) < cfg.skill_relabel
-            skill = torch.where(relabel, torch.randint(self.num_skills, skill.shape), skill)
+        if task_reward is None:
+            skill = relabel_skills(skill, self.num_skills, cfg.skill_relabel)
         n = cfg.nstep
         with torch.no_grad():
             B = len(skill)
             flat = lambda a: a.reshape(B * n, -1)  # noqa: E731
             nxt = obs_seq[:, 1:]
-            if cfg.reward_timing == "causal":
+            if task_reward is not None:
+                rew = task_reward(raw_seq[:, 1:]).reshape(B * n)
+            elif cfg.reward_timing == "causal":
                 # r_t rewards arriving at x_{t+1}: how well x_{t+1} continues the prior's skill
                 # from x_{t+1−k}. Known when the action's result is, as the reward node does.
                 past = self.normalizer(torch.as_tensor(b["past_seq"]))
@@ -235,5 +256,5 @@ class VGSDAgent(nn.Module):
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
             critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
         metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n], critic_obs, next_critic_obs)
-        metrics["intr_reward"] = rew.mean().item()
+        metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics

@@ -122,3 +122,13 @@ class DDPG(nn.Module):
         self.actor_opt.step()
         soft_update(self.critic_target, self.critic, self.tau)
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q": q1.mean().item()}
+
+
+def relabel_skills(skill: torch.Tensor, num_skills: int, fraction: float) -> torch.Tensor:
+    """A random skill for ``fraction`` of a batch. Where the reward is a function of the states
+    and z alone and z does not change the dynamics, every transition is valid data for every
+    skill, so every skill learns from every episode."""
+    if fraction <= 0:
+        return skill
+    relabel = torch.rand(len(skill)) < fraction
+    return torch.where(relabel, torch.randint(num_skills, skill.shape), skill)

@@ -1,8 +1,17 @@
-"""Phase 2 in process: skill acquisition with the intrinsic reward, no task reward."""
+"""Phase 2 in process: skill acquisition without a task reward, for VGSD and the baselines alike.
+
+Every learner offers URLB's "meta" interface plus one call for its updates:
+
+- ``init_meta(rng)``: the skill (or goal) of a new episode;
+- ``act(obs, skill, explore)``: an action for a raw observation;
+- ``learn(replay, prior, rng)``: every update that is due after one more episode;
+- ``cfg``: a VGSDConfig, for the shared DDPG core and the seed phase.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -10,9 +19,24 @@ import torch
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.agent import VGSDAgent
+from vgsd_ros.learning.config import VGSDConfig
 
 Logger = Callable[[str, dict[str, float], int], None]
+
+
+class SkillLearner(Protocol):
+    cfg: VGSDConfig
+    obs_dim: int
+    action_dim: int
+    num_skills: int
+
+    def init_meta(self, rng: np.random.Generator) -> int: ...
+
+    def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray: ...
+
+    def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]: ...
+
+    def eval_skills(self) -> list[int]: ...
 
 
 def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Generator) -> np.ndarray:
@@ -32,7 +56,7 @@ def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Gen
     return out
 
 
-def collect_episode(env: Env, agent: VGSDAgent, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
     seed phase's held random actions instead of the policy's)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
@@ -49,7 +73,7 @@ def collect_episode(env: Env, agent: VGSDAgent, skill: int, explore: bool, rng: 
 
 
 def train_skills(
-    agent: VGSDAgent,
+    agent: SkillLearner,
     env: Env,
     prior: EpisodeIndex,
     steps: int,
@@ -57,12 +81,13 @@ def train_skills(
     progress: Callable[[int], None] | None = None,
     start_step: int = 0,
 ) -> EpisodeReplay:
-    """Collect episodes under skills drawn uniformly, update DDPG, adapt V on agent data."""
+    """Collect episodes under skills from ``init_meta`` (held random actions for the first
+    ``seed_frames`` steps), and after each one run the learner's updates."""
     cfg = agent.cfg
     torch.manual_seed(cfg.seed + 1)
     rng = np.random.default_rng(cfg.seed + 1)
     replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
-    step, updates = 0, 0
+    step = 0
     while step < steps:
         skill = agent.init_meta(rng)
         obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=start_step + step < cfg.seed_frames)
@@ -72,11 +97,7 @@ def train_skills(
             progress(env.episode_length)
         if start_step + step < cfg.seed_frames:
             continue
-        for _ in range(env.episode_length // cfg.update_every):
-            m = agent.update(replay, rng)
-            updates += 1
-            if cfg.value_adaptation and updates % cfg.adapt_every == 0:
-                m.update(agent.value_step(prior, rng, replay))
+        m = agent.learn(replay, prior, rng)
         if log:
             log("train", m, start_step + step)
     return replay

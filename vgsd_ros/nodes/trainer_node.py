@@ -264,10 +264,7 @@ class TrainerNode(Node):
         self.episodes_done += 1
         metrics = {"live_intrinsic_reward": float(np.mean(self.rewards)) if self.rewards else 0.0}
         if self.replay.num_steps >= min(self.cfg.seed_frames, self.cfg.train_steps // 2):
-            for i in range(self.T // self.cfg.update_every):
-                metrics.update(self.agent.update(self.replay, self.rng))
-                if self.cfg.value_adaptation and (i + 1) % self.cfg.adapt_every == 0:
-                    metrics.update(self.agent.value_step(self.prior, self.rng, self.replay))
+            metrics.update(self.agent.learn(self.replay, self.prior, self.rng))
         self.log_metrics("online", metrics, self.env_steps)
         finished = self.env_steps >= self.target_steps
         if finished or self.episodes_done % self.save_every_episodes == 0:

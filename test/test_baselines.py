@@ -1,0 +1,149 @@
+"""The Table 1 baselines on VGSD's DDPG core, and phase 3 (finetuning)."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.envs import make_env
+from vgsd_ros.learning.baselines import BASELINES, DIAYN, DISCERN, GAIfo, GCRL, ScratchDDPG, make_baseline
+from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.finetune import ReachTask, finetune, parse_task, steps_to
+from vgsd_ros.learning.train import train_skills
+
+
+def small_cfg(**kw):
+    return VGSDConfig(num_skills=4, hidden=32, batch_size=32, seed_frames=100, **kw)
+
+
+def line_prior(n=8, T=20):
+    """Straight lines from the origin in n directions (PointMass-sized)."""
+    angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return EpisodeIndex([np.outer(np.linspace(0, 0.8, T + 1), [np.cos(a), np.sin(a)]).astype(np.float32) for a in angles])
+
+
+def replay_of(prior: EpisodeIndex, T=20):
+    r = EpisodeReplay(10_000, T, 2, 2)
+    for i, start in enumerate(prior.starts):
+        r.add_episode(prior.frames[start:start + T + 1], np.zeros((T, 2)), i % 4)
+    return r
+
+
+def test_gcrl_relabels_with_futures_of_the_same_episode_and_rewards_reaching():
+    torch.manual_seed(0)
+    prior = line_prior()
+    gcrl = GCRL(small_cfg(), prior, 2)
+    r = replay_of(prior)
+    rng = np.random.default_rng(0)
+    b = r.sample(256, 3, 10, rng)
+    goals = gcrl.batch_condition(r, b, rng).numpy()
+    # a HER goal is a state of the transition's own episode, after x_{t+1}
+    in_episode = [np.isclose(r.obs[e, t + 1:], g).all(1).any() for e, t, g in zip(b["episode"], b["t"], goals)]
+    assert 0.3 < np.mean(in_episode) < 0.8  # her_future = 0.5 (plus prior goals that happen to lie there)
+    raw = torch.as_tensor(b["obs_seq"])
+    reward = gcrl.rewards(gcrl.normalizer(raw), raw, raw[:, 3])  # the goal is x_{t+3}, 4 cm a step apart
+    assert reward.shape == (256, 3)
+    assert torch.all(reward[:, 2] == 0) and torch.all(reward[:, 0] == -1)
+    assert len(gcrl.eval_skills()) == 4
+    ends = prior.starts + prior.lengths - 1
+    assert all(z in ends for z in gcrl.eval_skills())  # eval goals: final states of prior episodes
+
+
+def test_diayn_reward_is_log_q_plus_log_k_and_grows_with_training():
+    torch.manual_seed(0)
+    prior = line_prior()
+    diayn = DIAYN(small_cfg(), prior, 2)
+    assert torch.all(diayn.normalizer.std == 1)  # DIAYN never reads the prior's states
+    r = replay_of(prior)
+    b = r.sample(64, 3, 10, np.random.default_rng(0))
+    raw = torch.as_tensor(b["obs_seq"])
+    skill = torch.as_tensor(b["skill"])
+    with torch.no_grad():
+        before = diayn.rewards(raw, raw, skill)
+        logq = torch.log_softmax(diayn.disc(raw[:, 1:]), -1).gather(-1, skill[:, None, None].expand(-1, 3, 1)).squeeze(-1)
+    torch.testing.assert_close(before, logq + math.log(4))
+    rng = np.random.default_rng(1)
+    for _ in range(150):
+        diayn.learn_aux(r, prior, rng)
+    with torch.no_grad():
+        after = diayn.rewards(raw, raw, skill)
+    assert after.mean() > before.mean() + 0.3
+
+
+def test_gaifo_discriminator_tells_prior_from_agent_transitions():
+    torch.manual_seed(0)
+    prior = line_prior()
+    gaifo = GAIfo(small_cfg(), prior, 2)
+    r = EpisodeReplay(10_000, 20, 2, 2)
+    rng = np.random.default_rng(0)
+    for _ in range(8):  # the agent jitters about the origin
+        r.add_episode(rng.normal(scale=0.02, size=(21, 2)).astype(np.float32), np.zeros((20, 2)), 0)
+    for _ in range(80):
+        m = gaifo.learn_aux(r, prior, rng)
+    assert m["disc_prior_acc"] > 0.7 and m["disc_agent_acc"] > 0.7  # the prior's starts overlap the agent's jitter
+    seq = lambda a: gaifo.normalizer(torch.as_tensor(a[None]))  # noqa: E731
+    with torch.no_grad():
+        on_prior = gaifo.rewards(seq(prior.frames[:4]), None, None).mean()
+        off_prior = gaifo.rewards(seq(r.obs[0, :4]), None, None).mean()
+    assert on_prior > off_prior
+
+
+def test_discern_embedding_learns_which_goal_an_episode_reached():
+    torch.manual_seed(0)
+    prior = line_prior()
+    discern = DISCERN(small_cfg(), prior, 2)
+    r = EpisodeReplay(10_000, 20, 2, 2)
+    ends = prior.starts + prior.lengths - 1
+    for i in range(8):  # each episode reaches its goal, a prior end state
+        r.add_episode(prior.frames[prior.starts[i]:ends[i] + 1], np.zeros((20, 2)), int(ends[i]))
+    rng = np.random.default_rng(0)
+    losses = [discern.learn_aux(r, prior, rng)["embed_loss"] for _ in range(40)]
+    assert losses[-1] < 0.5 * losses[0]
+    goal = discern.goals[[int(ends[0])]]
+    with torch.no_grad():
+        reward = discern.rewards(discern.normalizer(torch.as_tensor(r.obs[:2, -2:])), None, goal.expand(2, -1))
+    assert reward[0].min() > reward[1].max()  # its own end is closer to goal 0 than episode 1's
+
+
+@pytest.mark.parametrize("method", sorted(BASELINES))
+def test_every_baseline_trains_and_gives_k_skills(method):
+    torch.manual_seed(0)
+    prior = line_prior()
+    env = make_env("pointmass")
+    learner = make_baseline(method, small_cfg(), prior, 2)
+    train_skills(learner, env, prior, 200)
+    skills = learner.eval_skills()
+    assert len(skills) == 4
+    for z in skills:
+        a = learner.act(np.zeros(2), z, explore=True)
+        assert a.shape == (2,) and np.all(np.abs(a) <= 1)
+    with pytest.raises(ValueError, match="method: expected one of"):
+        make_baseline("bc", small_cfg(), prior, 2)
+
+
+def test_reach_task_parsing_and_reward():
+    task = parse_task("reach:0, 0.8")
+    assert task == ReachTask((0.0, 0.8)) and task.name == "reach:0,0.8"
+    assert parse_task("reach:0.5,-0.2,r=0.2").radius == 0.2
+    for bad in ("reach:", "go:1,2", "reach:1,2,r=-1", "reach:a,b"):
+        with pytest.raises(ValueError, match="task"):
+            parse_task(bad)
+    r = task.reward(torch.tensor([[[0.0, 0.75], [0.0, 0.5]]]))
+    assert r.tolist() == [[1.0, 0.0]]
+    assert task.success(np.array([[0, 0], [0.05, 0.79]])) and not task.success(np.array([[0, 0.8], [0, 0]]))
+    assert steps_to([(0, 0.0), (500, 0.5), (1000, 0.9), (1500, 1.0)], 0.8) == 1000
+    assert steps_to([(0, 0.0)], 0.8) is None
+
+
+def test_finetune_learns_a_reach_task_from_scratch():
+    torch.manual_seed(0)
+    env = make_env("pointmass")
+    cfg = VGSDConfig(hidden=64, batch_size=64, seed_frames=500)
+    learner = ScratchDDPG(cfg, 2, 2)
+    out = finetune(learner, env, parse_task("reach:0.3,0,r=0.15"), 3000, pretrained=False, eval_every=1000, eval_episodes=4)
+    steps, rates = zip(*out["curve"])
+    assert steps == (0, 1000, 2000, 3000) and out["skill"] == 0
+    assert rates[-1] >= 0.75  # a reach 0.3 m away, dense enough for plain DDPG in 3000 steps

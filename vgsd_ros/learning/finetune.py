@@ -1,0 +1,124 @@
+"""Phase 3: finetune learned skills to an extrinsic task.
+
+Following URLB's finetuning: the pretrained actor and critic are kept, the skill is fixed for
+the whole phase (here the one whose noise-free rollout earns the most task reward), and DDPG
+continues on the task reward alone. A learner from scratch gets the seed phase of held random
+actions first, as in phase 2; a pretrained one acts with its policy from the first step.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.envs.base import Env
+from vgsd_ros.learning.train import SkillLearner, collect_episode
+
+Logger = Callable[[str, dict[str, float], int], None]
+
+REACH_RADIUS = 0.1  # m, the default radius of a reach task's target region
+SUCCESS_RATE = 0.8  # the success rate "steps to success" is counted to
+
+
+@dataclass(frozen=True)
+class ReachTask:
+    """Reach a disc of ``radius`` around ``target`` (the first observation dimensions) and stay:
+    reward 1 for each step that ends inside it, success when the episode ends inside it."""
+
+    target: tuple[float, ...]
+    radius: float = REACH_RADIUS
+
+    @property
+    def name(self) -> str:
+        return "reach:" + ",".join(f"{v:g}" for v in self.target) + (f",r={self.radius:g}" if self.radius != REACH_RADIUS else "")
+
+    def inside(self, raw: torch.Tensor) -> torch.Tensor:
+        target = torch.as_tensor(self.target, dtype=raw.dtype)
+        return (raw[..., : len(self.target)] - target).norm(dim=-1) < self.radius
+
+    def reward(self, raw_next: torch.Tensor) -> torch.Tensor:
+        """B × n × D raw next states → B × n rewards."""
+        return self.inside(raw_next).to(raw_next.dtype)
+
+    def success(self, path: np.ndarray) -> bool:
+        return bool(self.inside(torch.as_tensor(path[-1]))[()])
+
+
+_REACH = re.compile(r"^reach:\s*(?P<xy>[-+0-9.eE]+(?:\s*,\s*[-+0-9.eE]+)*?)(?:\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+))?\s*$")
+
+
+def parse_task(text: str) -> ReachTask:
+    """``reach:X,Y`` (optionally ``,r=R``): the task names ``vgsd finetune --task`` takes."""
+    m = _REACH.match(text)
+    if not m:
+        raise ValueError(f"task: expected 'reach:X,Y' or 'reach:X,Y,r=R' (metres), got {text!r}")
+    target = tuple(float(v) for v in m["xy"].split(","))
+    radius = float(m["r"]) if m["r"] else REACH_RADIUS
+    if radius <= 0:
+        raise ValueError(f"task {text!r}: the radius must be positive, got {radius}")
+    return ReachTask(target, radius)
+
+
+def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    return float(np.mean([task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]))
+
+
+def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0) -> int:
+    """The skill whose noise-free rollout earns the most task reward."""
+    rng = np.random.default_rng(seed)
+    returns = []
+    for z in learner.eval_skills():
+        obs, _ = collect_episode(env, learner, z, explore=False, rng=rng)
+        returns.append(float(task.reward(torch.as_tensor(obs[1:])).sum()))
+    return learner.eval_skills()[int(np.argmax(returns))]
+
+
+def finetune(
+    learner: SkillLearner,
+    env: Env,
+    task: ReachTask,
+    steps: int,
+    pretrained: bool = True,
+    eval_every: int = 1000,
+    eval_episodes: int = 10,
+    seed: int = 0,
+    log: Logger | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Finetune ``learner`` in place; returns the skill used and the learning curve
+    (success rate of noise-free episodes every ``eval_every`` steps, from step 0)."""
+    cfg = learner.cfg
+    torch.manual_seed(seed + 11)
+    rng = np.random.default_rng(seed + 11)
+    skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
+    replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
+    seed_frames = 0 if pretrained else cfg.seed_frames
+    curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
+    step = 0
+    while step < steps:
+        obs, act = collect_episode(env, learner, skill, explore=True, rng=rng, uniform=step < seed_frames)
+        replay.add_episode(obs, act, skill)
+        step += env.episode_length
+        if progress:
+            progress(env.episode_length)
+        if step >= seed_frames:
+            for _ in range(env.episode_length // cfg.update_every):
+                metrics = learner.update(replay, rng, task_reward=task.reward)
+            if log:
+                log("finetune", metrics, step)
+        if step % eval_every < env.episode_length or step >= steps:
+            curve.append((step, success_rate(learner, env, task, skill, eval_episodes, seed + 1000)))
+            if log:
+                log("finetune", {"success_rate": curve[-1][1]}, step)
+    return {"task": task.name, "skill": int(skill), "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE)}
+
+
+def steps_to(curve: list[tuple[int, float]], rate: float) -> int | None:
+    """The first step at which the curve reaches ``rate`` (None if it never does)."""
+    return next((s for s, r in curve if r >= rate), None)
