@@ -91,5 +91,8 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     # a second call finds every cell done with this budget and only rewrites the table
     assert main(["table1", "--quick", "--out", str(out), "--quiet", "--methods", "vgsd,gcrl", "--dists", "cardinal"]) == 0
     assert json.loads((out / "table1.json").read_text())["cells_run_this_call"] == 0
+    # --report writes the table from the cells there are, naming the ones still missing
+    assert main(["table1", "--quick", "--out", str(out), "--quiet", "--report", "--seeds", "2", "--dists", "cardinal", "--methods", "vgsd"]) == 0
+    assert json.loads((out / "table1.json").read_text())["cells_missing"] == ["vgsd_cardinal_s1", "scratch_cardinal_s1"]
     assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
     assert "unknown methods ['bc']" in capsys.readouterr().err

@@ -118,7 +118,7 @@ def _cmd_table1(args: argparse.Namespace) -> int:
         budget = replace(budget, steps=args.steps)
     out = args.out or ("runs/table1_quick" if args.quick else "results")
     table = run_table(out, methods, dists, seeds, budget, jobs=args.jobs, finetune=not args.no_finetune,
-                      force=args.force, quiet=args.quiet)
+                      force=args.force, quiet=args.quiet, report_only=args.report)
     print((Path(out) / "table1.md").read_text())
     print(f"wrote {out}/table1.md, table1.json, table1.png in {table['wall_seconds_this_call']:.0f} s")
     return 0
@@ -194,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--no-ablations", action="store_true")
     t1.add_argument("--no-finetune", action="store_true")
     t1.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
+    t1.add_argument("--report", action="store_true", help="run nothing: write the table from the cells already done")
     t1.add_argument("--out", help="results directory (default results/, or runs/table1_quick with --quick)")
     t1.set_defaults(func=_cmd_table1)
 

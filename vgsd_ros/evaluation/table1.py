@@ -83,6 +83,19 @@ def prior_bag(dist: str) -> Path:
     return shipped_path(f"bags/pointmass_{dist}")
 
 
+def code_version() -> str:
+    """``git describe --always --dirty`` of the checkout, so a cell says which code made it."""
+    import subprocess
+
+    from vgsd_ros.paths import PACKAGE_ROOT
+
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=PACKAGE_ROOT, capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int) -> dict:
     """Train, evaluate (and finetune) one cell; writes ``out/<name>.json`` and ``.npz`` (its paths)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -107,7 +120,7 @@ def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int
     prior = read_prior(prior_bag(cell.dist), topic=cfg.observation_topic)
     index = EpisodeIndex(prior.episodes)
     env = make_env(cfg.env)
-    result: dict[str, Any] = {"cell": asdict(cell), "budget": asdict(budget), "env_steps": cfg.train_steps}
+    result: dict[str, Any] = {"cell": asdict(cell), "budget": asdict(budget), "env_steps": cfg.train_steps, "code": code_version()}
     if cell.method == "scratch":
         learner = ScratchDDPG(cfg, index.obs_dim, env.action_spec.dim)
     else:
@@ -120,7 +133,7 @@ def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int
         result["metrics"] = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels), rewards)
         np.savez_compressed(out / f"{cell.name}.npz", **{str(z): np.stack(p).astype(np.float32) for z, p in paths.items()})
     result["train_seconds"] = round(time.perf_counter() - t0, 1)
-    if finetune and cell.dist == FINETUNE_DIST and cell.method in FINETUNE_METHODS:
+    if needs_finetune(cell, finetune):
         t1 = time.perf_counter()
         result["finetune"] = finetune_skills(
             learner, env, parse_task(FINETUNE_TASK), budget.finetune_steps, pretrained=cell.method != "scratch",
@@ -133,11 +146,17 @@ def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int
     return result
 
 
-def _done(path: Path, budget: Budget) -> bool:
+def needs_finetune(cell: Cell, finetune: bool) -> bool:
+    return finetune and cell.dist == FINETUNE_DIST and cell.method in FINETUNE_METHODS
+
+
+def _done(path: Path, cell: Cell, budget: Budget, finetune: bool) -> bool:
+    """Whether ``path`` holds this cell's result with this budget (and its finetuning, if due)."""
     try:
-        return json.loads(path.read_text())["budget"] == asdict(budget)
-    except (OSError, ValueError, KeyError):
+        result = json.loads(path.read_text())
+    except (OSError, ValueError):
         return False
+    return result.get("budget") == asdict(budget) and (not needs_finetune(cell, finetune) or "finetune" in result)
 
 
 def run_table(
@@ -150,8 +169,10 @@ def run_table(
     finetune: bool = True,
     force: bool = False,
     quiet: bool = False,
+    report_only: bool = False,
 ) -> dict:
-    """Run the cells not already done with this budget, then write the table from all of them."""
+    """Run the cells not already done with this budget, then write the table from all of them
+    (``report_only``: run nothing, and write it from the cells there are)."""
     from tqdm import tqdm
 
     unknown = [m for m in methods if m not in METHODS and m not in ABLATIONS]
@@ -164,7 +185,7 @@ def run_table(
     cell_dir = out / "table1" / "cells"
     cell_dir.mkdir(parents=True, exist_ok=True)
     cells = cells_for(methods, dists, seeds, finetune)
-    todo = [c for c in cells if force or not _done(cell_dir / f"{c.name}.json", budget)]
+    todo = [] if report_only else [c for c in cells if force or not _done(cell_dir / f"{c.name}.json", c, budget, finetune)]
     jobs = max(1, min(jobs, len(todo) or 1))
     # one torch thread per core in all: more threads than cores make every process crawl (their
     # OpenMP workers wait on each other); OMP_NUM_THREADS, where set, wins
@@ -186,10 +207,14 @@ def run_table(
                     f.result()  # a failed cell stops the table with its error
                     bar.set_postfix_str(futures[f].name)
                     bar.update(1)
-    results = [json.loads((cell_dir / f"{c.name}.json").read_text()) for c in cells]
+    found = [c for c in cells if _done(cell_dir / f"{c.name}.json", c, budget, finetune)]
+    if not found:
+        raise ValueError(f"table1: no cells with this budget in {cell_dir}")
+    results = [json.loads((cell_dir / f"{c.name}.json").read_text()) for c in found]
     table = summarise(results, methods, dists, seeds)
     table["wall_seconds_this_call"] = round(time.perf_counter() - t0, 1)
     table["cells_run_this_call"] = len(todo)
+    table["cells_missing"] = [c.name for c in cells if c not in found]
     table["jobs"] = jobs
     write_outputs(out, table, results, cell_dir)
     return table
@@ -263,6 +288,8 @@ def markdown(table: dict) -> str:
             final = _fmt(_mean_std([r["curve"][-1][1] for r in runs]))
             lines.append(f"| {m} | {steps} | {final} |")
         lines.append("")
+    if table.get("cells_missing"):
+        lines.append(f"Not run yet ({len(table['cells_missing'])} cells): {', '.join(table['cells_missing'])}.\n")
     lines.append(f"Cells: {table['cell_seconds_total']:.0f} s of compute in all; this call ran "
                  f"{table['cells_run_this_call']} of them in {table['wall_seconds_this_call']:.0f} s wall with {table['jobs']} jobs.")
     return "\n".join(lines) + "\n"
