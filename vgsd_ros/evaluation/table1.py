@@ -261,7 +261,8 @@ def markdown(table: dict) -> str:
     dists, rows = table["distributions"], table["rows"]
     main = [m for m in table["methods"] if m in METHODS]
     ablations = [m for m in table["methods"] if m in ABLATIONS]
-    lines = [f"# Table 1 on PointMass ({len(table['seeds'])} seeds: mean ± std)", ""]
+    n = len(table["seeds"])
+    lines = [f"# Table 1 on PointMass ({n} seed{'s' if n > 1 else ''}: mean ± std over seeds)", ""]
 
     def block(title: str, methods: list[str], key: str, digits: int = 2) -> None:
         lines.extend([f"## {title}", "", "| method | " + " | ".join(dists) + " |", "|---" * (len(dists) + 1) + "|"])
@@ -277,7 +278,7 @@ def markdown(table: dict) -> str:
         block(f"{group}path distance to each mode's best skill, mean over modes (m)", methods, "path_distance", 3)
         lines.extend(["modes reproduced per seed:", ""])
         for m in methods:
-            lines.append(f"- {m}: " + "; ".join(f"{d} {rows[m][d]['modes_reproduced']} of {rows[m][d]['modes']}" for d in dists))
+            lines.append(f"- {m}: " + "; ".join(f"{d} {rows[m][d]['modes_reproduced']} of {rows[m][d]['modes']}" for d in dists if rows[m][d]["modes"]))
         lines.append("")
     ft = table["finetune"]
     if ft["runs"]:
