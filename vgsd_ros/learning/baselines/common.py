@@ -20,11 +20,11 @@ class DDPGLearner(nn.Module):
 
     The actor sees ``[x, c]`` (``c``: ``cond_dim`` conditioning values, e.g. a goal) and a
     one-hot over ``num_policies`` (the skill; 1 for goal-conditioned and single policies).
-    Subclasses give ``condition`` (what each sampled transition is conditioned on) and
-    ``rewards`` (its reward for each of the n steps), and may add their own ``learn_aux``.
+    Subclasses give ``meta_condition`` / ``batch_condition`` (what the policy is conditioned on
+    when acting and for each sampled transition), ``policy_input`` and ``rewards`` (its reward for
+    each of the n steps), and may add their own ``learn_aux``.
     """
 
-    method = "ddpg"
 
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex | None, action_dim: int, num_policies: int, cond_dim: int = 0,
                  obs_dim: int | None = None) -> None:
@@ -88,12 +88,13 @@ class DDPGLearner(nn.Module):
         b = replay.sample(self.cfg.batch_size, n, self.cfg.reward_horizon, rng)
         raw = torch.as_tensor(b["obs_seq"])
         obs_seq = self.normalizer(raw)
-        if task_reward is not None:
-            cond = self.meta_condition(torch.as_tensor(b["skill"]))
-        else:
-            cond = self.batch_condition(replay, b, rng)
         with torch.no_grad():
-            rew = task_reward(raw[:, 1:]) if task_reward is not None else self.rewards(obs_seq, raw, cond)
+            if task_reward is not None:
+                cond = self.meta_condition(torch.as_tensor(b["skill"]))
+                rew = task_reward(raw[:, 1:])
+            else:
+                cond = self.batch_condition(replay, b, rng)
+                rew = self.rewards(obs_seq, raw, cond)
         inp, pol = self.policy_input(obs_seq[:, 0], cond)
         next_inp, _ = self.policy_input(obs_seq[:, n], cond)
         metrics = self.ddpg.update(inp, pol, torch.as_tensor(b["action"]), rew, next_inp)
@@ -103,8 +104,6 @@ class DDPGLearner(nn.Module):
 
 class ScratchDDPG(DDPGLearner):
     """Phase 3's reference: one DDPG policy that starts from nothing (no skills, no prior)."""
-
-    method = "scratch"
 
     def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int) -> None:
         super().__init__(cfg.updated({"num_skills": 1}), None, action_dim, num_policies=1, obs_dim=obs_dim)

@@ -31,7 +31,7 @@ class DIAYNSettings:
 
 
 class DIAYN(DDPGLearner):
-    method = "diayn"
+    """K skills rewarded for being told apart by q(z | x')."""
 
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: DIAYNSettings = DIAYNSettings()) -> None:
         # the prior only tells the observation size; DIAYN never reads its states

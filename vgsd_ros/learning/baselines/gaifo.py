@@ -37,7 +37,7 @@ def prior_transitions(prior: EpisodeIndex, batch: int, rng: np.random.Generator)
 
 
 class GAIfo(DDPGLearner):
-    method = "gaifo"
+    """One policy rewarded for transitions the discriminator takes for prior ones."""
 
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GAIfoSettings = GAIfoSettings()) -> None:
         super().__init__(cfg, prior, action_dim, num_policies=1)

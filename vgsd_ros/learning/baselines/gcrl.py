@@ -45,8 +45,6 @@ class GoalSettings:
 class GCRL(DDPGLearner):
     """Goal-conditioned DDPG + HER; a "skill" is an index into the goal bank (prior states)."""
 
-    method = "gcrl"
-
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()) -> None:
         super().__init__(cfg, prior, action_dim, num_policies=1, cond_dim=prior.obs_dim)
         self.settings = settings
@@ -91,8 +89,6 @@ class GCRL(DDPGLearner):
 
 class DISCERN(GCRL):
     """GCRL whose reward is a learned goal-achievement similarity."""
-
-    method = "discern"
 
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()) -> None:
         super().__init__(cfg, prior, action_dim, settings)
