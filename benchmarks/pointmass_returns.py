@@ -4,7 +4,7 @@
 
 For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the discounted
 intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the
-start; a small move (0.08 m) and a stop; the path at half speed; stopping at 60 % of its length;
+start; a small move (0.08 m) and a stop; the path at half speed; stopping at 30 %, 60 % or 80 % of its length;
 running on past its end into the wall. A reward a policy can learn from ranks the path first.
 """
 
@@ -32,7 +32,9 @@ def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
         "stay at start": np.repeat(path[:1], len(path), 0),
         "move 0.08 m, stop": _stop_at(path, 0.08),
         "half speed": path[0] + (path - path[0]) * 0.5,
+        "stop at 30 %": _stop_at(path, 0.3 * length),
         "stop at 60 %": _stop_at(path, 0.6 * length),
+        "stop at 80 %": _stop_at(path, 0.8 * length),
         "overshoot to wall": np.clip(path[0] + (path - path[0]) * 1.6, -1.0, 1.0),
     }
 

@@ -23,10 +23,12 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "2"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["modes"]) == {"cardinal_0", "cardinal_90", "cardinal_180", "cardinal_270"}
-    assert len(metrics["skills"]) == 4 and 0.0 <= metrics["coverage"] <= 1.0
+    agent, _ = load_checkpoint(run)  # the skills the model found in the prior, at most K = 4
+    assert [s["skill"] for s in metrics["skills"]] == agent.live_skills and 1 <= len(agent.live_skills) <= 4
+    assert 0.0 <= metrics["coverage"] <= 1.0
     assert (out / "trajectories.png").stat().st_size > 10_000
     rollouts = read_prior(out / "rollouts")
-    assert rollouts.labels == [f"skill:{z}" for z in range(4) for _ in range(2)]
+    assert rollouts.labels == [f"skill:{z}" for z in agent.live_skills for _ in range(2)]
     assert all(len(e) == 51 for e in rollouts.episodes)
     assert np.all(np.abs(np.concatenate(rollouts.episodes)) <= 1.0)
 

@@ -1,8 +1,9 @@
+import re
 import numpy as np
 import pytest
 import torch
 
-from vgsd_ros.data.pairs import EpisodeIndex, sample_future_pairs
+from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_future_pairs
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
@@ -49,6 +50,44 @@ def test_future_pairs_stay_in_their_episode():
     t = np.round((k.x % 1) * 100)  # each frame's time in its episode
     np.testing.assert_allclose(np.round((k.x_step % 1) * 100), np.minimum(t + 4, 9))
     assert np.all(np.floor(k.x_step) == np.floor(k.x))
+
+
+def test_episode_pairs_are_two_frames_of_one_episode_in_either_order():
+    eps = [np.full((10, 1), i, np.float32) + np.arange(10)[:, None] / 100 for i in range(5)]
+    a, b, ep = sample_episode_pairs(EpisodeIndex(eps), 2000, np.random.default_rng(0))
+    assert np.all(np.floor(a) == np.floor(b)) and np.all(np.floor(a[:, 0]) == ep)
+    assert np.all(a != b)  # never the frame itself
+    assert (b > a).mean() == pytest.approx(0.5, abs=0.05)  # the past as often as the future
+    ta = np.round((a % 1) * 100)
+    assert set(np.unique(ta)) == set(range(10))
+
+
+def test_live_skills_are_the_codes_prior_episodes_express():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    # two behaviours, 20 frames each: left and right of the origin
+    eps = [np.stack([np.linspace(0, s * 0.8, 20), np.zeros(20)], 1).astype(np.float32) for s in (-1, 1) for _ in range(4)]
+    index = EpisodeIndex(eps)
+    agent.fit_normalizer(index)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        agent.skill_step(index, rng)
+    live = agent.find_live_skills(index)
+    assert len(live) == 2 and agent.eval_skills() == live
+    assert {agent.init_meta(rng) for _ in range(50)} == set(live)
+    dead = next(z for z in range(4) if z not in live)
+    assert agent.check_skill(live[0]) == live[0]
+    with pytest.raises(ValueError, match=re.escape(f"{dead} is not one the model found in its prior; expected one of {live}")):
+        agent.check_skill(dead)
+    with pytest.raises(ValueError, match=r"expected an integer in \[0, 3\], got 7"):
+        agent.check_skill(7)
+    from vgsd_ros.learning.ddpg import relabel_skills
+
+    relabelled = relabel_skills(torch.full((500,), dead), agent.live, 1.0)
+    assert set(relabelled.tolist()) == set(live)
+    off = VGSDAgent(small_cfg(live_skills=False), 2, 2)
+    off.fit_normalizer(index)
+    assert off.find_live_skills(index) == [0, 1, 2, 3]
 
 
 def test_replay_sample_shapes():
@@ -126,6 +165,11 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
         torch.testing.assert_close(loaded.state_dict()[k], v)
     with pytest.raises(FileNotFoundError, match="no model.pt"):
         load_checkpoint(tmp_path / "nowhere")
+    # a checkpoint from before live skills offers all K
+    payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
+    del payload["state_dict"]["live"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt")[0].live_skills == [0, 1, 2, 3]
     (tmp_path / "bad.pt").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a vgsd_ros model"):
         load_checkpoint(tmp_path / "bad.pt")

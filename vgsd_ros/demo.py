@@ -196,7 +196,8 @@ def run_demo(args) -> int:
     if bag_path.exists():
         shutil.rmtree(bag_path)
     T = PointMass.episode_length
-    print(f"checkpoint {checkpoint}: {agent.num_skills} skills; prior {prior_path}; graph at {args.rate_hz} Hz")
+    skills = agent.live_skills
+    print(f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at {args.rate_hz} Hz")
 
     procs = [
         start_node("sim_node", {"env": "pointmass", "rate_hz": args.rate_hz, "auto_reset": "false", "publish_images": "true"}, out),
@@ -209,8 +210,8 @@ def run_demo(args) -> int:
         driver = DemoDriver(bag_path, agent.num_skills)
         print("starting sim_node, policy_node, skill_reward_node ...")
         driver.wait_for_graph()
-        with tqdm(total=agent.num_skills * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
-            for z in range(agent.num_skills):
+        with tqdm(total=len(skills) * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
+            for z in skills:
                 bar.set_postfix_str(f"skill {z}")
                 driver.run_skill(z, T, bar.update, timeout_s=10 + 3 * T / args.rate_hz)
     except KeyboardInterrupt:
@@ -240,4 +241,4 @@ def run_demo(args) -> int:
                       title=f"vgsd demo: {checkpoint.name} over {prior_path.name}")
     (out / "demo_metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"bag: {bag_path}  plot: {out / 'trajectories.png'}  ({time.perf_counter() - t0:.0f} s)")
-    return 0 if len(paths) == agent.num_skills else 1
+    return 0 if len(paths) == len(skills) else 1

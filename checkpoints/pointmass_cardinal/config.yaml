@@ -9,6 +9,8 @@ trainer_node:
     num_skills: 8
     hidden: 256
     repr_dim: 64
+    skill_pairs: episode
+    live_skills: true
     horizon: 50
     pretrain_steps: 3000
     pretrain_batch: 256
@@ -43,7 +45,7 @@ trainer_node:
     reward_horizon: 10
     reward_timing: causal
     value_adaptation: true
-    adaptation_negatives: unreached
+    adaptation_negatives: prior_anchors
     adaptation_weight: 1.0
     adapt_every: 2
     adapt_recent_episodes: 20

@@ -57,3 +57,16 @@ def sample_future_pairs(
     x_future = f[start + tf]
     x_step = x_future if step is None else f[start + np.minimum(t + step, length - 1)]
     return PairBatch(f[start + t], x_future, ep, tf - t, f[start + tp], t > 0, x_step)
+
+
+def sample_episode_pairs(index: EpisodeIndex, batch: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs (x_t, x_s) of two frames of one episode, t and s each uniform over it (s ≠ t where
+    the episode allows), and the episode index of each pair."""
+    ep = rng.integers(len(index.lengths), size=batch)
+    length = index.lengths[ep]
+    t = (rng.random(batch) * length).astype(np.int64)
+    # s uniform over the other length − 1 frames
+    s = (rng.random(batch) * (length - 1)).astype(np.int64)
+    s = s + (s >= t)
+    start = index.starts[ep]
+    return index.frames[start + t], index.frames[start + s], ep

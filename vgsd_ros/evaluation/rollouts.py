@@ -10,15 +10,16 @@ from vgsd_ros.learning.train import SkillLearner, collect_episode
 
 def rollout_skills(agent: SkillLearner, env: Env, episodes_per_skill: int, seed: int = 123) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
     """``episodes_per_skill`` noise-free episodes of each of the learner's ``eval_skills()``
-    (keyed 0..K−1 in that order): paths, and mean intrinsic rewards for a VGSD agent."""
+    (keyed by the skill, as ``act`` and the ``skill`` topic take it): paths, and mean intrinsic
+    rewards for a VGSD agent."""
     rng = np.random.default_rng(seed)
     paths: dict[int, list[np.ndarray]] = {}
     rewards: dict[int, list[float]] = {}
     episode_rewards = getattr(agent, "episode_rewards", None)
-    for i, z in enumerate(agent.eval_skills()):
+    for z in agent.eval_skills():
         for _ in range(episodes_per_skill):
             obs, _ = collect_episode(env, agent, z, explore=False, rng=rng)
-            paths.setdefault(i, []).append(obs)
+            paths.setdefault(z, []).append(obs)
             if episode_rewards is not None:
-                rewards.setdefault(i, []).append(float(episode_rewards(obs, z).mean()))
+                rewards.setdefault(z, []).append(float(episode_rewards(obs, z).mean()))
     return paths, rewards

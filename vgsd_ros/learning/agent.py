@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from vgsd_ros.data.pairs import EpisodeIndex, sample_future_pairs
+from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_future_pairs
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
@@ -51,6 +51,7 @@ class VGSDAgent(nn.Module):
         self.normalizer = ObsNormalizer(obs_dim)
         self.register_buffer("noise_low", -3 * torch.ones(obs_dim))
         self.register_buffer("noise_high", 3 * torch.ones(obs_dim))
+        self.register_buffer("live", torch.ones(cfg.num_skills, dtype=torch.bool))  # find_live_skills
         self.skills = SkillModel(obs_dim, cfg.num_skills, cfg.hidden)
         self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
         self.ddpg = DDPG(
@@ -69,9 +70,23 @@ class VGSDAgent(nn.Module):
         return self.cfg.reward_horizon if self.cfg.critic_history and self.cfg.reward_timing == "causal" else 1
 
     # ----- the skill ("meta") interface -----
+    @property
+    def live_skills(self) -> list[int]:
+        """The skills this agent trains and offers: those the prior expresses (all K when
+        ``live_skills`` is off)."""
+        return torch.nonzero(self.live).flatten().tolist()
+
     def init_meta(self, rng: np.random.Generator) -> int:
-        """A skill for a new episode, uniform over K."""
-        return int(rng.integers(self.num_skills))
+        """A skill for a new episode, uniform over the live skills."""
+        return int(rng.choice(self.live_skills))
+
+    def check_skill(self, skill: int) -> int:
+        """``skill`` if this agent offers it, else a ValueError that says which it offers."""
+        if not 0 <= skill < self.num_skills:
+            raise ValueError(f"skill: expected an integer in [0, {self.num_skills - 1}], got {skill}")
+        if not self.live[skill]:
+            raise ValueError(f"skill: {skill} is not one the model found in its prior; expected one of {self.live_skills}")
+        return skill
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
@@ -136,12 +151,34 @@ class VGSDAgent(nn.Module):
         return n(b.x), n(b.x_future), torch.as_tensor(b.episode), n(b.x_past), torch.as_tensor(b.has_past), n(b.x_step)
 
     def skill_step(self, index: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        x, xf, ep, *_ = self._prior_batch(index, rng)
+        if self.cfg.skill_pairs == "episode":
+            # Any two frames of a trajectory: a skill is what the whole trajectory does. With
+            # forward pairs only, q_enc was free to give a path's first and second half codes of
+            # their own (README, method), and a skill for the first half stops half way.
+            a, b, episode = sample_episode_pairs(index, self.cfg.pretrain_batch, rng)
+            x, xf, ep = self.normalizer(torch.as_tensor(a)), self.normalizer(torch.as_tensor(b)), torch.as_tensor(episode)
+        else:
+            x, xf, ep, *_ = self._prior_batch(index, rng)
         loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), _same(ep))
         self.skill_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.skill_opt.step()
         return {"skill_loss": loss.item()}
+
+    @torch.no_grad()
+    def find_live_skills(self, index: EpisodeIndex) -> list[int]:
+        """Mark live the skills that some prior episode expresses (the skill most of its frames
+        read); with ``live_skills`` off, all K. A code no episode expresses has no behaviour in
+        the prior to learn, so it is neither trained nor offered."""
+        if not self.cfg.live_skills:
+            self.live.fill_(True)
+            return self.live_skills
+        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))).numpy()
+        live = torch.zeros_like(self.live)
+        for start, length in zip(index.starts, index.lengths):
+            live[int(np.bincount(codes[start:start + length], minlength=self.num_skills).argmax())] = True
+        self.live.copy_(live)
+        return self.live_skills
 
     def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:
         """Cosine InfoNCE on prior pairs, each labelled with the skill its future expresses.
@@ -210,8 +247,8 @@ class VGSDAgent(nn.Module):
         return negatives_only_loss(self.value.phi(x, skill), self.value.psi(xf), is_negative, self.cfg.value_temperature)
 
     def eval_skills(self) -> list[int]:
-        """The skills evaluation rolls out: all K."""
-        return list(range(self.num_skills))
+        """The skills evaluation rolls out: the live ones."""
+        return self.live_skills
 
     def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
         """The updates due after one episode of T steps: T / update_every DDPG updates, and a
@@ -234,7 +271,7 @@ class VGSDAgent(nn.Module):
         obs_seq = self.normalizer(raw_seq)
         skill = torch.as_tensor(b["skill"])
         if task_reward is None:
-            skill = relabel_skills(skill, self.num_skills, cfg.skill_relabel)
+            skill = relabel_skills(skill, self.live, cfg.skill_relabel)
         n = cfg.nstep
         with torch.no_grad():
             B = len(skill)

@@ -68,7 +68,7 @@ ARCHITECTURE_FIELDS = (
     "critic_history", "reward_horizon", "reward_timing",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
@@ -91,7 +91,9 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
             "these fix the models' shapes, so change them before 'vgsd pretrain'")
     try:
         agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"])
-        agent.load_state_dict(payload["state_dict"])
+        state = dict(payload["state_dict"])
+        state.setdefault("live", agent.live)  # written before live skills: every skill offered
+        agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return agent, dict(payload.get("meta", {}))

@@ -18,6 +18,7 @@ CHOICES = {
     "reward_timing": ("causal", "forward"),
     "adaptation_negatives": ("prior_anchors", "reached", "unreached", "both"),
     "value_future": ("reward_horizon", "uniform"),
+    "skill_pairs": ("episode", "future"),
 }
 
 
@@ -32,6 +33,8 @@ class VGSDConfig:
     num_skills: int = 8
     hidden: int = 256
     repr_dim: int = 64
+    skill_pairs: str = "episode"  # q_enc(x_t) and q_dec(x_s) agree for any two frames of an episode | future: s = t+Δ
+    live_skills: bool = True  # train and offer only the skills some prior episode expresses (agent.find_live_skills)
     horizon: int = 50  # future offsets are drawn uniformly from 1..horizon steps (a whole episode)
     pretrain_steps: int = 3000
     pretrain_batch: int = 256
@@ -39,8 +42,8 @@ class VGSDConfig:
     value_lr: float = 3e-4
     value_temperature: float = 0.1
     noise_negatives: int = 256  # uniform states around the prior's box, negatives of every anchor
-    noise_margin: float = 0.25
-    noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)  # how far (a fraction of the prior's range) that box reaches out
+    noise_margin: float = 0.25  # how far (a fraction of the prior's range) that box reaches out
+    noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
     value_future: str = "reward_horizon"  # the value's positive: x_{t+k} (k = reward_horizon) or x_{t+Δ}, Δ uniform
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
@@ -69,7 +72,7 @@ class VGSDConfig:
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
     value_adaptation: bool = True
-    adaptation_negatives: str = "unreached"  # prior_anchors | reached | unreached | both: README, method
+    adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: README, method
     adaptation_weight: float = 1.0
     adapt_every: int = 2
     adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps

@@ -124,11 +124,12 @@ class DDPG(nn.Module):
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q": q1.mean().item()}
 
 
-def relabel_skills(skill: torch.Tensor, num_skills: int, fraction: float) -> torch.Tensor:
-    """A random skill for ``fraction`` of a batch. Where the reward is a function of the states
-    and z alone and z does not change the dynamics, every transition is valid data for every
-    skill, so every skill learns from every episode."""
+def relabel_skills(skill: torch.Tensor, live: torch.Tensor, fraction: float) -> torch.Tensor:
+    """A random skill among the ``live`` ones (a K-mask) for ``fraction`` of a batch. Where the
+    reward is a function of the states and z alone and z does not change the dynamics, every
+    transition is valid data for every skill, so every skill learns from every episode."""
     if fraction <= 0:
         return skill
+    choices = torch.nonzero(live).flatten()
     relabel = torch.rand(len(skill)) < fraction
-    return torch.where(relabel, torch.randint(num_skills, skill.shape), skill)
+    return torch.where(relabel, choices[torch.randint(len(choices), skill.shape)], skill)

@@ -11,11 +11,12 @@ EPS = 1e-6
 
 
 def skill_infonce_loss(p_now: torch.Tensor, q_future: torch.Tensor, same_episode: torch.Tensor) -> torch.Tensor:
-    """InfoNCE between the skill of x_t and the skill of x_{t+k}.
+    """InfoNCE between the skill of x_t and the skill of its partner x_s (a future x_{t+k}, or any
+    other frame of the episode: ``skill_pairs``).
 
     The critic is the probability that both codes agree, ``p_i · q_j``. Its denominator is
-    ``p_i · Σ_j q_j``, so the loss also spreads the futures' codes over all K skills (no collapse).
-    Futures from the same episode other than the true one are left out of the negatives.
+    ``p_i · Σ_j q_j``, so the loss also spreads the partners' codes over the skills (no collapse).
+    Partners from the same episode other than the true one are left out of the negatives.
     """
     logits = torch.log(p_now @ q_future.T + EPS)
     negatives_mask = same_episode & ~torch.eye(len(p_now), dtype=torch.bool, device=p_now.device)

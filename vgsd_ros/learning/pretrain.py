@@ -37,6 +37,9 @@ def pretrain(
             log("pretrain", m, step)
         if progress:
             progress(1)
+    live = agent.find_live_skills(index)
+    if log:
+        log("pretrain", {"live_skills": len(live)}, cfg.pretrain_steps)
     for step in range(cfg.pretrain_steps):
         m = agent.value_step(index, rng)
         if log and step % 100 == 0:

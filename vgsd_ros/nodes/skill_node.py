@@ -13,12 +13,6 @@ from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.nodes.common import OnceLogger, reliable_qos
 
 
-def check_skill(skill: int, num_skills: int) -> int:
-    if not 0 <= skill < num_skills:
-        raise ValueError(f"skill: expected an integer in [0, {num_skills - 1}], got {skill}")
-    return skill
-
-
 class SkillNode(Node):
     """A node acting for the skill last received on ``skill``, with a reloadable checkpoint."""
 
@@ -43,9 +37,9 @@ class SkillNode(Node):
             return str(exc)
         self.agent = agent
         self.selector = JointSelector(agent.cfg.joint_names)
-        if not 0 <= self.skill < agent.num_skills:
-            self.skill = 0
-        msg = (f"loaded {self.checkpoint}: {agent.num_skills} skills, joints {agent.cfg.joint_names}, "
+        if self.skill not in agent.live_skills:
+            self.skill = agent.live_skills[0]
+        msg = (f"loaded {self.checkpoint}: skills {agent.live_skills} of {agent.num_skills}, joints {agent.cfg.joint_names}, "
                f"env steps {meta.get('env_steps', 0)}")
         self.get_logger().info(msg)
         return msg
@@ -60,7 +54,7 @@ class SkillNode(Node):
 
     def on_skill(self, msg: Int32) -> None:
         try:
-            self.skill = check_skill(int(msg.data), self.agent.num_skills)
+            self.skill = self.agent.check_skill(int(msg.data))
         except ValueError as exc:
             self.bad.bad_input("skill", exc)
 
