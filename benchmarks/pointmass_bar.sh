@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # The foundation issue's bar: pretrain + train + eval with default settings on each shipped
 # PointMass distribution, timed. Writes results/pointmass_bar/<dist>/{metrics.json,trajectories.png}
-# and results/pointmass_bar/summary.md. About 10 minutes per distribution on 2 CPU cores.
+# and results/pointmass_bar/summary.md. About 12 minutes per distribution on 2 CPU cores;
+# DISTS=cardinal and DISTS=diagonal in two shells with OMP_NUM_THREADS=1 run two side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 out=results/pointmass_bar
 mkdir -p "$out"
 if [ ! -f "$out/summary.md" ]; then
-  echo "| distribution | modes reproduced | skill consistency | pretrain + train + eval (s) |" > "$out/summary.md"
-  echo "|---|---|---|---|" >> "$out/summary.md"
+  echo "| distribution | modes reproduced | skill consistency | live skills | pretrain + train + eval (s) |" > "$out/summary.md"
+  echo "|---|---|---|---|---|" >> "$out/summary.md"
 fi
 for dist in ${DISTS:-cardinal diagonal bifurcate}; do
   run=runs/bar_$dist
@@ -24,7 +25,7 @@ for dist in ${DISTS:-cardinal diagonal bifurcate}; do
 import json, sys
 m = json.load(open(sys.argv[1]))
 reached = sum(bool(v["skills"]) for v in m["modes"].values())
-print(f"| {sys.argv[2]} | {reached}/{len(m['modes'])} | {m['consistency']:.2f} | {sys.argv[3]} |")
+print(f"| {sys.argv[2]} | {reached}/{len(m['modes'])} | {m['consistency']:.2f} | {len(m['skills'])} | {sys.argv[3]} |")
 PY
 done
 cat "$out/summary.md"
