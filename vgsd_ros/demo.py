@@ -61,7 +61,7 @@ def stop_nodes(procs: list[subprocess.Popen]) -> None:
 class DemoDriver:
     """An rclpy node that drives the skills and records every topic of the graph raw."""
 
-    def __init__(self, bag_path: Path, num_skills: int) -> None:
+    def __init__(self, bag_path: Path) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.serialization import deserialize_message
@@ -79,7 +79,6 @@ class DemoDriver:
         self.node = rclpy.create_node("vgsd_demo")
         self.bag = BagWriter(bag_path).__enter__()
         self.lock = threading.Lock()
-        self.num_skills = num_skills
         self.states: list[tuple[int, int, np.ndarray]] = []  # (stamp, received, position)
         self.scalars: dict[str, list] = {"intrinsic_reward": [], "skill_estimate": []}
         self.episodes: list[dict] = []
@@ -207,7 +206,7 @@ def run_demo(args) -> int:
     rclpy.init()
     driver = None
     try:
-        driver = DemoDriver(bag_path, agent.num_skills)
+        driver = DemoDriver(bag_path)
         print("starting sim_node, policy_node, skill_reward_node ...")
         driver.wait_for_graph()
         with tqdm(total=len(skills) * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
