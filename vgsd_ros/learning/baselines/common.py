@@ -25,7 +25,6 @@ class DDPGLearner(nn.Module):
     each of the n steps), and may add their own ``learn_aux``.
     """
 
-
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex | None, action_dim: int, num_policies: int, cond_dim: int = 0,
                  obs_dim: int | None = None) -> None:
         super().__init__()

@@ -39,9 +39,10 @@ class DIAYN(DDPGLearner):
         self.settings = settings
         self.disc = mlp(self.obs_dim, cfg.hidden, cfg.num_skills)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=settings.disc_lr)
+        self.every_skill = torch.ones(self.num_skills, dtype=torch.bool)  # relabelling draws from all K
 
     def batch_condition(self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator) -> torch.Tensor:
-        return relabel_skills(torch.as_tensor(b["skill"]), torch.ones(self.num_skills, dtype=torch.bool), self.cfg.skill_relabel)
+        return relabel_skills(torch.as_tensor(b["skill"]), self.every_skill, self.cfg.skill_relabel)
 
     def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         logp = F.log_softmax(self.disc(obs_seq[:, 1:]), -1)  # B × n × K
