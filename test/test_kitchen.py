@@ -6,8 +6,6 @@ import pytest
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
 from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
 
-# The experts that meet the 90 % bar (benchmarks/kitchen_experts.py measures them all).
-RELIABLE_TASKS = ("light_on", "sdoor_open", "rdoor_open", "micro_open", "knob1_on")
 
 
 @pytest.fixture(scope="module")
@@ -55,12 +53,18 @@ def test_unknown_task_and_camera_are_clear_errors(kitchen):
         Kitchen(camera="nope")
 
 
-@pytest.mark.parametrize("task", RELIABLE_TASKS)
+@pytest.mark.parametrize("task", TASKS)
 def test_expert_solves_its_task(kitchen, task):
     for seed in (0, 1):
         r = rollout_kitchen_expert(kitchen, task, seed)
         assert r["success"], f"{task} seed {seed}: final object state {r['objects'][-1]}"
-        assert r["joints"].shape == (kitchen.episode_length + 1, 9)
+        assert r["joints"].shape == (TASKS[task].episode_length + 1, 9)
+
+
+def test_left_door_episodes_are_longer_and_steps_override_them(kitchen):
+    assert TASKS["ldoor_open"].episode_length == 60 and kitchen.episode_length == 50
+    r = rollout_kitchen_expert(kitchen, "ldoor_open", 0, steps=20)
+    assert r["joints"].shape == (21, 9) and not r["success"]  # the door is only ajar by step 20
 
 
 def test_prior_bag_reads_back(tmp_path):
@@ -68,17 +72,18 @@ def test_prior_bag_reads_back(tmp_path):
     from vgsd_ros.data.kitchen_prior import write_kitchen_prior
 
     bag = tmp_path / "kitchen_prior"
-    report = write_kitchen_prior(["light_on", "sdoor_open"], 1, bag, width=32, height=24, compressed="png")
-    assert report.episodes == {"light_on": 1, "sdoor_open": 1}
+    report = write_kitchen_prior(["light_on", "ldoor_open"], 1, bag, width=32, height=24, compressed="png")
+    assert report.episodes == {"light_on": 1, "ldoor_open": 1}
     video = read_prior(bag, topic="camera/image_raw", image_size=(24, 32))
-    assert video.labels == ["light_on", "sdoor_open"]
-    assert [len(e) for e in video.episodes] == [51, 51]
+    assert video.labels == ["light_on", "ldoor_open"]
+    assert [len(e) for e in video.episodes] == [51, 61]  # each task's own episode length
     assert video.episodes[0].shape[1:] == (24, 32, 3)
     states = read_prior(bag, topic="joint_states")
-    assert tuple(states.joint_names) == ROBOT_JOINTS and [len(e) for e in states.episodes] == [51, 51]
+    assert tuple(states.joint_names) == ROBOT_JOINTS and [len(e) for e in states.episodes] == [51, 61]
     objects = read_prior(bag, topic="object_states")
     light = objects.joint_names.index("light_switch")
     assert objects.episodes[0][-1, light] < -0.6  # the light went on in the recorded episode
+    assert objects.episodes[1][-1, objects.joint_names.index("left_hinge_cabinet")] < -1.01  # and the left door opened
 
 
 def test_sim_node_kitchen_publishes_camera_and_objects(tmp_path):

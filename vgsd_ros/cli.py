@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--height", type=int, default=84, help="kitchen image height")
     pr.add_argument("--compressed", choices=["png", "jpeg"], help="kitchen: CompressedImage instead of Image")
     pr.add_argument("--camera", default="default", help="kitchen: 'default' or a camera of the model")
-    pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: the env's)")
+    pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: each task's own: 50, ldoor_open 60)")
     pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
     pr.add_argument("--out", required=True)

@@ -12,8 +12,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from msg_adapters import array_to_compressed, array_to_image, array_to_joint_state, camera_info_from_intrinsics, intrinsics_from_fovy
 from vgsd_ros.data.bag_writer import BagWriter
 from vgsd_ros.data.episodes_bag import EPISODE_GAP_NS
@@ -50,7 +48,8 @@ def write_kitchen_prior(
 ) -> KitchenPriorReport:
     """``episodes`` expert episodes per task (seeds ``seed``, ``seed+1``, ...), images ``width``×``height``.
 
-    ``compressed`` is None (sensor_msgs/Image rgb8) or ``png`` / ``jpeg`` (CompressedImage).
+    ``compressed`` is None (sensor_msgs/Image rgb8) or ``png`` / ``jpeg`` (CompressedImage);
+    ``steps`` control steps per episode, by default each task's own (``KitchenTask.episode_length``).
     """
     from vgsd_ros.envs.kitchen import Kitchen, task_by_name
     from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
@@ -59,7 +58,7 @@ def write_kitchen_prior(
         task_by_name(t)
     if compressed not in (None, "png", "jpeg"):
         raise ValueError(f"compressed: expected png or jpeg, got {compressed!r}")
-    env = Kitchen(camera=camera, **({} if steps is None else {"episode_length": steps}))
+    env = Kitchen(camera=camera)
     k = intrinsics_from_fovy(width, height, env.camera_fovy)
     period_ns = int(round(env.control_period * 1e9))
     report = KitchenPriorReport(Path(out))
@@ -68,7 +67,7 @@ def write_kitchen_prior(
         ts = bag.types
         for task in tasks:
             for i in range(episodes):
-                r = rollout_kitchen_expert(env, task, seed + i, render=lambda e: e.render(width, height))
+                r = rollout_kitchen_expert(env, task, seed + i, render=lambda e: e.render(width, height), steps=steps)
                 bag.write("/episode", ts.String(data=task), t_ns)
                 for frame, q, obj in zip(r["frames"], r["joints"], r["objects"]):
                     t_ns += period_ns

@@ -40,13 +40,15 @@ class KitchenTask:
     """A task is one object joint driven to a goal value.
 
     Goals follow R3M's kitchen-v3 tasks, re-derived on this model's joint ranges and signs;
-    ``solved`` is R3M's test, the goal error under 15 % of the joint's range.
+    ``solved`` is R3M's test, the goal error under 15 % of the joint's range. ``episode_length``
+    is how many control steps an expert episode of the task takes (R3M: 50).
     """
 
     name: str
     joint: str
     goal: float
     joint_range: tuple[float, float]
+    episode_length: int = EPISODE_LENGTH
 
     @property
     def tolerance(self) -> float:
@@ -59,7 +61,9 @@ class KitchenTask:
 TASKS: dict[str, KitchenTask] = {
     t.name: t
     for t in (
-        KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0)),
+        # the left door's handle is at the edge of this arm's reach: its expert needs two moves
+        # (kitchen_experts._ldoor_open) and opens the door by step 47-53, so its episodes are longer
+        KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0), episode_length=60),
         KitchenTask("rdoor_open", "right_hinge_cabinet", 1.25, (0.0, 1.57)),
         KitchenTask("sdoor_open", "slide_cabinet", 0.44, (0.0, 0.44)),
         KitchenTask("light_on", "light_switch", -0.7, (-0.7, 0.0)),

@@ -42,6 +42,20 @@ MICRO_YAW = np.radians(20.0)  # and turned toward it, as it lies left of the arm
 MICRO_TURN = 0.0  # the round handle turns in the closed fingers: the hand keeps its heading
 MICRO_IK_SEED = (-1.15, -1.58, 2.12, -1.65, 0.31, 1.59, 1.34)  # an arm configuration that reaches it
 QUARTER = -np.pi / 2  # a quarter turn of the hand about its axis (joint 7 stays in range)
+# The left door's handle is at the edge of reach and leaves it as the door opens, so the expert
+# works in two moves: a finger hooked behind the handle's bar pulls the door ajar, then the closed
+# fingers, brought round the door's free edge, push its inner face open (that face stays in reach).
+LDOOR_YAW = np.radians(35.0)  # the hand turned toward the hinge: reaches both the bar and the inner face
+LDOOR_HOOK_HEIGHT = -0.09  # m from the handle's site: low on the bar, where it is nearest the arm
+LDOOR_HOOK_DEPTH = 0.04  # m from the gripper site to the bar's axis: the finger tips at the bar
+LDOOR_PULL_TO = -0.65  # rad the hooked bar is pulled toward; it leaves reach near -0.6
+LDOOR_RELEASE = -0.6  # rad: where the door is when the finger lets go
+LDOOR_BACK_OFF = 0.08  # m the hand backs out along its axis, sliding the finger off the bar
+# gripper points in the door's frame: m along the door from the hinge's axis (the free edge is at
+# 0.377), m off that axis toward the cabinet (the door's inner face is at 0.015), m in height
+LDOOR_ROUND_EDGE = (0.47, 0.04, -0.12)
+LDOOR_PUSH_POINT = (0.36, 0.04, -0.12)
+LDOOR_PUSH_TO = -1.3  # rad, past the goal (-1.25): the pushed door stops a little short
 
 
 @dataclass(frozen=True)
@@ -252,6 +266,31 @@ def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = 
     return script
 
 
+def _ldoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
+    s = _site(env, "hinge_site1")
+    c = _joint_anchor(env, "left_hinge_cabinet")
+    axis = _rz(LDOOR_YAW) @ np.array([0.0, 1.0, 0.0])
+    bar = s + [0.0, 0.0, LDOOR_HOOK_HEIGHT]
+    hook = bar - LDOOR_HOOK_DEPTH * axis
+
+    def in_door_frame(point: tuple[float, float, float], angle: float) -> np.ndarray:
+        return c + _rz(angle) @ np.array(point)
+
+    hold = dict(yaw=LDOOR_YAW, fingers=CLOSED)
+    released_bar = c + _rz(LDOOR_RELEASE) @ (bar - c)
+    return [
+        Waypoint(hook - 0.08 * axis + j, yaw=LDOOR_YAW, tolerance=0.04, joint_move=True),
+        Waypoint(hook, yaw=LDOOR_YAW, tolerance=0.015),
+        Waypoint(hook, min_steps=2, tolerance=0.03, **hold),
+        # the bar turns about the finger: the hand keeps its heading (turn 0), as for the microwave
+        *_arc(c, hook, np.linspace(-0.1, LDOOR_PULL_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.08, speed=0.9),
+        Waypoint(c + _rz(LDOOR_PULL_TO) @ (hook - c), yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.1),
+        Waypoint(released_bar - (FINGER_REACH + LDOOR_BACK_OFF) * axis, yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.04),
+        Waypoint(in_door_frame(LDOOR_ROUND_EDGE, LDOOR_RELEASE), tolerance=0.05, **hold),
+        *_arc(c, in_door_frame(LDOOR_PUSH_POINT, 0.0), np.linspace(LDOOR_RELEASE - 0.02, LDOOR_PUSH_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.03, speed=1.0),
+    ]
+
+
 def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     # The knob is a bar on a dial. A grasp slips and the wrist cannot roll far enough the
     # knob's way (joint 7's limit), so the closed finger tips push the bar's upper end round
@@ -278,7 +317,7 @@ def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
 SCRIPTS: dict[str, Script] = {
     "light_on": _light_on,
     "sdoor_open": _sdoor_open,
-    "ldoor_open": _hinge("hinge_site1", "left_hinge_cabinet", -1.0),
+    "ldoor_open": _ldoor_open,
     "rdoor_open": _hinge("hinge_site2", "right_hinge_cabinet", 1.0),
     # the microwave's handle is low and far left: the hand reaches it pointing down and turned
     # toward it, in another arm configuration (IK seeded there), one joint move from the start
@@ -288,15 +327,17 @@ SCRIPTS: dict[str, Script] = {
 
 
 def rollout_kitchen_expert(
-    env: Kitchen, task: str, seed: int, render: Callable[[Kitchen], np.ndarray] | None = None
+    env: Kitchen, task: str, seed: int, render: Callable[[Kitchen], np.ndarray] | None = None, steps: int | None = None
 ) -> dict[str, np.ndarray | bool | list]:
-    """One expert episode: joint positions (T+1 × 9), object positions, frames, success."""
+    """One expert episode of ``steps`` control steps (default: the task's episode length): joint
+    positions (steps+1 × 9), object positions, frames, success."""
+    steps = task_by_name(task).episode_length if steps is None else steps
     env.reset(seed=seed)
     expert = KitchenExpert(env, task, np.random.default_rng(seed))
     qs, objs, frames, solved = [env.joint_positions()], [env.object_positions()], [], 0
     if render:
         frames.append(render(env))
-    for _ in range(env.episode_length):
+    for _ in range(steps):
         qs.append(env.step(expert.act()))
         objs.append(env.object_positions())
         solved += env.task_solved(task)
