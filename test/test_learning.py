@@ -142,6 +142,49 @@ def test_agent_updates_and_rewards():
     assert max(rewards) <= 0.0
 
 
+def test_noise_box_widens_to_the_states_the_agent_reached():
+    agent = VGSDAgent(small_cfg(noise_covers_replay=True), 2, 2)
+    index = EpisodeIndex([np.stack([np.linspace(0, 0.5, 20), np.zeros(20)], 1).astype(np.float32) for _ in range(3)])
+    agent.fit_normalizer(index)
+    prior_low, prior_high = agent.noise_low.clone(), agent.noise_high.clone()
+    replay = EpisodeReplay(100, 10, 2, 2)
+    replay.add_episode(np.tile(np.array([[0.0, 0.0], [1.0, -1.0]], np.float32), (6, 1))[:11], np.zeros((10, 2)), 0)
+    agent.learn(replay, index, np.random.default_rng(0))
+    reached = agent.normalizer(torch.tensor([[1.0, -1.0]]))[0]
+    assert torch.all(agent.noise_high >= torch.maximum(prior_high, reached)) and torch.all(agent.noise_low <= torch.minimum(prior_low, reached))
+    assert agent.noise_high[0] == reached[0] and agent.noise_low[1] == reached[1]  # where the agent went past the prior's box
+    noise = agent.noise_states(2000)
+    assert noise[:, 0].max() > 0.9 * reached[0]
+    agent.widen_noise_box(np.zeros((3, 2), np.float32))  # states inside the box never shrink it
+    assert agent.noise_high[0] == reached[0]
+    off = VGSDAgent(small_cfg(noise_covers_replay=False), 2, 2)
+    off.fit_normalizer(index)
+    off.learn(replay, index, np.random.default_rng(0))
+    assert torch.equal(off.noise_high, prior_high)
+
+
+def test_noise_self_negatives_keep_states_off_the_prior_unrewarding():
+    # Prior: four straight paths out of the origin that stop 0.5 m out. Off it (diagonally out,
+    # toward the box's corners), staying put must not look like a likely future.
+    ramp = np.minimum(np.arange(20) * 0.05, 0.5)
+    eps = [np.stack([ramp * dx, ramp * dy], 1).astype(np.float32) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)) for _ in range(3)]
+    index = EpisodeIndex(eps)
+    far = torch.tensor([[0.6, 0.6], [-0.6, 0.6], [0.6, -0.6], [-0.7, -0.7]])
+    staying_off_prior = {}
+    for on in (False, True):
+        torch.manual_seed(0)
+        agent = VGSDAgent(small_cfg(noise_self_negatives=on, noise_margin=1.0, reward_horizon=3), 2, 2)
+        agent.fit_normalizer(index)
+        rng = np.random.default_rng(0)
+        for _ in range(300):
+            agent.value_step(index, rng)
+        with torch.no_grad():
+            x = agent.normalizer(far).repeat(4, 1)
+            z = torch.arange(4).repeat_interleave(len(far))
+            staying_off_prior[on] = agent.value.value(x, z, x).max().item()
+    assert staying_off_prior[True] < staying_off_prior[False] - 0.1
+
+
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)

@@ -138,6 +138,17 @@ class VGSDAgent(nn.Module):
         self.noise_low.copy_(low - margin)
         self.noise_high.copy_(high + margin)
 
+    @torch.no_grad()
+    def widen_noise_box(self, states: np.ndarray) -> None:
+        """Widen the uniform negatives' box to cover raw ``states`` (the agent's, in phase 2).
+
+        The value model has no data on states the prior never visits; left alone there, it
+        extrapolated a mode's direction past the mode's end, and skills ran on into the walls.
+        """
+        z = self.normalizer(torch.as_tensor(states, dtype=torch.float32).reshape(-1, self.obs_dim))
+        self.noise_low.copy_(torch.minimum(self.noise_low, z.min(0).values))
+        self.noise_high.copy_(torch.maximum(self.noise_high, z.max(0).values))
+
     def noise_states(self, n: int) -> torch.Tensor:
         """Uniform states over the prior's box (normalised) widened by ``noise_margin``."""
         return self.noise_low + (self.noise_high - self.noise_low) * torch.rand(n, self.obs_dim)
@@ -203,9 +214,15 @@ class VGSDAgent(nn.Module):
             # From states the prior never visits, no future is likely: lower phi there for all.
             noise = self.noise_states(len(x))
             z = torch.as_tensor(rng.integers(self.num_skills, size=len(x)))
-            every = torch.ones(len(x), len(x), dtype=torch.bool)
+            futures = psi_future
+            if self.cfg.noise_self_negatives:
+                # Nor is staying there, or drifting among such states: without these pairs
+                # phi(x)ᵀpsi(x) off the prior was free, and it came out as high as at a mode's
+                # end, so skills ran on past their mode into the walls and stayed there.
+                futures = torch.cat([psi_future, self.value.psi(noise)])
+            every = torch.ones(len(x), len(futures), dtype=torch.bool)
             loss = loss + self.cfg.noise_anchor_weight * negatives_only_loss(
-                self.value.phi(noise, z), psi_future, every, self.cfg.value_temperature)
+                self.value.phi(noise, z), futures, every, self.cfg.value_temperature)
         return loss
 
     def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
@@ -255,6 +272,8 @@ class VGSDAgent(nn.Module):
         value-model step (prior pairs plus the agent-data adaptation) every ``adapt_every`` of them."""
         cfg = self.cfg
         metrics: dict[str, float] = {}
+        if cfg.noise_covers_replay:
+            self.widen_noise_box(replay.obs[:replay.size])
         for i in range(replay.T // cfg.update_every):
             metrics.update(self.update(replay, rng))
             if cfg.value_adaptation and (i + 1) % cfg.adapt_every == 0:
