@@ -7,7 +7,6 @@ from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
 from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
 
 
-
 @pytest.fixture(scope="module")
 def kitchen():
     env = Kitchen()
