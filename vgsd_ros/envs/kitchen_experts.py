@@ -100,7 +100,12 @@ def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
 def _arc(center: np.ndarray, start: np.ndarray, angles: np.ndarray, turn: float = 1.0, yaw: float = 0.0, **kw) -> list[Waypoint]:
     """Waypoints that carry a handle at ``start`` round a vertical hinge at ``center``; the hand
     turns ``turn`` times the door's angle from ``yaw`` (a round bar may turn in the closed fingers)."""
-    return [Waypoint(center + _rz(a) @ (start - center), yaw=float(yaw + turn * a), **kw) for a in angles]
+    return [Waypoint(_about_hinge(center, start, a), yaw=float(yaw + turn * a), **kw) for a in angles]
+
+
+def _about_hinge(center: np.ndarray, point: np.ndarray, angle: float) -> np.ndarray:
+    """``point`` carried ``angle`` rad round a vertical hinge at ``center``."""
+    return center + _rz(angle) @ (point - center)
 
 
 class KitchenExpert:
@@ -274,18 +279,17 @@ def _ldoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     hook = bar - LDOOR_HOOK_DEPTH * axis
 
     def in_door_frame(point: tuple[float, float, float], angle: float) -> np.ndarray:
-        return c + _rz(angle) @ np.array(point)
+        return _about_hinge(c, c + np.array(point), angle)
 
     hold = dict(yaw=LDOOR_YAW, fingers=CLOSED)
-    released_bar = c + _rz(LDOOR_RELEASE) @ (bar - c)
     return [
         Waypoint(hook - 0.08 * axis + j, yaw=LDOOR_YAW, tolerance=0.04, joint_move=True),
         Waypoint(hook, yaw=LDOOR_YAW, tolerance=0.015),
         Waypoint(hook, min_steps=2, tolerance=0.03, **hold),
         # the bar turns about the finger: the hand keeps its heading (turn 0), as for the microwave
         *_arc(c, hook, np.linspace(-0.1, LDOOR_PULL_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.08, speed=0.9),
-        Waypoint(c + _rz(LDOOR_PULL_TO) @ (hook - c), yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.1),
-        Waypoint(released_bar - (FINGER_REACH + LDOOR_BACK_OFF) * axis, yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.04),
+        Waypoint(_about_hinge(c, hook, LDOOR_PULL_TO), yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.1),
+        Waypoint(_about_hinge(c, bar, LDOOR_RELEASE) - (FINGER_REACH + LDOOR_BACK_OFF) * axis, yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.04),
         Waypoint(in_door_frame(LDOOR_ROUND_EDGE, LDOOR_RELEASE), tolerance=0.05, **hold),
         *_arc(c, in_door_frame(LDOOR_PUSH_POINT, 0.0), np.linspace(LDOOR_RELEASE - 0.02, LDOOR_PUSH_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.03, speed=1.0),
     ]
