@@ -246,3 +246,112 @@ def test_seed_actions_are_held_uniform_actions():
     changes = [(np.abs(np.diff(held_uniform_actions(50, 2, 50, rng), axis=0)).sum(1) > 0).sum() for _ in range(200)]
     assert 0 < np.mean(changes) < 5  # a few long segments an episode
     assert (np.abs(np.diff(held_uniform_actions(50, 2, 1, rng), axis=0)).sum(1) > 0).all()  # 1: fresh every step
+
+
+def test_split_skills_copies_a_code_and_shares_its_probability():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    x = torch.randn(64, 2)
+    before_enc, before_dec = agent.skills.encode(x), agent.skills.decode(x)
+    agent.skills.split_skills([1], [3])
+    after_enc, after_dec = agent.skills.encode(x), agent.skills.decode(x)
+    for before, after in ((before_enc, after_enc), (before_dec, after_dec)):
+        # the copy is perturbed by 1 % of the head's weights: the two halves agree closely
+        assert torch.allclose(after[:, 1], after[:, 3], rtol=0.1)
+        # the other skills keep their share relative to the source's mass
+        rest = before[:, [0, 2]] / (before[:, [0, 2]].sum(1, keepdim=True) + before[:, 1:2])
+        assert torch.allclose(after[:, [0, 2]] / (after[:, [0, 2]].sum(1, keepdim=True) + after[:, [1, 3]].sum(1, keepdim=True)), rest, atol=0.02)
+
+
+def forked_prior() -> list[np.ndarray]:
+    """Two forks, right and left of the origin: each a trunk to x = ±0.4, then branches up and
+    down to (±0.8, ±0.3); the two branches of a fork share their first 10 frames."""
+    episodes = []
+    for side in (-1, 1):
+        for branch in (-1, 1):
+            trunk = np.stack([np.linspace(0, side * 0.4, 10), np.zeros(10)], 1)
+            fork = np.stack([np.linspace(side * 0.44, side * 0.8, 10), np.linspace(0.03, 0.3, 10) * branch], 1)
+            path = np.concatenate([trunk, fork]).astype(np.float32)
+            rng = np.random.default_rng(len(episodes))
+            episodes += [path + rng.normal(0, 0.01, path.shape).astype(np.float32) for _ in range(4)]
+    return episodes
+
+
+def branch_skills(skill_splits: int, seed: int) -> list[int]:
+    """The skill each episode of ``forked_prior`` expresses after skill pretraining."""
+    from vgsd_ros.learning.pretrain import train_skills_on_prior
+
+    index = EpisodeIndex(forked_prior())
+    cfg = small_cfg(seed=seed, pretrain_steps=900, skill_splits=skill_splits).updated({"hidden": 128, "pretrain_batch": 128})
+    torch.manual_seed(seed)
+    agent = VGSDAgent(cfg, 2, 2)
+    agent.fit_normalizer(index)
+    train_skills_on_prior(agent, index, np.random.default_rng(seed))
+    codes = agent.skills.skill_of(agent.normalizer(torch.as_tensor(index.frames))).numpy()
+    return [int(np.bincount(codes[s:s + n], minlength=4).argmax()) for s, n in zip(index.starts, index.lengths)]
+
+
+def test_split_skills_let_the_branches_of_a_fork_have_their_own_skills():
+    def separated(per_episode: list[int]) -> bool:
+        branches = [set(per_episode[4 * b:4 * b + 4]) for b in range(4)]
+        return all(len(b) == 1 for b in branches) and len(set().union(*branches)) == 4
+
+    seeds = range(4)
+    assert all(separated(branch_skills(2, seed)) for seed in seeds)
+    # without the splits InfoNCE often leaves codes dead, and a fork's branches share one
+    assert sum(separated(branch_skills(0, seed)) for seed in seeds) < len(seeds)
+
+
+def test_merge_skills_adds_the_probabilities_of_merged_codes():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    x = torch.randn(16, 2)
+    before = agent.skills.encode(x)
+    agent.skills.merge_skills([3], 1)
+    after = agent.skills.encode(x)
+    torch.testing.assert_close(after[:, 1], before[:, 1] + before[:, 3])
+    assert torch.all(after[:, 3] == 0) and torch.allclose(after.sum(1), torch.ones(16))
+    agent.skills.merge_skills([1], 0)  # what was merged into 1 follows it
+    torch.testing.assert_close(agent.skills.encode(x)[:, 0], before[:, [0, 1, 3]].sum(1))
+
+
+def test_skills_that_part_one_behaviour_along_its_spread_are_merged():
+    from vgsd_ros.learning.pretrain import train_skills_on_prior
+
+    # two behaviours, each a fan of straight lines over ±3° (the shipped priors' jitter)
+    rng = np.random.default_rng(0)
+    episodes, labels = [], []
+    for label, heading in enumerate((0.0, 180.0)):
+        for angle in np.radians(heading + rng.uniform(-3, 3, 12)):
+            r = np.linspace(0, 0.8, 25)[:, None]
+            episodes.append((r * [np.cos(angle), np.sin(angle)]).astype(np.float32))
+            labels.append(label)
+    index = EpisodeIndex(episodes)
+    cfg = small_cfg(pretrain_steps=900).updated({"hidden": 128, "pretrain_batch": 128})
+
+    def owners(**kw) -> np.ndarray:
+        torch.manual_seed(0)
+        agent = VGSDAgent(cfg.updated(kw), 2, 2)
+        agent.fit_normalizer(index)
+        live = train_skills_on_prior(agent, index, np.random.default_rng(0))
+        owner = agent.episode_skills(index)
+        assert set(owner) == set(live)
+        return owner
+
+    # unmerged, the fans are cut in two along their spread (by InfoNCE itself here)
+    assert len(set(owners(skill_splits=0, skill_gap=0.0))) == 4
+    for splits in (0, 2):
+        owner = owners(skill_splits=splits)
+        assert len(set(owner)) == 2 and [len(set(owner[np.array(labels) == lab])) for lab in (0, 1)] == [1, 1]
+
+
+def test_gap_ratio_tells_a_cut_fan_from_two_branches():
+    from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
+
+    r = np.linspace(0, 0.8, 20)[:, None]
+    line = lambda deg: r * [np.cos(np.radians(deg)), np.sin(np.radians(deg))]  # noqa: E731
+    fan = episode_distances([line(a) for a in np.linspace(-3, 3, 12)])
+    assert gap_ratio(fan, np.arange(6), np.arange(6, 12)) < 2.0
+    branches = episode_distances([line(a) for a in np.r_[np.linspace(27, 33, 6), np.linspace(-33, -27, 6)]])
+    assert gap_ratio(branches, np.arange(6), np.arange(6, 12)) > 7.0
+    assert gap_ratio(fan, np.arange(1), np.arange(1, 2)) is None  # no spacing to measure against

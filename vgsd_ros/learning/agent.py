@@ -15,6 +15,7 @@ from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import one_hot
+from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
 
@@ -184,12 +185,61 @@ class VGSDAgent(nn.Module):
         if not self.cfg.live_skills:
             self.live.fill_(True)
             return self.live_skills
-        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))).numpy()
         live = torch.zeros_like(self.live)
-        for start, length in zip(index.starts, index.lengths):
-            live[int(np.bincount(codes[start:start + length], minlength=self.num_skills).argmax())] = True
+        live[torch.as_tensor(self.episode_skills(index))] = True
         self.live.copy_(live)
         return self.live_skills
+
+    def split_into_dead_skills(self, index: EpisodeIndex, seed: int) -> list[int]:
+        """Copy the codes of the live skills, most-read first, into the dead ones
+        (``SkillModel.split_skills``); returns the skills that were dead."""
+        live = self.find_live_skills(index)
+        dead = [k for k in range(self.num_skills) if k not in live]
+        if not dead:
+            return []
+        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1))))
+        counts = torch.bincount(codes, minlength=self.num_skills)
+        sources = sorted(live, key=lambda k: -int(counts[k]))
+        self.skills.split_skills([sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed))
+        # fresh moments: the copies' rows had none, the sources' belong to the unsplit code
+        self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=self.cfg.skill_lr)
+        return dead
+
+    @torch.no_grad()
+    def episode_skills(self, index: EpisodeIndex) -> np.ndarray:
+        """The skill each prior episode expresses: the code most of its frames read."""
+        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))).numpy()
+        return np.array([np.bincount(codes[s:s + n], minlength=self.num_skills).argmax()
+                         for s, n in zip(index.starts, index.lengths)])
+
+    @torch.no_grad()
+    def merge_inseparable_skills(self, index: EpisodeIndex) -> list[tuple[int, int, float]]:
+        """Merge live skills that no gap parts: where the two skills' nearest episodes are not
+        ``skill_gap`` times further apart than an episode is from its nearest neighbour
+        in its own skill (``skill_gaps.gap_ratio``); returns each merge as (skill, into, ratio).
+
+        A split (``split_into_dead_skills``) also parts one behaviour along its spread (the
+        PointMass priors' ±3° jitter), which leaves each half too few episodes to learn from;
+        there neighbours across the cut are as close as neighbours on either side. Two
+        behaviours, such as the branches of a fork, leave a gap between them.
+        """
+        # raw frames: per-dimension standardising would blow up a dimension that varies only
+        # within a behaviour (a fan of lines along one axis), and every spread with it
+        dist = episode_distances([index.frames[s:s + n] for s, n in zip(index.starts, index.lengths)])
+        merges = []
+        while True:
+            owner = self.episode_skills(index)
+            groups = {int(z): np.flatnonzero(owner == z) for z in np.unique(owner)}
+            ratios = [(r, a, b) for a in groups for b in groups if a < b
+                      and (r := gap_ratio(dist, groups[a], groups[b])) is not None]
+            if not ratios or min(ratios)[0] >= self.cfg.skill_gap:
+                break
+            ratio, a, b = min(ratios)
+            small, big = sorted((a, b), key=lambda z: len(groups[z]))
+            self.skills.merge_skills([small], big)
+            merges.append((small, big, float(ratio)))
+        self.find_live_skills(index)
+        return merges
 
     def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:
         """Cosine InfoNCE on prior pairs, each labelled with the skill its future expresses.

@@ -68,7 +68,7 @@ ARCHITECTURE_FIELDS = (
     "critic_history", "reward_horizon", "reward_timing",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
@@ -93,6 +93,7 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
         agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"])
         state = dict(payload["state_dict"])
         state.setdefault("live", agent.live)  # written before live skills: every skill offered
+        state.setdefault("skills.merged_into", agent.skills.merged_into)  # before merges: none
         agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc

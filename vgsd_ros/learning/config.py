@@ -34,6 +34,8 @@ class VGSDConfig:
     hidden: int = 256
     repr_dim: int = 64
     skill_pairs: str = "episode"  # q_enc(x_t) and q_dec(x_s) agree for any two frames of an episode | future: s = t+Δ
+    skill_splits: int = 2  # times q_enc's live codes are copied into its dead ones during pretraining (agent.split_into_dead_skills)
+    skill_gap: float = 7.0  # skills no gap this many neighbour spacings wide parts are merged after skill training; 0: never (agent.merge_inseparable_skills)
     live_skills: bool = True  # train and offer only the skills some prior episode expresses (agent.find_live_skills)
     horizon: int = 50  # future offsets are drawn uniformly from 1..horizon steps (a whole episode)
     pretrain_steps: int = 3000

@@ -14,6 +14,32 @@ from vgsd_ros.learning.config import VGSDConfig
 Logger = Callable[[str, dict[str, float], int], None]
 
 
+def train_skills_on_prior(
+    agent: VGSDAgent, index: EpisodeIndex, rng: np.random.Generator,
+    log: Logger | None = None, progress: Callable[[int], None] | None = None,
+) -> list[int]:
+    """Train q_enc/q_dec for ``pretrain_steps``, copying live codes into dead ones
+    ``skill_splits`` times on the way, then merging the skills that part no behaviours; returns
+    the live skills."""
+    cfg = agent.cfg
+    split_at = {cfg.pretrain_steps * (r + 1) // (cfg.skill_splits + 1) for r in range(cfg.skill_splits)}
+    for step in range(cfg.pretrain_steps):
+        if step in split_at:
+            dead = agent.split_into_dead_skills(index, cfg.seed + step)
+            if log:
+                log("pretrain", {"skills_split": len(dead)}, step)
+        m = agent.skill_step(index, rng)
+        if log and step % 100 == 0:
+            log("pretrain", m, step)
+        if progress:
+            progress(1)
+    if cfg.skill_gap > 0:
+        for skill, into, ratio in agent.merge_inseparable_skills(index):
+            if log:
+                log("pretrain", {"merged_skill": skill, "into": into, "separation": ratio}, cfg.pretrain_steps)
+    return agent.find_live_skills(index)
+
+
 def pretrain(
     cfg: VGSDConfig,
     episodes: Sequence[np.ndarray],
@@ -21,7 +47,7 @@ def pretrain(
     log: Logger | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> VGSDAgent:
-    """Train q_enc/q_dec for ``pretrain_steps``, then V with the skills frozen for as many steps.
+    """The skills (``train_skills_on_prior``), then V with the skills frozen for as many steps.
 
     The skills are fixed before the value model learns, so the skill labels of its pairs do not
     drift under it.
@@ -31,13 +57,7 @@ def pretrain(
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, index.obs_dim, action_dim)
     agent.fit_normalizer(index)
-    for step in range(cfg.pretrain_steps):
-        m = agent.skill_step(index, rng)
-        if log and step % 100 == 0:
-            log("pretrain", m, step)
-        if progress:
-            progress(1)
-    live = agent.find_live_skills(index)
+    live = train_skills_on_prior(agent, index, rng, log, progress)
     if log:
         log("pretrain", {"live_skills": len(live)}, cfg.pretrain_steps)
     for step in range(cfg.pretrain_steps):

@@ -1,0 +1,41 @@
+"""Whether two groups of prior episodes are two behaviours or one: the gap between them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def episode_distances(episodes: Sequence[np.ndarray]) -> np.ndarray:
+    """E × E mean distance of time-aligned frames (over the shorter episode's length)."""
+    flat = [np.asarray(e).reshape(len(e), -1) for e in episodes]
+    E = len(flat)
+    dist = np.zeros((E, E))
+    for i in range(E):
+        for j in range(i + 1, E):
+            n = min(len(flat[i]), len(flat[j]))
+            dist[i, j] = dist[j, i] = float(np.linalg.norm(flat[i][:n] - flat[j][:n], axis=1).mean())
+    return dist
+
+
+def neighbour_spacing(dist: np.ndarray, group: np.ndarray) -> float | None:
+    """Mean distance from each episode of ``group`` to its nearest other one (None for one)."""
+    if len(group) < 2:
+        return None
+    d = dist[np.ix_(group, group)] + np.diag(np.full(len(group), np.inf))
+    return float(d.min(1).mean())
+
+
+def gap_ratio(dist: np.ndarray, a: np.ndarray, b: np.ndarray) -> float | None:
+    """The gap between episode groups ``a`` and ``b`` (their nearest pair's distance) over the
+    groups' own neighbour spacing; None where neither group has two episodes to measure it.
+
+    One behaviour cut along its spread gives about 1–4 (neighbours across the cut are as close
+    as neighbours on either side); two behaviours, such as a fork's branches, many times that.
+    """
+    spacings = [s for s in (neighbour_spacing(dist, a), neighbour_spacing(dist, b)) if s is not None]
+    own = float(np.mean(spacings)) if spacings else 0.0
+    if own <= 0:
+        return None
+    return float(dist[np.ix_(a, b)].min()) / own
