@@ -10,6 +10,8 @@ trainer_node:
     hidden: 256
     repr_dim: 64
     skill_pairs: episode
+    skill_splits: 2
+    skill_gap: 7.0
     live_skills: true
     horizon: 50
     pretrain_steps: 3000
@@ -20,6 +22,8 @@ trainer_node:
     noise_negatives: 256
     noise_margin: 0.25
     noise_anchor_weight: 0.1
+    noise_self_negatives: false
+    noise_covers_replay: false
     past_negatives: true
     value_future: reward_horizon
     train_steps: 30000
