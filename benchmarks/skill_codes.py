@@ -4,8 +4,8 @@
 
 Trains q_enc/q_dec as `vgsd pretrain` does (default config, the given seed, `skill_splits` and
 `skill_gap`), prints each merge with its gap ratio (a large `--skill-gap` merges down to one
-skill and so shows every ratio) and, per labelled mode of BAG, the skills its episodes express (episode → the code most of
-its frames read) and the number of live skills. A mode that shares its skill with another mode
+skill and so shows every ratio) and, per labelled mode of BAG, the skills its episodes express
+(the code most of an episode's frames read) and the number of live skills. A mode that shares its skill with another mode
 cannot be reproduced by a skill of its own. About 30 s a seed on this 2-core machine.
 """
 
@@ -47,9 +47,8 @@ def main() -> int:
         live = train_skills_on_prior(agent, index, np.random.default_rng(seed),
                                      log=lambda _, m, __: merges.append(m) if "merged_skill" in m else None)
         by_mode: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
-        for episode, label in zip(prior.episodes, prior.labels):
-            codes = agent.skills.skill_of(agent.normalizer(torch.as_tensor(episode, dtype=torch.float32))).numpy()
-            by_mode[label][int(np.bincount(codes, minlength=cfg.num_skills).argmax())] += 1
+        for skill, label in zip(agent.episode_skills(index), prior.labels):
+            by_mode[label][int(skill)] += 1
         owners: collections.Counter = collections.Counter()  # episodes per skill, over all modes
         for c in by_mode.values():
             owners.update(c)
@@ -57,7 +56,7 @@ def main() -> int:
         print(f"seed {seed}, skill_splits {args.skill_splits}, skill_gap {args.skill_gap}: {len(live)} live skills; "
               f"{own}/{len(by_mode)} modes have skills of their own")
         if merges:
-            print("  merged (gap ratio): " + ", ".join(f"{m['merged_skill']}→{m['into']} ({m['separation']:.2f})" for m in merges))
+            print("  merged (gap ratio): " + ", ".join(f"{m['merged_skill']}→{m['into']} ({m['gap_ratio']:.2f})" for m in merges))
         for label in sorted(by_mode):
             print(f"  {label:22s} " + ", ".join(f"skill {z}: {n} episodes" for z, n in sorted(by_mode[label].items())))
     return 0

@@ -36,7 +36,7 @@ def train_skills_on_prior(
     if cfg.skill_gap > 0:
         for skill, into, ratio in agent.merge_inseparable_skills(index):
             if log:
-                log("pretrain", {"merged_skill": skill, "into": into, "separation": ratio}, cfg.pretrain_steps)
+                log("pretrain", {"merged_skill": skill, "into": into, "gap_ratio": ratio}, cfg.pretrain_steps)
     return agent.find_live_skills(index)
 
 
