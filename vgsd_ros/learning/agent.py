@@ -197,18 +197,21 @@ class VGSDAgent(nn.Module):
         dead = [k for k in range(self.num_skills) if k not in live]
         if not dead:
             return []
-        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1))))
-        counts = torch.bincount(codes, minlength=self.num_skills)
+        counts = torch.bincount(self.skills.skill_of(self._prior_frames(index)), minlength=self.num_skills)
         sources = sorted(live, key=lambda k: -int(counts[k]))
         self.skills.split_skills([sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed))
         # fresh moments: the copies' rows had none, the sources' belong to the unsplit code
         self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=self.cfg.skill_lr)
         return dead
 
+    def _prior_frames(self, index: EpisodeIndex) -> torch.Tensor:
+        """Every prior frame, flat and normalised."""
+        return self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))
+
     @torch.no_grad()
     def episode_skills(self, index: EpisodeIndex) -> np.ndarray:
         """The skill each prior episode expresses: the code most of its frames read."""
-        codes = self.skills.skill_of(self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))).numpy()
+        codes = self.skills.skill_of(self._prior_frames(index)).numpy()
         return np.array([np.bincount(codes[s:s + n], minlength=self.num_skills).argmax()
                          for s, n in zip(index.starts, index.lengths)])
 
@@ -217,6 +220,7 @@ class VGSDAgent(nn.Module):
         """Merge live skills that no gap parts: where the two skills' nearest episodes are not
         ``skill_gap`` times further apart than an episode is from its nearest neighbour
         in its own skill (``skill_gaps.gap_ratio``); returns each merge as (skill, into, ratio).
+        The caller marks the live skills afterwards (``find_live_skills``).
 
         A split (``split_into_dead_skills``) also parts one behaviour along its spread (the
         PointMass priors' ±3° jitter), which leaves each half too few episodes to learn from;
@@ -238,7 +242,6 @@ class VGSDAgent(nn.Module):
             small, big = sorted((a, b), key=lambda z: len(groups[z]))
             self.skills.merge_skills([small], big)
             merges.append((small, big, float(ratio)))
-        self.find_live_skills(index)
         return merges
 
     def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:
