@@ -1,0 +1,72 @@
+"""Does a run's phase-2 critic know what its own policy earns?
+
+    .venv/bin/python benchmarks/critic_accuracy.py RUN [--every 5]
+
+For each skill, one noise-free rollout (as ``vgsd eval`` draws them); along it, the critic's
+min(Q1, Q2) of the policy's own action against the discounted return the policy actually
+collects from there (the run's intrinsic reward and gamma; past the episode's end the last
+step's reward is taken to go on forever, as the critic's bootstrap assumes at the time limit).
+A critic that has converged tracks the return; one that lags or is biased shows here before it
+shows as a skill that stops short or runs on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """G_t = r_t + γ G_{t+1}, with the last reward repeated forever after the end."""
+    out = np.empty(len(rewards))
+    g = rewards[-1] / (1.0 - gamma)
+    for t in range(len(rewards) - 1, -1, -1):
+        g = rewards[t] + gamma * g
+        out[t] = g
+    return out
+
+
+@torch.no_grad()
+def critic_values(agent, obs: np.ndarray, skill: int) -> np.ndarray:
+    """min(Q1, Q2)(window_t, z, π(x_t)) for t = 0..T−1 of one episode (``obs``: T+1 raw states),
+    the window being the last ``critic_history`` states, clipped at the start as in training."""
+    h, T = agent.critic_history, len(obs) - 1
+    x = agent.normalizer(torch.as_tensor(np.asarray(obs), dtype=torch.float32))
+    idx = (torch.arange(T)[:, None] - torch.arange(h - 1, -1, -1)[None]).clamp_min(0)
+    windows = x[idx].flatten(1)
+    z = torch.full((T,), skill)
+    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(x[:T], z))
+    return torch.min(q1, q2).numpy()
+
+
+def main() -> int:
+    from vgsd_ros.envs import make_env
+    from vgsd_ros.evaluation.rollouts import rollout_skills
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run")
+    ap.add_argument("--every", type=int, default=5, help="print every this many steps")
+    args = ap.parse_args()
+    agent, _ = load_checkpoint(args.run)
+    paths, _ = rollout_skills(agent, make_env(agent.cfg.env), 1)
+    errors = []
+    for z, (obs,) in paths.items():
+        q = critic_values(agent, obs, z)
+        g = discounted_returns(agent.episode_rewards(obs, z), agent.cfg.gamma)
+        errors.append(q - g)
+        print(f"skill {z}: Q      " + " ".join(f"{v:6.1f}" for v in q[::args.every]))
+        print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
+    err = np.concatenate(errors)
+    print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
