@@ -8,6 +8,12 @@ collects from there (the run's intrinsic reward and gamma; past the episode's en
 step's reward is taken to go on forever, as the critic's bootstrap assumes at the time limit).
 A critic that has converged tracks the return; one that lags or is biased shows here before it
 shows as a skill that stops short or runs on.
+
+    .venv/bin/python benchmarks/critic_accuracy.py RUN --evaluate 6000 [--set KEY=VALUE ...]
+
+then trains the critic alone for that many updates (actor and reward frozen, on 200 fresh
+exploring episodes of the run's policy) and prints the error every 1000: how fast the critic,
+with the given phase-2 settings, catches up with a policy that holds still.
 """
 
 from __future__ import annotations
@@ -45,7 +51,35 @@ def critic_values(agent, obs: np.ndarray, skill: int) -> np.ndarray:
     return torch.min(q1, q2).numpy()
 
 
+def rollout_errors(agent, paths: dict[int, list[np.ndarray]]) -> np.ndarray:
+    """Q − return at every step of the first rollout of each skill in ``paths``."""
+    return np.concatenate([
+        critic_values(agent, obs[0], z) - discounted_returns(agent.episode_rewards(obs[0], z), agent.cfg.gamma)
+        for z, obs in paths.items()])
+
+
+def evaluate_policy(agent, env, paths: dict[int, list[np.ndarray]], updates: int, episodes: int = 200) -> None:
+    """Critic updates only (``agent.update`` leaves the value model, so the reward, alone), on
+    ``episodes`` exploring episodes of the frozen actor; the error every 1000 updates."""
+    from vgsd_ros.data.replay import EpisodeReplay
+    from vgsd_ros.learning.train import collect_episode
+
+    agent.ddpg.actor.requires_grad_(False)  # the actor step then has nothing to change
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    replay = EpisodeReplay(episodes * env.episode_length, env.episode_length, agent.obs_dim, agent.action_dim)
+    for _ in range(episodes):
+        z = agent.init_meta(rng)
+        replay.add_episode(*collect_episode(env, agent, z, explore=True, rng=rng), z)
+    for u in range(1, updates + 1):
+        m = agent.update(replay, rng)
+        if u % 1000 == 0 or u == updates:
+            err = rollout_errors(agent, paths)
+            print(f"{u:6d} updates: Q − return mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}, critic loss {m['critic_loss']:.2f}", flush=True)
+
+
 def main() -> int:
+    from vgsd_ros.cli import parse_overrides
     from vgsd_ros.envs import make_env
     from vgsd_ros.evaluation.rollouts import rollout_skills
     from vgsd_ros.learning.checkpoint import load_checkpoint
@@ -53,18 +87,21 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run")
     ap.add_argument("--every", type=int, default=5, help="print every this many steps")
+    ap.add_argument("--evaluate", type=int, default=0, metavar="N", help="then N critic-only updates (see above)")
+    ap.add_argument("--set", action="append", metavar="KEY=VALUE", help="phase-2 setting for --evaluate")
     args = ap.parse_args()
-    agent, _ = load_checkpoint(args.run)
-    paths, _ = rollout_skills(agent, make_env(agent.cfg.env), 1)
-    errors = []
+    agent, _ = load_checkpoint(args.run, parse_overrides(args.set))
+    env = make_env(agent.cfg.env)
+    paths, _ = rollout_skills(agent, env, 1)
     for z, (obs,) in paths.items():
         q = critic_values(agent, obs, z)
         g = discounted_returns(agent.episode_rewards(obs, z), agent.cfg.gamma)
-        errors.append(q - g)
         print(f"skill {z}: Q      " + " ".join(f"{v:6.1f}" for v in q[::args.every]))
         print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
-    err = np.concatenate(errors)
+    err = rollout_errors(agent, paths)
     print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
+    if args.evaluate:
+        evaluate_policy(agent, env, paths, args.evaluate)
     return 0
 
 

@@ -54,7 +54,8 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     return 0
 
 
-def _overrides(pairs: list[str]) -> dict:
+def parse_overrides(pairs: list[str] | None) -> dict:
+    """``--set KEY=VALUE`` items as a dict, each value read as YAML (so 0.05, true, [a, b])."""
     import yaml
 
     out = {}
@@ -70,7 +71,7 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
     from vgsd_ros.learning.config import load_config
     from vgsd_ros.pipeline import pretrain_run
 
-    cfg = load_config(args.config or default_config_path(), _overrides(args.set))
+    cfg = load_config(args.config or default_config_path(), parse_overrides(args.set))
     run = pretrain_run(cfg, args.prior, args.out, quiet=args.quiet)
     print(f"pretrained {run}")
     return 0
@@ -79,7 +80,7 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import train_run
 
-    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=_overrides(args.set))
+    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set))
     print(f"trained {run}")
     return 0
 
