@@ -93,12 +93,14 @@ def main() -> int:
     agent, _ = load_checkpoint(args.run, parse_overrides(args.set))
     env = make_env(agent.cfg.env)
     paths, _ = rollout_skills(agent, env, 1)
+    errors = []
     for z, (obs,) in paths.items():
         q = critic_values(agent, obs, z)
         g = discounted_returns(agent.episode_rewards(obs, z), agent.cfg.gamma)
+        errors.append(q - g)
         print(f"skill {z}: Q      " + " ".join(f"{v:6.1f}" for v in q[::args.every]))
         print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
-    err = rollout_errors(agent, paths)
+    err = np.concatenate(errors)
     print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
     if args.evaluate:
         evaluate_policy(agent, env, paths, args.evaluate)
