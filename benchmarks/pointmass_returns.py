@@ -5,7 +5,8 @@
 For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the discounted
 intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the
 start; a small move (0.08 m) and a stop; the path at half speed; stopping at 30 %, 60 % or 80 % of its length;
-running on past its end into the wall. A reward a policy can learn from ranks the path first.
+running on past its end into the wall, faster (the path at 1.6 times its speed) or as a skill
+that overshoots does it (the path, then on in its direction at full or half its speed). A reward a policy can learn from ranks the path first.
 """
 
 from __future__ import annotations
@@ -25,6 +26,22 @@ def _stop_at(path: np.ndarray, distance: float) -> np.ndarray:
     return path[0] + d * np.minimum(1.0, distance / r)
 
 
+def _run_on(path: np.ndarray, speed: float) -> np.ndarray:
+    """``path`` until it stops moving, then on in its last direction at ``speed`` times its
+    mean speed so far, until the walls (|x|, |y| = 1) stop it: a skill that overshoots its mode."""
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=-1)
+    moving = np.flatnonzero(steps > 1e-3)
+    if len(moving) == 0:
+        return path.copy()
+    end = int(moving[-1]) + 1
+    direction = (path[end] - path[0]) / max(np.linalg.norm(path[end] - path[0]), 1e-9)
+    step = speed * float(steps[:end].mean())
+    out = path.copy()
+    for t in range(end + 1, len(path)):
+        out[t] = np.clip(out[t - 1] + step * direction, -1.0, 1.0)
+    return out
+
+
 def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
     length = float(np.linalg.norm(path[-1] - path[0]))
     return {
@@ -36,6 +53,8 @@ def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
         "stop at 60 %": _stop_at(path, 0.6 * length),
         "stop at 80 %": _stop_at(path, 0.8 * length),
         "overshoot to wall": np.clip(path[0] + (path - path[0]) * 1.6, -1.0, 1.0),
+        "run on past the end": _run_on(path, 1.0),
+        "run on at half speed": _run_on(path, 0.5),
     }
 
 
