@@ -6,7 +6,9 @@ For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the 
 intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the
 start; a small move (0.08 m) and a stop; the path at half speed; stopping at 30 %, 60 % or 80 % of its length;
 running on past its end into the wall, faster (the path at 1.6 times its speed) or as a skill
-that overshoots does it (the path, then on in its direction at full or half its speed). A reward a policy can learn from ranks the path first.
+that overshoots does it (the path, then on in its direction at full or half its speed). A reward
+a policy can learn from ranks the path first. Then the reward of one step of staying put half
+way, at the path's end, and at the wall beyond it: where a skill that stops or runs on rests.
 """
 
 from __future__ import annotations
@@ -40,6 +42,14 @@ def _run_on(path: np.ndarray, speed: float) -> np.ndarray:
     for t in range(end + 1, len(path)):
         out[t] = np.clip(out[t - 1] + step * direction, -1.0, 1.0)
     return out
+
+
+def staying_points(path: np.ndarray) -> dict[str, np.ndarray]:
+    """Where a skill may come to rest: half way, at the path's end, and at the wall the line from
+    its start through its end runs into (a skill that runs on stays there)."""
+    d = path[-1] - path[0]
+    wall = np.clip(path[0] + d * (1.0 - np.abs(path[0]).max()) / max(np.abs(d).max(), 1e-9), -1.0, 1.0)
+    return {"half way": path[0] + 0.5 * d, "at the end": path[-1], "at the wall beyond": wall}
 
 
 def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
@@ -76,6 +86,8 @@ def main() -> int:
         z = agent.skill_estimate(path[-1])
         returns = {k: float((agent.episode_rewards(p, z) * discount).sum()) for k, p in alternatives(path).items()}
         print(f"{name:22s} skill {z}: " + " | ".join(f"{k} {v:+.1f}" for k, v in returns.items()))
+        staying = {k: agent.reward_for(x, z, x, x) for k, x in staying_points(path).items()}
+        print(f"{'':22s} a step of staying: " + " | ".join(f"{k} {v:+.2f}" for k, v in staying.items()))
     return 0
 
 

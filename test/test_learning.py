@@ -185,6 +185,39 @@ def test_noise_self_negatives_keep_states_off_the_prior_unrewarding():
     assert staying_off_prior[True] < staying_off_prior[False] - 0.1
 
 
+def test_noise_agent_negatives_keep_where_the_agent_went_off_the_prior_unrewarding():
+    # The prior of the test above; the agent runs past it to (0.8, 0.8) and stays there. With the
+    # agent's futures as negatives of the uniform anchors too, staying there is worth less after
+    # the adaptation, and staying at a mode's end is not.
+    ramp = np.minimum(np.arange(20) * 0.05, 0.5)
+    index = EpisodeIndex([np.stack([ramp * dx, ramp * dy], 1).astype(np.float32) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)) for _ in range(3)])
+    corner = np.array([0.8, 0.8], np.float32)
+    replay = EpisodeReplay(1000, 19, 2, 2)
+    for z in range(4):
+        replay.add_episode(np.concatenate([np.linspace([0, 0], corner, 8), np.repeat(corner[None], 12, 0)]).astype(np.float32), np.zeros((19, 2)), z)
+    staying = {}
+    for on in (False, True):
+        corner_values, end_values = [], []
+        for seed in range(3):
+            torch.manual_seed(seed)
+            agent = VGSDAgent(small_cfg(noise_agent_negatives=on, noise_covers_replay=True, reward_horizon=3), 2, 2)
+            agent.fit_normalizer(index)
+            rng = np.random.default_rng(seed)
+            for _ in range(200):
+                agent.value_step(index, rng)
+            agent.widen_noise_box(replay.obs[:replay.size])
+            for _ in range(300):
+                agent.value_step(index, rng, replay)
+            with torch.no_grad():
+                x = agent.normalizer(torch.as_tensor(corner[None])).repeat(4, 1)
+                corner_values.append(agent.value.value(x, torch.arange(4), x).max().item())
+                ends = agent.normalizer(torch.tensor([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]]))
+                end_values.append(torch.stack([agent.value.value(ends, torch.full((4,), k), ends) for k in range(4)]).max(0).values.min().item())
+        staying[on] = (np.mean(corner_values), np.mean(end_values))
+    assert staying[True][0] < staying[False][0] - 0.05
+    assert staying[True][1] > staying[False][1] - 0.05
+
+
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)

@@ -248,7 +248,8 @@ class VGSDAgent(nn.Module):
         """Cosine InfoNCE on prior pairs, each labelled with the skill its future expresses.
 
         ``agent_futures`` (normalised states the agent reached) join as negatives of every prior
-        anchor: the ``prior_anchors`` reading of the agent-data adaptation.
+        anchor: the ``prior_anchors`` reading of the agent-data adaptation; with
+        ``noise_agent_negatives``, of every uniform anchor too.
         """
         x, xf, ep, xp, has_past, x_pos = self._prior_batch(index, rng)
         # The label is the skill q_enc reads in a future up to ``horizon`` ahead ("from here the
@@ -273,6 +274,13 @@ class VGSDAgent(nn.Module):
                 # phi(x)ᵀpsi(x) off the prior was free, and it came out as high as at a mode's
                 # end, so skills ran on past their mode into the walls and stayed there.
                 futures = torch.cat([psi_future, self.value.psi(noise)])
+            if agent_futures is not None and self.cfg.noise_agent_negatives:
+                # Nor is reaching where the agent went. The adaptation pushes psi of the agent's
+                # futures away from phi of the prior's anchors, and this term pushes phi off the
+                # prior away from psi of the prior's futures: both into the same part of the
+                # sphere, so phi(x)ᵀpsi(x) rose wherever the agent went off the prior (diagonal:
+                # staying in the corner, from −0.3 to +1.97 a step), and skills ran on into the walls.
+                futures = torch.cat([futures, extra[:len(agent_futures)]])
             every = torch.ones(len(x), len(futures), dtype=torch.bool)
             loss = loss + self.cfg.noise_anchor_weight * negatives_only_loss(
                 self.value.phi(noise, z), futures, every, self.cfg.value_temperature)

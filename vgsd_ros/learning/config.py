@@ -47,7 +47,8 @@ class VGSDConfig:
     noise_margin: float = 0.25  # how far (a fraction of the prior's range) that box reaches out
     noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)
     noise_self_negatives: bool = False  # those anchors also take the uniform states' psi as negatives (agent.value_loss)
-    noise_covers_replay: bool = False  # in phase 2 that box also covers every state the agent reached (agent.widen_noise_box)
+    noise_agent_negatives: bool = True  # in phase 2 those anchors also take the agent's futures as negatives (agent.value_loss)
+    noise_covers_replay: bool = True  # in phase 2 that box also covers every state the agent reached (agent.widen_noise_box)
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
     value_future: str = "reward_horizon"  # the value's positive: x_{t+k} (k = reward_horizon) or x_{t+Δ}, Δ uniform
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
