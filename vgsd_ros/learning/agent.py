@@ -279,7 +279,8 @@ class VGSDAgent(nn.Module):
                 # futures away from phi of the prior's anchors, and this term pushes phi off the
                 # prior away from psi of the prior's futures: both into the same part of the
                 # sphere, so phi(x)ᵀpsi(x) rose wherever the agent went off the prior (diagonal:
-                # staying in the corner, from −0.3 to +1.97 a step), and skills ran on into the walls.
+                # staying at the wall beyond a mode, from about 0 to +1.7–2.0 a step, nearly a
+                # mode end's value), and skills ran on into the walls. ``extra`` starts with them.
                 futures = torch.cat([futures, extra[:len(agent_futures)]])
             every = torch.ones(len(x), len(futures), dtype=torch.bool)
             loss = loss + self.cfg.noise_anchor_weight * negatives_only_loss(
