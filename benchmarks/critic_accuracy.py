@@ -14,6 +14,11 @@ shows as a skill that stops short or runs on.
 then trains the critic alone for that many updates (actor and reward frozen, on 200 fresh
 exploring episodes of the run's policy) and prints the error every 1000: how fast the critic,
 with the given phase-2 settings, catches up with a policy that holds still.
+
+    .venv/bin/python benchmarks/critic_accuracy.py RUN --actions-at 0.3
+
+also compares, at the first step 0.3 m out, the critic's value of stopping, of the policy's
+action and of moving straight outward with the return each actually leads to (PointMass).
 """
 
 from __future__ import annotations
@@ -39,16 +44,42 @@ def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
 
 
 @torch.no_grad()
-def critic_values(agent, obs: np.ndarray, skill: int) -> np.ndarray:
-    """min(Q1, Q2)(window_t, z, π(x_t)) for t = 0..T−1 of one episode (``obs``: T+1 raw states),
-    the window being the last ``critic_history`` states, clipped at the start as in training."""
+def critic_values(agent, obs: np.ndarray, skill: int, actions: torch.Tensor | None = None) -> np.ndarray:
+    """min(Q1, Q2)(window_t, z, a_t) for t = 0..T−1 of one episode (``obs``: T+1 raw states),
+    the window being the last ``critic_history`` states, clipped at the start as in training;
+    a_t is π(x_t) unless ``actions`` (T × A) are given."""
     h, T = agent.critic_history, len(obs) - 1
     x = agent.normalizer(torch.as_tensor(np.asarray(obs), dtype=torch.float32))
     idx = (torch.arange(T)[:, None] - torch.arange(h - 1, -1, -1)[None]).clamp_min(0)
     windows = x[idx].flatten(1)
     z = torch.full((T,), skill)
-    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(x[:T], z))
+    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(x[:T], z) if actions is None else actions)
     return torch.min(q1, q2).numpy()
+
+
+def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tuple[int, dict[str, tuple[float, float]]]:
+    """At the first step ``radius`` m from the start (PointMass): for stopping, the policy's own
+    action, and half and full speed straight outward, the critic's value and the discounted
+    return of that action followed by the policy. Returns the step and name → (Q, return)."""
+    T = len(obs) - 1
+    far = np.linalg.norm(obs[:T] - obs[0], axis=-1) >= radius
+    t0 = int(np.argmax(far)) if far.any() else T - 1
+    out = (obs[t0] - obs[0]) / max(np.abs(obs[t0] - obs[0]).max(), 1e-9)
+    candidates = {"stop": np.zeros_like(out), "policy": agent.act(obs[t0], skill), "half out": 0.5 * out, "full out": out}
+    values = {}
+    for name, a in candidates.items():
+        actions = torch.zeros(T, agent.action_dim)
+        actions[t0] = torch.as_tensor(a, dtype=torch.float32)
+        q = critic_values(agent, obs, skill, actions)[t0]
+        env.set_position(obs[t0])
+        path, x = list(obs[:t0 + 1]), env.step(a)
+        for _ in range(t0 + 1, T):
+            path.append(x)
+            x = env.step(agent.act(x, skill))
+        path.append(x)
+        g = discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0]
+        values[name] = (float(q), float(g))
+    return t0, values
 
 
 def rollout_errors(agent, paths: dict[int, list[np.ndarray]]) -> np.ndarray:
@@ -89,6 +120,7 @@ def main() -> int:
     ap.add_argument("--every", type=int, default=5, help="print every this many steps")
     ap.add_argument("--evaluate", type=int, default=0, metavar="N", help="then N critic-only updates (see above)")
     ap.add_argument("--set", action="append", metavar="KEY=VALUE", help="phase-2 setting for --evaluate")
+    ap.add_argument("--actions-at", type=float, default=0.0, metavar="R", help="also compare actions R m out (see action_values)")
     args = ap.parse_args()
     agent, _ = load_checkpoint(args.run, parse_overrides(args.set))
     env = make_env(agent.cfg.env)
@@ -102,6 +134,10 @@ def main() -> int:
         print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
     err = np.concatenate(errors)
     print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
+    if args.actions_at:
+        for z, (obs,) in paths.items():
+            t0, values = action_values(agent, env, obs, z, args.actions_at)
+            print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: " + " | ".join(f"{k} Q {q:+.1f} return {g:+.1f}" for k, (q, g) in values.items()))
     if args.evaluate:
         evaluate_policy(agent, env, paths, args.evaluate)
     return 0
