@@ -163,12 +163,16 @@ def test_noise_box_widens_to_the_states_the_agent_reached():
     assert torch.equal(off.noise_high, prior_high)
 
 
-def test_noise_self_negatives_keep_states_off_the_prior_unrewarding():
-    # Prior: four straight paths out of the origin that stop 0.5 m out. Off it (diagonally out,
-    # toward the box's corners), staying put must not look like a likely future.
+def four_paths_prior() -> EpisodeIndex:
+    """Four straight paths out of the origin that stop 0.5 m out, three episodes each."""
     ramp = np.minimum(np.arange(20) * 0.05, 0.5)
-    eps = [np.stack([ramp * dx, ramp * dy], 1).astype(np.float32) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)) for _ in range(3)]
-    index = EpisodeIndex(eps)
+    return EpisodeIndex([np.stack([ramp * dx, ramp * dy], 1).astype(np.float32) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)) for _ in range(3)])
+
+
+def test_noise_self_negatives_keep_states_off_the_prior_unrewarding():
+    # Off the prior (diagonally out, toward the box's corners), staying put must not look like a
+    # likely future.
+    index = four_paths_prior()
     far = torch.tensor([[0.6, 0.6], [-0.6, 0.6], [0.6, -0.6], [-0.7, -0.7]])
     staying_off_prior = {}
     for on in (False, True):
@@ -186,11 +190,10 @@ def test_noise_self_negatives_keep_states_off_the_prior_unrewarding():
 
 
 def test_noise_agent_negatives_keep_where_the_agent_went_off_the_prior_unrewarding():
-    # The prior of the test above; the agent runs past it to (0.8, 0.8) and stays there. With the
-    # agent's futures as negatives of the uniform anchors too, staying there is worth less after
-    # the adaptation, and staying at a mode's end is not.
-    ramp = np.minimum(np.arange(20) * 0.05, 0.5)
-    index = EpisodeIndex([np.stack([ramp * dx, ramp * dy], 1).astype(np.float32) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)) for _ in range(3)])
+    # The agent runs past the prior to (0.8, 0.8) and stays there. With the agent's futures as
+    # negatives of the uniform anchors too, staying there is worth less after the adaptation, and
+    # staying at a mode's end is not.
+    index = four_paths_prior()
     corner = np.array([0.8, 0.8], np.float32)
     replay = EpisodeReplay(1000, 19, 2, 2)
     for z in range(4):
