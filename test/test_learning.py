@@ -284,6 +284,23 @@ def test_seed_actions_are_held_uniform_actions():
     assert (np.abs(np.diff(held_uniform_actions(50, 2, 1, rng), axis=0)).sum(1) > 0).all()  # 1: fresh every step
 
 
+def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phase():
+    from vgsd_ros.envs.pointmass import PointMass
+    from vgsd_ros.learning.train import exploration_stddev, train_skills
+
+    cfg = small_cfg(stddev=0.4, stddev_final=0.1, seed_frames=100, train_steps=300, value_adaptation=False)
+    assert exploration_stddev(cfg, 0) == exploration_stddev(cfg, 100) == pytest.approx(0.4)
+    assert exploration_stddev(cfg, 200) == pytest.approx(0.25)
+    assert exploration_stddev(cfg, 300) == exploration_stddev(cfg, 900) == pytest.approx(0.1)
+    # train_skills sets it on the learner before each episode: acting and target smoothing use it
+    torch.manual_seed(0)
+    agent = VGSDAgent(cfg, 2, 2)
+    index = EpisodeIndex([np.linspace(0, 0.5, 51)[:, None] * np.array([[1.0, 0.0]]) for _ in range(4)])
+    agent.fit_normalizer(index)
+    train_skills(agent, PointMass(), index, 300)
+    assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
+
+
 def test_split_skills_copies_a_code_and_shares_its_probability():
     torch.manual_seed(0)
     agent = VGSDAgent(small_cfg(), 2, 2)

@@ -60,7 +60,8 @@ class VGSDConfig:
     nstep: int = 3
     critic_tau: float = 0.01
     update_every: int = 2
-    stddev: float = 0.4  # URLB 0.2; PointMass snaps actions to levels 0.5 apart
+    stddev: float = 0.4  # exploration noise as phase 2 starts (URLB 0.2; PointMass snaps actions to levels 0.5 apart)
+    stddev_final: float = 0.1  # ...falling linearly to this at its end, the target smoothing's too (train.exploration_stddev)
     stddev_clip: float = 0.3
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     seed_frames: int = 4000

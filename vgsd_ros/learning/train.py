@@ -20,12 +20,14 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.ddpg import DDPG
 
 Logger = Callable[[str, dict[str, float], int], None]
 
 
 class SkillLearner(Protocol):
     cfg: VGSDConfig
+    ddpg: DDPG
     obs_dim: int
     action_dim: int
     num_skills: int
@@ -54,6 +56,20 @@ def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Gen
         out[t:t + hold] = rng.uniform(-1.0, 1.0, size=dim)
         t += hold
     return out
+
+
+def exploration_stddev(cfg: VGSDConfig, step: int) -> float:
+    """The exploration noise at phase-2 step ``step``: ``stddev`` until the seed phase ends, then
+    linear to ``stddev_final`` at ``train_steps`` (DrQ-v2's schedule).
+
+    The critic learns from what the noisy policy did. With PointMass's snapped commands, noise of
+    0.4 changes an axis's command on about half the steps, so late in training the data hardly
+    holds the noise-free policy's own paths (ten steps of standing still, both axes at full speed
+    along a diagonal), and the critic read them far below the returns they earn.
+    """
+    span = max(cfg.train_steps - cfg.seed_frames, 1)
+    frac = min(max((step - cfg.seed_frames) / span, 0.0), 1.0)
+    return cfg.stddev + frac * (cfg.stddev_final - cfg.stddev)
 
 
 def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -90,6 +106,7 @@ def train_skills(
     step = 0
     while step < steps:
         skill = agent.init_meta(rng)
+        agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
         obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=start_step + step < cfg.seed_frames)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
