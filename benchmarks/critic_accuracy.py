@@ -19,11 +19,17 @@ with the given phase-2 settings, catches up with a policy that holds still.
 
 also compares, at the first step 0.3 m out, the critic's value of stopping, of the policy's
 action and of moving straight outward with the return each actually leads to (PointMass).
+
+    .venv/bin/python benchmarks/critic_accuracy.py RUN --commands-at-step 40
+
+the same for every command PointMass executes (its snapped levels), at step 40 of each rollout:
+the one the critic ranks first against the one that earns most.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 from pathlib import Path
 
@@ -57,6 +63,22 @@ def critic_values(agent, obs: np.ndarray, skill: int, actions: torch.Tensor | No
     return torch.min(q1, q2).numpy()
 
 
+def action_value(agent, env, obs: np.ndarray, skill: int, t0: int, a: np.ndarray) -> tuple[float, float]:
+    """The critic's min(Q1, Q2) of action ``a`` at step ``t0`` of rollout ``obs``, and the
+    discounted return of taking it there and then following the policy (PointMass)."""
+    T = len(obs) - 1
+    actions = torch.zeros(T, agent.action_dim)
+    actions[t0] = torch.as_tensor(a, dtype=torch.float32)
+    q = critic_values(agent, obs, skill, actions)[t0]
+    env.set_position(obs[t0])
+    path, x = list(obs[:t0 + 1]), env.step(a)
+    for _ in range(t0 + 1, T):
+        path.append(x)
+        x = env.step(agent.act(x, skill))
+    path.append(x)
+    return float(q), float(discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0])
+
+
 def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tuple[int, dict[str, tuple[float, float]]]:
     """At the first step ``radius`` m from the start (PointMass): for stopping, the policy's own
     action, and half and full speed straight outward, the critic's value and the discounted
@@ -66,20 +88,13 @@ def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tup
     t0 = int(np.argmax(far)) if far.any() else T - 1
     out = (obs[t0] - obs[0]) / max(np.abs(obs[t0] - obs[0]).max(), 1e-9)
     candidates = {"stop": np.zeros_like(out), "policy": agent.act(obs[t0], skill), "half out": 0.5 * out, "full out": out}
-    values = {}
-    for name, a in candidates.items():
-        actions = torch.zeros(T, agent.action_dim)
-        actions[t0] = torch.as_tensor(a, dtype=torch.float32)
-        q = critic_values(agent, obs, skill, actions)[t0]
-        env.set_position(obs[t0])
-        path, x = list(obs[:t0 + 1]), env.step(a)
-        for _ in range(t0 + 1, T):
-            path.append(x)
-            x = env.step(agent.act(x, skill))
-        path.append(x)
-        g = discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0]
-        values[name] = (float(q), float(g))
-    return t0, values
+    return t0, {name: action_value(agent, env, obs, skill, t0, a) for name, a in candidates.items()}
+
+
+def command_values(agent, env, obs: np.ndarray, skill: int, t0: int) -> dict[tuple[float, ...], tuple[float, float]]:
+    """(Q, return) at step ``t0`` for every command PointMass can execute (its snapped levels)."""
+    levels = [float(v) for v in np.linspace(-1.0, 1.0, env.action_levels)]
+    return {a: action_value(agent, env, obs, skill, t0, np.array(a)) for a in itertools.product(*[levels] * agent.action_dim)}
 
 
 def rollout_errors(agent, paths: dict[int, list[np.ndarray]]) -> np.ndarray:
@@ -121,6 +136,7 @@ def main() -> int:
     ap.add_argument("--evaluate", type=int, default=0, metavar="N", help="then N critic-only updates (see above)")
     ap.add_argument("--set", action="append", metavar="KEY=VALUE", help="phase-2 setting for --evaluate")
     ap.add_argument("--actions-at", type=float, default=0.0, metavar="R", help="also compare actions R m out (see action_values)")
+    ap.add_argument("--commands-at-step", type=int, default=-1, metavar="T", help="also compare every snapped command at step T (see command_values)")
     args = ap.parse_args()
     agent, _ = load_checkpoint(args.run, parse_overrides(args.set))
     env = make_env(agent.cfg.env)
@@ -138,6 +154,15 @@ def main() -> int:
         for z, (obs,) in paths.items():
             t0, values = action_values(agent, env, obs, z, args.actions_at)
             print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: " + " | ".join(f"{k} Q {q:+.1f} return {g:+.1f}" for k, (q, g) in values.items()))
+    if args.commands_at_step >= 0:
+        for z, (obs,) in paths.items():
+            t0 = args.commands_at_step
+            values = command_values(agent, env, obs, z, t0)
+            stop = values[(0.0,) * agent.action_dim]
+            by_q, by_g = max(values, key=lambda a: values[a][0]), max(values, key=lambda a: values[a][1])
+            print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: stop Q {stop[0]:+.1f} return {stop[1]:+.1f} | "
+                  f"best by Q {by_q} Q {values[by_q][0]:+.1f} return {values[by_q][1]:+.1f} | "
+                  f"best by return {by_g} Q {values[by_g][0]:+.1f} return {values[by_g][1]:+.1f}")
     if args.evaluate:
         evaluate_policy(agent, env, paths, args.evaluate)
     return 0
