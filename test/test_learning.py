@@ -286,6 +286,7 @@ def test_seed_actions_are_held_uniform_actions():
 
 def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phase():
     from vgsd_ros.envs.pointmass import PointMass
+    from vgsd_ros.learning.finetune import finetune, parse_task
     from vgsd_ros.learning.train import exploration_stddev, train_skills
 
     cfg = small_cfg(stddev=0.4, stddev_final=0.1, seed_frames=100, train_steps=300, value_adaptation=False)
@@ -299,6 +300,9 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     agent.fit_normalizer(index)
     train_skills(agent, PointMass(), index, 300)
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
+    # phase 3 explores with the constant stddev, whatever phase 2 left
+    finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
+    assert agent.ddpg.stddev == pytest.approx(0.4)
 
 
 def test_split_skills_copies_a_code_and_shares_its_probability():

@@ -94,6 +94,9 @@ def finetune(
     """Finetune ``learner`` in place; returns the skill used and the learning curve
     (success rate of noise-free episodes every ``eval_every`` steps, from step 0)."""
     cfg = learner.cfg
+    # Phase 3 explores with the constant ``stddev``, from a checkpoint or straight after
+    # train_skills (which leaves the learner at the end of its schedule) alike, and as from scratch.
+    learner.ddpg.stddev = cfg.stddev
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
     skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
