@@ -23,7 +23,8 @@ action and of moving straight outward with the return each actually leads to (Po
     .venv/bin/python benchmarks/critic_accuracy.py RUN --commands-at-step 40
 
 the same for every command PointMass executes (its snapped levels), at step 40 of each rollout:
-the one the critic ranks first against the one that earns most.
+the one the critic ranks first against the one that earns most. With ``--evaluate`` both
+comparisons read the retrained critic: whether more updates on the policy's own data fix them.
 """
 
 from __future__ import annotations
@@ -150,6 +151,8 @@ def main() -> int:
         print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
     err = np.concatenate(errors)
     print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
+    if args.evaluate:
+        evaluate_policy(agent, env, paths, args.evaluate)
     if args.actions_at:
         for z, (obs,) in paths.items():
             t0, values = action_values(agent, env, obs, z, args.actions_at)
@@ -163,8 +166,6 @@ def main() -> int:
             print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: stop Q {stop[0]:+.1f} return {stop[1]:+.1f} | "
                   f"best by Q {by_q} Q {values[by_q][0]:+.1f} return {values[by_q][1]:+.1f} | "
                   f"best by return {by_g} Q {values[by_g][0]:+.1f} return {values[by_g][1]:+.1f}")
-    if args.evaluate:
-        evaluate_policy(agent, env, paths, args.evaluate)
     return 0
 
 

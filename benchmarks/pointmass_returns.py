@@ -6,7 +6,8 @@ For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the 
 intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the
 start; a small move (0.08 m) and a stop; the path at half speed; stopping at 30 %, 60 % or 80 % of its length;
 running on past its end into the wall, faster (the path at 1.6 times its speed) or as a skill
-that overshoots does it (the path, then on in its direction at full or half its speed). A reward
+that overshoots does it (the path, then on in its direction at full or half its speed); for a
+mode that turns, going straight on instead (bifurcate: between the two branches). A reward
 a policy can learn from ranks the path first. Then the reward of one step of staying put half
 way, at the path's end, and at the wall beyond it: where a skill that stops or runs on rests.
 """
@@ -44,6 +45,16 @@ def _run_on(path: np.ndarray, speed: float) -> np.ndarray:
     return out
 
 
+def _straight_on(path: np.ndarray, lead: float = 0.2) -> np.ndarray:
+    """``path``'s speed along the direction of its first ``lead`` m, never turning: where a skill
+    ends that keeps a bifurcating mode's trunk direction instead of taking its branch."""
+    d = np.linalg.norm(path - path[0], axis=-1)
+    i = int(np.argmax(d >= min(lead, d.max())))
+    direction = (path[i] - path[0]) / max(d[i], 1e-9)
+    travelled = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))]
+    return np.clip(path[0] + travelled[:, None] * direction, -1.0, 1.0)
+
+
 def staying_points(path: np.ndarray) -> dict[str, np.ndarray]:
     """Where a skill may come to rest: half way, at the path's end, and at the wall the line from
     its start through its end runs into (a skill that runs on stays there)."""
@@ -54,7 +65,7 @@ def staying_points(path: np.ndarray) -> dict[str, np.ndarray]:
 
 def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
     length = float(np.linalg.norm(path[-1] - path[0]))
-    return {
+    out = {
         "mode path": path,
         "stay at start": np.repeat(path[:1], len(path), 0),
         "move 0.08 m, stop": _stop_at(path, 0.08),
@@ -66,6 +77,10 @@ def alternatives(path: np.ndarray) -> dict[str, np.ndarray]:
         "run on past the end": _run_on(path, 1.0),
         "run on at half speed": _run_on(path, 0.5),
     }
+    straight = _straight_on(path)
+    if np.linalg.norm(straight[-1] - path[-1]) > 0.05:  # the mode turns (bifurcate's branches)
+        out["straight on, no turn"] = straight
+    return out
 
 
 def main() -> int:
