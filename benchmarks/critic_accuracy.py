@@ -60,7 +60,8 @@ def critic_values(agent, obs: np.ndarray, skill: int, actions: torch.Tensor | No
     idx = (torch.arange(T)[:, None] - torch.arange(h - 1, -1, -1)[None]).clamp_min(0)
     windows = x[idx].flatten(1)
     z = torch.full((T,), skill)
-    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(x[:T], z) if actions is None else actions)
+    actor_input = windows if agent.policy_history > 1 else x[:T]
+    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(actor_input, z) if actions is None else actions)
     return torch.min(q1, q2).numpy()
 
 
@@ -75,7 +76,7 @@ def action_value(agent, env, obs: np.ndarray, skill: int, t0: int, a: np.ndarray
     path, x = list(obs[:t0 + 1]), env.step(a)
     for _ in range(t0 + 1, T):
         path.append(x)
-        x = env.step(agent.act(x, skill))
+        x = env.step(agent.act(np.stack(path[-agent.policy_history:]), skill))
     path.append(x)
     return float(q), float(discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0])
 
@@ -88,7 +89,7 @@ def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tup
     far = np.linalg.norm(obs[:T] - obs[0], axis=-1) >= radius
     t0 = int(np.argmax(far)) if far.any() else T - 1
     out = (obs[t0] - obs[0]) / max(np.abs(obs[t0] - obs[0]).max(), 1e-9)
-    candidates = {"stop": np.zeros_like(out), "policy": agent.act(obs[t0], skill), "half out": 0.5 * out, "full out": out}
+    candidates = {"stop": np.zeros_like(out), "policy": agent.act(obs[max(t0 + 1 - agent.policy_history, 0):t0 + 1], skill), "half out": 0.5 * out, "full out": out}
     return t0, {name: action_value(agent, env, obs, skill, t0, a) for name, a in candidates.items()}
 
 

@@ -41,11 +41,11 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     config = run / "config.yaml"
     # an edited setting applies; a missing one (an older run's file) keeps the checkpoint's value
-    lines = config.read_text().replace("value_adaptation: true", "value_adaptation: false").splitlines()
+    lines = config.read_text().replace("value_adaptation: false", "value_adaptation: true").splitlines()
     config.write_text("\n".join(line for line in lines if "critic_history" not in line) + "\n")
     assert main(["train", "--run", str(run), "--quiet", "--set", "train_steps=100"]) == 0
     agent, meta = load_checkpoint(run)
-    assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and not agent.cfg.value_adaptation
+    assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and agent.cfg.value_adaptation
     assert main(["train", "--run", str(run), "--quiet", "--set", "num_skills=3"]) == 2
     assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
     assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing

@@ -224,7 +224,7 @@ def test_noise_agent_negatives_keep_where_the_agent_went_off_the_prior_unrewardi
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="reward" if timing == "causal" else "none"), 2, 2)
     obs = np.cumsum(np.random.default_rng(0).normal(size=(9, 2)), 0)
     k, T = 3, 8
     if timing == "causal":  # the reward node's call: from x_{t+1-k} to x_{t+1}
@@ -437,3 +437,74 @@ def test_gap_ratio_tells_a_cut_fan_from_two_branches():
     branches = episode_distances([line(a) for a in np.r_[np.linspace(27, 33, 6), np.linspace(-33, -27, 6)]])
     assert gap_ratio(branches, np.arange(6), np.arange(6, 12)) > 7.0
     assert gap_ratio(fan, np.arange(1), np.arange(1, 2)) is None  # no spacing to measure against
+
+
+def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
+    from vgsd_ros.learning.lookahead import candidate_commands
+
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(lookahead="reward", reward_horizon=3), 2, 2)
+    commands = candidate_commands(2, 5)
+    assert commands.shape == (25, 2) and torch.equal(agent.commands, commands)
+    x, past = torch.randn(6, 2), torch.randn(6, 2)
+    skill = torch.arange(6) % 4
+    chosen = agent.lookahead_actions(x, past, skill, None)
+    for i in range(6):  # the same choice, one row and one command at a time
+        with torch.no_grad():
+            nxt = agent.dynamics(x[i].expand(25, 2), commands)
+            r = agent.compute_intr_reward(past[i].expand(25, 2), skill[i].expand(25), nxt, nxt)
+        torch.testing.assert_close(chosen[i], commands[r.argmax()])
+    assert candidate_commands(9, 5).shape == (256, 9)  # too many for a grid: samples
+
+
+def test_dynamics_model_learns_pointmass_steps():
+    from vgsd_ros.envs import make_env
+    from vgsd_ros.learning.lookahead import DynamicsModel, candidate_commands
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    env = make_env("pointmass")
+    x, a, nxt = [], [], []
+    for _ in range(4000):
+        env.set_position(rng.uniform(-0.9, 0.9, 2))
+        x.append(env.joint_positions())
+        a.append(rng.uniform(-1, 1, 2))
+        nxt.append(env.step(a[-1]))
+    x, a, nxt = (torch.as_tensor(np.stack(v), dtype=torch.float32) for v in (x, a, nxt))
+    model = DynamicsModel(2, 2, 64)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    for _ in range(3000):
+        i = torch.randint(len(x), (256,))
+        loss = model.loss(x[i], a[i], nxt[i])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    commands = candidate_commands(2, 5)  # PointMass's own levels
+    errors = []
+    for start in ([0.3, -0.2], [-0.6, 0.5], [0.0, 0.0]):
+        expected = []
+        for c in commands.numpy():
+            env.set_position(np.array(start))
+            expected.append(env.step(c))
+        with torch.no_grad():
+            predicted = model(torch.tensor(start, dtype=torch.float32).expand(25, 2), commands).numpy()
+        errors.append(np.abs(predicted - np.stack(expected)))
+    errors = np.stack(errors)
+    # a level is 0.0125 m a step: the commands' outcomes stay apart, though the snapping's
+    # staircase in the command is smoothed
+    assert errors.mean() < 0.003 and errors.max() < 0.0125
+
+
+def test_actor_regresses_onto_lookahead_targets_and_config_checks():
+    from vgsd_ros.learning.ddpg import DDPG
+
+    torch.manual_seed(0)
+    ddpg = DDPG(2, 4, 2, 32, 1e-3, 1e-3, 0.9, 1, 0.01, 0.2, 0.3)
+    obs, skill = torch.randn(64, 2), torch.arange(64) % 4
+    target = torch.where(skill[:, None] < 2, 1.0, -1.0).repeat(1, 2)
+    for _ in range(600):
+        ddpg.update(obs, skill, torch.zeros(64, 2), torch.zeros(64, 1), obs, actor_target=target[:32])
+    with torch.no_grad():
+        torch.testing.assert_close(ddpg.actor(obs[:32], skill[:32]), 0.9 * target[:32], atol=0.05, rtol=0)
+    with pytest.raises(ValueError, match="lookahead 'reward' needs reward_timing causal"):
+        VGSDConfig(lookahead="reward", reward_timing="forward")

@@ -25,7 +25,7 @@ from vgsd_ros.envs.experts import DISTRIBUTIONS
 METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 #: VGSD with one part switched off, or K unlike the number of modes
 ABLATIONS: dict[str, dict[str, Any]] = {
-    "vgsd-no-adaptation": {"value_adaptation": False},
+    "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (README, method)
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},

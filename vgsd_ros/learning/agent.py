@@ -13,6 +13,7 @@ from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_futur
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
+from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import one_hot
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
@@ -58,17 +59,36 @@ class VGSDAgent(nn.Module):
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
-            obs_dim * self.critic_history,
+            obs_dim * self.critic_history, obs_dim * self.policy_history,
         )
         self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
+        with torch.random.fork_rng():  # leaves the global stream, so every other model's draws, as before
+            torch.manual_seed(cfg.seed)
+            self.dynamics = DynamicsModel(obs_dim, action_dim, cfg.dynamics_hidden)
+        self.dynamics_opt = torch.optim.Adam(self.dynamics.parameters(), lr=cfg.dynamics_lr)
+        self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
 
     @property
     def critic_history(self) -> int:
         """How many recent states the critic sees: the causal reward for reaching x_{t+1} reads
-        x_{t+1−k}, so with the last k states in its input the critic's target is Markov; the
-        actor still sees x_t alone."""
+        x_{t+1−k}, so with the last k states in its input the critic's target is Markov (the
+        actor sees them too with ``actor_history``, ``policy_history``)."""
         return self.cfg.reward_horizon if self.cfg.critic_history and self.cfg.reward_timing == "causal" else 1
+
+    @property
+    def policy_history(self) -> int:
+        """How many recent states the actor sees (``actor_history``): the critic's window, or x_t alone."""
+        return self.critic_history if self.cfg.actor_history else 1
+
+    def policy_input(self, obs: np.ndarray) -> torch.Tensor:
+        """The actor's normalised input from raw ``obs``: one observation (D) or the recent ones,
+        oldest first (n × D), of which the last ``policy_history`` are used, the oldest repeated
+        where there are fewer (as training clips windows at an episode's start)."""
+        obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
+        h = self.policy_history
+        window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
+        return self.normalizer(torch.as_tensor(window)).reshape(1, -1)
 
     # ----- the skill ("meta") interface -----
     @property
@@ -91,8 +111,9 @@ class VGSDAgent(nn.Module):
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
-        x = self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None])
-        return self.ddpg.act(x, torch.tensor([skill]), explore)[0].numpy().astype(np.float64)
+        """A command for the latest observation; ``obs`` may also hold the recent ones, oldest
+        first, which an actor with ``actor_history`` reads (``policy_input``)."""
+        return self.ddpg.act(self.policy_input(obs), torch.tensor([skill]), explore)[0].numpy().astype(np.float64)
 
     @torch.no_grad()
     def skill_estimate(self, obs: np.ndarray) -> int:
@@ -373,6 +394,41 @@ class VGSDAgent(nn.Module):
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
             critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
-        metrics = self.ddpg.update(obs_seq[:, 0], skill, torch.as_tensor(b["action"]), rew, obs_seq[:, n], critic_obs, next_critic_obs)
+        action = torch.as_tensor(b["action"])
+        target = None
+        if cfg.lookahead != "none" and task_reward is None:
+            dyn_loss = self.dynamics.loss(obs_seq[:, 0], action, obs_seq[:, 1])
+            self.dynamics_opt.zero_grad(set_to_none=True)
+            dyn_loss.backward()
+            self.dynamics_opt.step()
+            rows = min(cfg.lookahead_batch, B)
+            past = self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0]))
+            window = None if critic_obs is None else critic_obs[:rows]
+            target = self.lookahead_actions(obs_seq[:rows, 0], past, skill[:rows], window)
+        actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
+        if self.policy_history > 1:
+            actor_obs, next_actor_obs = critic_obs, next_critic_obs
+        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target)
+        if target is not None:
+            metrics["dynamics_loss"] = dyn_loss.item()
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics
+
+    @torch.no_grad()
+    def lookahead_actions(self, x: torch.Tensor, past: torch.Tensor, skill: torch.Tensor, window: torch.Tensor | None) -> torch.Tensor:
+        """For each row (normalised x_t, x_{t+1−k}, z, and the critic's window up to x_t), the
+        candidate command whose modelled x_{t+1} earns the highest causal intrinsic reward, plus,
+        with ``lookahead: value``, gamma times the target critic's value of the policy there."""
+        commands = self.commands
+        B, M, D = len(x), len(commands), self.obs_dim
+        # B × M: every row against every command (phi of each row once, broadcast over them)
+        x_next = self.dynamics(x[:, None].expand(B, M, D), commands.expand(B, M, -1))
+        score = self.compute_intr_reward(past[:, None], skill[:, None], x_next, x_next)
+        if self.cfg.lookahead == "value":
+            # the critic's window after the step: the oldest state out, the modelled one in
+            w = x_next if window is None else torch.cat([window[:, None, D:].expand(B, M, -1), x_next], -1)
+            flat_next, z = x_next.reshape(B * M, D), skill.repeat_interleave(M)
+            w = w.reshape(B * M, -1)
+            q1, q2 = self.ddpg.critic_target(w, z, self.ddpg.actor(w if self.policy_history > 1 else flat_next, z))
+            score = score + self.cfg.gamma * torch.min(q1, q2).reshape(B, M)
+        return best_commands(score.reshape(B, M), commands)

@@ -65,10 +65,10 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
 #: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
 ARCHITECTURE_FIELDS = (
     "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
-    "critic_history", "reward_horizon", "reward_timing",
+    "critic_history", "reward_horizon", "reward_timing", "dynamics_hidden", "actor_history",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "lookahead": "none"}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
@@ -94,6 +94,9 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
         state = dict(payload["state_dict"])
         state.setdefault("live", agent.live)  # written before live skills: every skill offered
         state.setdefault("skills.merged_into", agent.skills.merged_into)  # before merges: none
+        for key, value in agent.state_dict().items():  # before the lookahead: a fresh dynamics model
+            if key.startswith("dynamics."):
+                state.setdefault(key, value)
         agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc

@@ -19,6 +19,7 @@ CHOICES = {
     "adaptation_negatives": ("prior_anchors", "reached", "unreached", "both"),
     "value_future": ("reward_horizon", "uniform"),
     "skill_pairs": ("episode", "future"),
+    "lookahead": ("none", "reward", "value"),
 }
 
 
@@ -69,7 +70,13 @@ class VGSDConfig:
     replay_size: int = 1_000_000
     skill_heads: bool = False  # actor and critic give each skill its own output head (ddpg.Actor)
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
+    actor_history: bool = True  # ...and so does the actor (the lookahead's best command depends on them too); policy_node keeps them
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
+    lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
+    lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
+    lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
+    dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)
+    dynamics_lr: float = 3e-4
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
     value_weight: float = 3.0
     match_weight: float = 1.0
@@ -77,7 +84,7 @@ class VGSDConfig:
     reward_horizon: int = 10  # k of the value term, in agent steps
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
-    value_adaptation: bool = True
+    value_adaptation: bool = False  # off since the lookahead: it lowered the reward where the policy went, and skills decayed (README, method)
     adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: README, method
     adaptation_weight: float = 1.0
     adapt_every: int = 2
@@ -89,6 +96,8 @@ class VGSDConfig:
         for key, allowed in CHOICES.items():
             if getattr(self, key) not in allowed:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
+        if self.lookahead != "none" and self.reward_timing != "causal":
+            raise ValueError(f"config: lookahead {self.lookahead!r} needs reward_timing causal (the one-step reward), got {self.reward_timing!r}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
 

@@ -69,9 +69,10 @@ class DDPG(nn.Module):
         action_l2: float = 0.0,
         skill_heads: bool = False,
         critic_obs_dim: int | None = None,
+        actor_obs_dim: int | None = None,
     ) -> None:
         super().__init__()
-        self.actor = Actor(obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self.actor = Actor(actor_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
         # The critic may see more than the actor (asymmetric actor-critic): a window of recent
         # states, where the reward depends on them; it is needed in training only.
         self.critic = Critic(critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
@@ -92,9 +93,12 @@ class DDPG(nn.Module):
     def update(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
         critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
+        actor_target: torch.Tensor | None = None,
     ) -> dict[str, float]:
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
-        ``next_critic_obs`` are the critic's inputs where they differ from the actor's."""
+        ``next_critic_obs`` are the critic's inputs where they differ from the actor's. With
+        ``actor_target`` (B' × A, for the first B' rows) the actor regresses onto those actions
+        instead of ascending the critic (``lookahead``)."""
         critic_obs = obs if critic_obs is None else critic_obs
         next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
@@ -110,13 +114,20 @@ class DDPG(nn.Module):
         critic_loss.backward()
         self.critic_opt.step()
 
-        pre = self.actor.pre_tanh(obs, skill)
-        pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
-        # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
-        # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
-        # range it costs nothing, so it does not bias the policy towards standing still.
-        tail = (pre.abs() - 2.0).clamp_min(0.0).pow(2).mean()
-        actor_loss = -torch.min(pq1, pq2).mean() + self.action_l2 * tail
+        if actor_target is not None:
+            rows = len(actor_target)
+            # inside tanh's range: a target of ±1 would drive the pre-tanh action without bound
+            # into tanh's flat tail, where it could hardly move again (see action_l2)
+            target = actor_target.clamp(-0.9, 0.9)
+            actor_loss = (self.actor(obs[:rows], skill[:rows]) - target).pow(2).sum(-1).mean()
+        else:
+            pre = self.actor.pre_tanh(obs, skill)
+            pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
+            # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
+            # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
+            # range it costs nothing, so it does not bias the policy towards standing still.
+            tail = (pre.abs() - 2.0).clamp_min(0.0).pow(2).mean()
+            actor_loss = -torch.min(pq1, pq2).mean() + self.action_l2 * tail
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -85,12 +85,13 @@ def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rn
     seed phase's held random actions instead of the policy's)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     actions = []
+    history = getattr(agent, "policy_history", 1)  # an actor that reads recent states gets them
     seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
     for t in range(env.episode_length):
         if seed_actions is not None:
             a = seed_actions[t]
         else:
-            a = agent.act(obs[-1], skill, explore=explore)
+            a = agent.act(np.stack(obs[-history:]) if history > 1 else obs[-1], skill, explore=explore)
         actions.append(a)
         obs.append(env.step(a))
     return np.stack(obs), np.stack(actions)
