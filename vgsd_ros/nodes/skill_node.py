@@ -1,11 +1,14 @@
-"""What the policy and skill-reward nodes share: a checkpoint, the current skill, ``~/reload``."""
+"""What the policy and skill-reward nodes share: a checkpoint, the current skill, ``~/reload``,
+and the episode's recent observations."""
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Int32
+from std_msgs.msg import Int32, String
 from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector
@@ -51,6 +54,19 @@ class SkillNode(Node):
         except ValueError as exc:
             self.bad.bad_input("joint_states", exc)
             return None
+
+    def keep_recent_states(self) -> None:
+        """Keep the latest observations for ``remember``, forgotten at each ``episode`` marker."""
+        self.recent: deque = deque()
+        self.create_subscription(String, "episode", lambda _: self.recent.clear(), reliable_qos())
+
+    def remember(self, obs: np.ndarray, count: int) -> np.ndarray:
+        """``obs`` added to the recent observations, of which the last ``count`` are kept;
+        returns those, oldest first."""
+        self.recent.append(obs)
+        while len(self.recent) > count:
+            self.recent.popleft()
+        return np.stack(self.recent)
 
     def on_skill(self, msg: Int32) -> None:
         try:

@@ -7,10 +7,8 @@ q_enc(x_t)||², the reward the trainer computes for the transition into x_t, see
 
 from __future__ import annotations
 
-from collections import deque
-
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float32, Int32, String
+from std_msgs.msg import Float32, Int32
 
 from vgsd_ros.nodes.common import reliable_qos, spin_node
 from vgsd_ros.nodes.skill_node import SkillNode
@@ -19,20 +17,17 @@ from vgsd_ros.nodes.skill_node import SkillNode
 class SkillRewardNode(SkillNode):
     def __init__(self) -> None:
         super().__init__("skill_reward_node")
-        self.history: deque = deque()
+        self.keep_recent_states()
         self.reward_pub = self.create_publisher(Float32, "intrinsic_reward", reliable_qos())
         self.estimate_pub = self.create_publisher(Int32, "skill_estimate", reliable_qos())
         self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
-        self.create_subscription(String, "episode", lambda _: self.history.clear(), reliable_qos())
 
     def on_joint_state(self, msg: JointState) -> None:
         obs = self.observation(msg)
         if obs is None:
             return
-        self.history.append(obs)
-        while len(self.history) > self.agent.cfg.reward_horizon + 1:
-            self.history.popleft()
-        reward = self.agent.reward_for(self.history[0], self.skill, obs, obs)
+        past = self.remember(obs, self.agent.cfg.reward_horizon + 1)[0]  # x_{t−k}, or x_0 early on
+        reward = self.agent.reward_for(past, self.skill, obs, obs)
         self.reward_pub.publish(Float32(data=reward))
         self.estimate_pub.publish(Int32(data=self.agent.skill_estimate(obs)))
 
