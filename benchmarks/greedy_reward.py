@@ -13,7 +13,6 @@ not, the reward is not what is missing.
 from __future__ import annotations
 
 import argparse
-import itertools
 import sys
 from pathlib import Path
 
@@ -24,9 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 def greedy_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
     """(T+1) × 2 positions of one episode of one-step reward ascent under ``skill``."""
+    from vgsd_ros.learning.lookahead import candidate_commands
+
     k = agent.cfg.reward_horizon
-    levels = np.linspace(-1.0, 1.0, env.action_levels)
-    commands = [np.array(a) for a in itertools.product(levels, repeat=agent.action_dim)]
+    commands = candidate_commands(agent.action_dim, env.action_levels).numpy().astype(np.float64)
     path = [env.reset(seed=seed)]
     for _ in range(env.episode_length):
         past = path[max(len(path) - k, 0)]  # x_{t+1−k} of the transition into x_{t+1}

@@ -224,7 +224,7 @@ def test_noise_agent_negatives_keep_where_the_agent_went_off_the_prior_unrewardi
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="reward" if timing == "causal" else "none"), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="none"), 2, 2)
     obs = np.cumsum(np.random.default_rng(0).normal(size=(9, 2)), 0)
     k, T = 3, 8
     if timing == "causal":  # the reward node's call: from x_{t+1-k} to x_{t+1}

@@ -427,8 +427,8 @@ class VGSDAgent(nn.Module):
         if self.cfg.lookahead == "value":
             # the critic's window after the step: the oldest state out, the modelled one in
             w = x_next if window is None else torch.cat([window[:, None, D:].expand(B, M, -1), x_next], -1)
-            flat_next, z = x_next.reshape(B * M, D), skill.repeat_interleave(M)
-            w = w.reshape(B * M, -1)
-            q1, q2 = self.ddpg.critic_target(w, z, self.ddpg.actor(w if self.policy_history > 1 else flat_next, z))
+            w, z = w.reshape(B * M, -1), skill.repeat_interleave(M)
+            actor_input = w if self.policy_history > 1 else x_next.reshape(B * M, D)
+            q1, q2 = self.ddpg.critic_target(w, z, self.ddpg.actor(actor_input, z))
             score = score + self.cfg.gamma * torch.min(q1, q2).reshape(B, M)
-        return best_commands(score.reshape(B, M), commands)
+        return best_commands(score, commands)
