@@ -224,7 +224,7 @@ def test_noise_agent_negatives_keep_where_the_agent_went_off_the_prior_unrewardi
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="none"), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="none", act_by="actor"), 2, 2)
     obs = np.cumsum(np.random.default_rng(0).normal(size=(9, 2)), 0)
     k, T = 3, 8
     if timing == "causal":  # the reward node's call: from x_{t+1-k} to x_{t+1}
@@ -307,8 +307,10 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     train_skills(agent, PointMass(), index, 300)
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
     # phase 3 explores with the constant stddev, whatever phase 2 left
+    assert agent.cfg.act_by == "lookahead"
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
     assert agent.ddpg.stddev == pytest.approx(0.4)
+    assert agent.cfg.act_by == "actor"  # the task is the actor's to learn: the lookahead plans for the intrinsic reward
 
 
 def test_every_phase2_episode_logs_how_far_its_skill_went():
@@ -455,6 +457,26 @@ def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
             r = agent.compute_intr_reward(past[i].expand(25, 2), skill[i].expand(25), nxt, nxt)
         torch.testing.assert_close(chosen[i], commands[r.argmax()])
     assert candidate_commands(9, 5).shape == (256, 9)  # too many for a grid: samples
+
+
+def test_act_by_lookahead_plans_from_the_last_k_states():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(reward_horizon=3), 2, 2)
+    assert agent.cfg.act_by == "lookahead" and agent.act_history == 3
+    obs = np.cumsum(np.random.default_rng(0).normal(scale=0.3, size=(6, 2)), 0)
+    n = lambda a: agent.normalizer(torch.as_tensor(a, dtype=torch.float32)[None])  # noqa: E731
+    for recent, past in ((obs, obs[-3]), (obs[:2], obs[0])):  # fewer than k: the episode's first state
+        for z in range(4):
+            expected = agent.lookahead_actions(n(recent[-1]), n(past), torch.tensor([z]), n(recent[-3:] if len(recent) >= 3 else np.concatenate([recent[:1], recent])).reshape(1, -1))[0]
+            np.testing.assert_allclose(agent.act(recent, z), expected.numpy(), atol=1e-6)
+    agent.ddpg.stddev = 0.5
+    explored = np.stack([agent.act(obs, 1, explore=True) for _ in range(20)])
+    assert np.abs(explored).max() <= 1.0 and len(np.unique(explored.round(6), axis=0)) > 1
+    actor = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False), 2, 2)
+    assert actor.act_history == 1
+    np.testing.assert_allclose(actor.act(obs, 2), actor.ddpg.actor(actor.policy_input(obs[-1]), torch.tensor([2]))[0].detach().numpy(), atol=1e-6)
+    with pytest.raises(ValueError, match="act_by lookahead needs lookahead"):
+        VGSDConfig(lookahead="none")
 
 
 def test_dynamics_model_learns_pointmass_steps():

@@ -74,6 +74,7 @@ def bench_learning() -> dict[str, float]:
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
+    actor = VGSDAgent(cfg.updated({"act_by": "actor"}), 2, 2)
     replay = EpisodeReplay(10000, 50, 2, 2)
     for e in episodes:
         replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
@@ -81,7 +82,8 @@ def bench_learning() -> dict[str, float]:
         "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
         "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,
         "ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
-        "act ms": timeit(lambda: agent.act(np.zeros(2), 0)) * 1e3,
+        "act ms (lookahead, 25 commands)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
+        "act ms (actor)": timeit(lambda: actor.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
         "torch threads": float(torch.get_num_threads()),
     }
 

@@ -88,7 +88,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import eval_run
 
-    m = eval_run(args.run, args.out, args.episodes_per_skill, prior=args.prior, quiet=args.quiet)
+    m = eval_run(args.run, args.out, args.episodes_per_skill, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set))
     print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))
     for mode, info in m["modes"].items():
         print(f"  {mode:24s} skills {info['skills']}  best path distance {info['best_path_distance']:.3f} m")
@@ -176,6 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True)
     ev.add_argument("--episodes-per-skill", type=int)
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
+    ev.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one setting for these rollouts, e.g. act_by=actor")
     ev.set_defaults(func=_cmd_eval)
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")

@@ -113,13 +113,15 @@ def eval_run(
     episodes_per_skill: int | None = None,
     prior: Sequence[str | Path] | None = None,
     quiet: bool = False,
+    overrides: dict[str, Any] | None = None,
 ) -> dict:
-    """Rollouts per skill to ``OUT/rollouts`` (a bag), ``OUT/metrics.json``, ``OUT/trajectories.png``."""
+    """Rollouts per skill to ``OUT/rollouts`` (a bag), ``OUT/metrics.json``, ``OUT/trajectories.png``;
+    ``overrides`` change the saved settings for these rollouts only (``act_by``)."""
     from vgsd_ros.evaluation.metrics import evaluate_skills, mode_mean_paths
     from vgsd_ros.evaluation.plots import plot_trajectories
     from vgsd_ros.evaluation.rollouts import rollout_skills
 
-    agent, meta = load_checkpoint(run)
+    agent, meta = load_checkpoint(run, overrides)
     n = agent.cfg.eval_episodes_per_skill if episodes_per_skill is None else episodes_per_skill
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -26,6 +26,7 @@ METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 #: VGSD with one part switched off, or K unlike the number of modes
 ABLATIONS: dict[str, dict[str, Any]] = {
     "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (README, method)
+    "vgsd-actor": {"act_by": "actor"},  # the skills run by the DDPG actor, not the lookahead it is distilled from
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},

@@ -81,14 +81,23 @@ class VGSDAgent(nn.Module):
         """How many recent states the actor sees (``actor_history``): the critic's window, or x_t alone."""
         return self.critic_history if self.cfg.actor_history else 1
 
-    def policy_input(self, obs: np.ndarray) -> torch.Tensor:
-        """The actor's normalised input from raw ``obs``: one observation (D) or the recent ones,
-        oldest first (n × D), of which the last ``policy_history`` are used, the oldest repeated
-        where there are fewer (as training clips windows at an episode's start)."""
+    @property
+    def act_history(self) -> int:
+        """How many recent states ``act`` reads: the actor's, or with ``act_by: lookahead`` the
+        last k, whose oldest the causal reward of the next state reads."""
+        return max(self.policy_history, self.cfg.reward_horizon if self.cfg.act_by == "lookahead" else 1)
+
+    def recent_window(self, obs: np.ndarray, h: int) -> torch.Tensor:
+        """The last ``h`` of raw ``obs`` (one observation, D, or the recent ones, oldest first,
+        n × D), normalised, h × D; the oldest is repeated where there are fewer (as training
+        clips windows at an episode's start)."""
         obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        h = self.policy_history
         window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
-        return self.normalizer(torch.as_tensor(window)).reshape(1, -1)
+        return self.normalizer(torch.as_tensor(window))
+
+    def policy_input(self, obs: np.ndarray) -> torch.Tensor:
+        """The actor's normalised input (1 × policy_history·D) from raw ``obs`` (``recent_window``)."""
+        return self.recent_window(obs, self.policy_history).reshape(1, -1)
 
     # ----- the skill ("meta") interface -----
     @property
@@ -112,8 +121,21 @@ class VGSDAgent(nn.Module):
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
         """A command for the latest observation; ``obs`` may also hold the recent ones, oldest
-        first, which an actor with ``actor_history`` reads (``policy_input``)."""
-        return self.ddpg.act(self.policy_input(obs), torch.tensor([skill]), explore)[0].numpy().astype(np.float64)
+        first (``act_history`` of them are read). By ``act_by``: the DDPG actor's, or the
+        lookahead's best command (``plan``); ``explore`` adds the actor's exploration noise."""
+        z = torch.tensor([skill])
+        if self.cfg.act_by == "actor":
+            return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
+        command = self.plan(self.recent_window(obs, self.act_history), z)
+        if explore:
+            command = (command + torch.randn_like(command) * self.ddpg.stddev).clamp(-1.0, 1.0)
+        return command.numpy().astype(np.float64)
+
+    def plan(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        """The lookahead's command (``lookahead_actions``) for one normalised window of the last
+        k states (k × D, oldest first)."""
+        critic_window = window[-self.critic_history:].reshape(1, -1) if self.critic_history > 1 else None
+        return self.lookahead_actions(window[-1:], window[:1], skill, critic_window)[0]
 
     @torch.no_grad()
     def skill_estimate(self, obs: np.ndarray) -> int:

@@ -20,6 +20,7 @@ CHOICES = {
     "value_future": ("reward_horizon", "uniform"),
     "skill_pairs": ("episode", "future"),
     "lookahead": ("none", "reward", "value"),
+    "act_by": ("actor", "lookahead"),
 }
 
 
@@ -74,6 +75,7 @@ class VGSDConfig:
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
+    act_by: str = "lookahead"  # lookahead: each command is the lookahead's best one from the last k states | actor: the DDPG actor's, which is distilled from it (agent.act; README, method)
     lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
     dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)
     dynamics_lr: float = 3e-4
@@ -98,6 +100,8 @@ class VGSDConfig:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
         if self.lookahead != "none" and self.reward_timing != "causal":
             raise ValueError(f"config: lookahead {self.lookahead!r} needs reward_timing causal (the one-step reward), got {self.reward_timing!r}")
+        if self.act_by == "lookahead" and self.lookahead == "none":
+            raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
 

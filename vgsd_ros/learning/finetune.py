@@ -93,6 +93,10 @@ def finetune(
 ) -> dict:
     """Finetune ``learner`` in place; returns the skill used and the learning curve
     (success rate of noise-free episodes every ``eval_every`` steps, from step 0)."""
+    if learner.cfg.act_by != "actor":
+        # the lookahead plans for the intrinsic reward; the task is the actor's to learn, from
+        # what phase 2 distilled into it (README, method)
+        learner.cfg = learner.cfg.updated({"act_by": "actor"})
     cfg = learner.cfg
     # Phase 3 explores with the constant ``stddev``, from a checkpoint or straight after
     # train_skills (which leaves the learner at the end of its schedule) alike, and as from scratch.

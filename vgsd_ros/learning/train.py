@@ -85,7 +85,7 @@ def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rn
     seed phase's held random actions instead of the policy's)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     actions = []
-    history = getattr(agent, "policy_history", 1)  # an actor that reads recent states gets them
+    history = getattr(agent, "act_history", 1)  # a policy that reads recent states gets them
     seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
     for t in range(env.episode_length):
         if seed_actions is not None:

@@ -23,7 +23,7 @@ class PolicyNode(SkillNode):
         obs = self.observation(msg)
         if obs is None:
             return
-        recent = self.remember(obs, self.agent.policy_history)
+        recent = self.remember(obs, self.agent.act_history)
         action = self.agent.act(recent, self.skill, explore=self.explore)
         self.command_pub.publish(array_to_float64_multiarray(action, self.types))
 
