@@ -54,6 +54,11 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_set_option(parser: argparse.ArgumentParser, help: str) -> None:
+    """``--set KEY=VALUE``, repeatable (read by ``parse_overrides``)."""
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help=help)
+
+
 def parse_overrides(pairs: list[str] | None) -> dict:
     """``--set KEY=VALUE`` items as a dict, each value read as YAML (so 0.05, true, [a, b])."""
     import yaml
@@ -161,14 +166,14 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--config", help="ROS 2 parameter file (default config/pointmass.yaml)")
     pt.add_argument("--prior", nargs="+", required=True)
     pt.add_argument("--out", required=True)
-    pt.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one parameter")
+    add_set_option(pt, "override one parameter")
     pt.set_defaults(func=_cmd_pretrain)
 
     tr = sub.add_parser("train", help="phase 2: skill acquisition in process")
     tr.add_argument("--run", required=True)
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
-    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one phase 2 parameter (after the run's config.yaml)")
+    add_set_option(tr, "override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 
     ev = sub.add_parser("eval", help="rollouts per skill, metrics and a plot")
@@ -176,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True)
     ev.add_argument("--episodes-per-skill", type=int)
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
-    ev.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one setting for these rollouts, e.g. act_by=actor")
+    add_set_option(ev, "override one setting for these rollouts, e.g. act_by=actor")
     ev.set_defaults(func=_cmd_eval)
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")

@@ -23,7 +23,8 @@ trainer_node:
     noise_margin: 0.25
     noise_anchor_weight: 0.1
     noise_self_negatives: false
-    noise_covers_replay: false
+    noise_agent_negatives: true
+    noise_covers_replay: true
     past_negatives: true
     value_future: reward_horizon
     train_steps: 30000
@@ -35,6 +36,7 @@ trainer_node:
     critic_tau: 0.01
     update_every: 2
     stddev: 0.4
+    stddev_final: 0.1
     stddev_clip: 0.3
     action_l2: 1.0
     seed_frames: 4000
@@ -42,13 +44,20 @@ trainer_node:
     replay_size: 1000000
     skill_heads: false
     critic_history: true
+    actor_history: true
     skill_relabel: 0.5
+    lookahead: reward
+    lookahead_levels: 5
+    act_by: lookahead
+    lookahead_batch: 64
+    dynamics_hidden: 64
+    dynamics_lr: 0.0003
     value_weight: 3.0
     match_weight: 1.0
     match_sign: -1.0
     reward_horizon: 10
     reward_timing: causal
-    value_adaptation: true
+    value_adaptation: false
     adaptation_negatives: prior_anchors
     adaptation_weight: 1.0
     adapt_every: 2
