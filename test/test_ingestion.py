@@ -63,6 +63,19 @@ def test_no_markers_splits_on_time_gaps_or_is_one_episode(tmp_path):
     assert [len(e) for e in one.episodes] == [15]
 
 
+def test_live_markers_are_placed_by_publication_time_not_arrival():
+    from vgsd_ros.data.bag_reader import place_markers, split_episodes
+
+    # published: a, f0, f1, f2, b, f3, f4; taken: f0, a, f1, b (ahead of f2), f2, f3, f4
+    frame_times = [11, 12, 13, 21, 22]
+    arrived = [(20, "b"), (10, "a")]
+    marks = place_markers(frame_times, arrived)
+    assert marks == [(0, "a"), (3, "b")]
+    frames = [np.full(2, float(t)) for t in frame_times]
+    parts = split_episodes(frames, frame_times, marks)
+    assert [(len(e), label) for e, label, _ in parts] == [(3, "a"), (2, "b")]
+
+
 def test_video_prior(tmp_path):
     frames = np.random.default_rng(0).integers(0, 255, (4, 8, 8, 3), dtype=np.uint8)
     with BagWriter(tmp_path / "video", storage="sqlite3") as bag:

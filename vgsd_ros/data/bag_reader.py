@@ -66,6 +66,16 @@ def _split_on_gaps(stamps: np.ndarray, gap_s: float | None) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def place_markers(frame_times: Sequence[int], markers: Sequence[tuple[int, str]]) -> list[tuple[int, str]]:
+    """Markers as ``split_episodes`` takes them, (index of the first frame after the marker,
+    label), from when each was published: ``markers`` are (publication time, label) and
+    ``frame_times`` the frames' publication times, in the order they arrived (one publisher's
+    order). Markers and frames come on different topics, and a subscriber that falls behind
+    does not take them in the order they were sent."""
+    times = np.asarray(frame_times, dtype=np.int64)
+    return [(int(np.searchsorted(times, t, side="left")), label) for t, label in sorted(markers, key=lambda m: m[0])]
+
+
 def split_episodes(
     frames: Sequence[np.ndarray],
     stamps: Sequence[int],

@@ -27,7 +27,7 @@ from std_msgs.msg import Float32, Float64MultiArray, Int32, String
 from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector, float64_multiarray_to_array, stamp_to_ns
-from vgsd_ros.data.bag_reader import split_episodes
+from vgsd_ros.data.bag_reader import place_markers, split_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
@@ -117,19 +117,21 @@ class TrainerNode(Node):
     def setup_live_ingestion(self) -> None:
         self.frames: list[np.ndarray] = []
         self.stamps: list[int] = []
-        self.marks: list[tuple[int, str]] = []
+        self.frame_times: list[int] = []  # publication times (MessageInfo source_timestamp)
+        self.markers: list[tuple[int, str]] = []  # (publication time, label)
         self.last_message = None
         self.ingesting = True
         self.selector = JointSelector(self.cfg.joint_names) if self.cfg.joint_names else None
-        # The marker subscription is created first: rclpy's executor serves ready subscriptions
-        # in creation order, so a marker and the frame just after it are taken in that order.
+        # Markers are placed among the frames by publication time, not by arrival: the executor
+        # takes one message per ready subscription in turn, so when it falls behind, a marker
+        # is taken ahead of the last frames of the episode before it (bag_reader.place_markers).
         self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
         self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
         self.create_service(Trigger, "~/finish", self.on_finish)
         self.create_timer(0.2, self.check_idle)
         self.set_status("ingesting")
 
-    def on_live_frame(self, msg: JointState) -> None:
+    def on_live_frame(self, msg: JointState, info: dict) -> None:
         if not self.ingesting:
             return
         try:
@@ -140,12 +142,13 @@ class TrainerNode(Node):
             self.bad.bad_input(self.cfg.observation_topic, exc)
             return
         self.stamps.append(stamp_to_ns(msg.header.stamp))
+        self.frame_times.append(info["source_timestamp"])
         self.last_message = time.monotonic()
         self.set_status("ingesting", len(self.frames))
 
-    def on_live_marker(self, msg: String) -> None:
+    def on_live_marker(self, msg: String, info: dict) -> None:
         if self.ingesting:
-            self.marks.append((len(self.frames), msg.data))
+            self.markers.append((info["source_timestamp"], msg.data))
             self.last_message = time.monotonic()
 
     def check_idle(self) -> None:
@@ -159,7 +162,7 @@ class TrainerNode(Node):
 
     def finish_ingestion(self) -> str:
         self.ingesting = False
-        parts = split_episodes(self.frames, self.stamps, self.marks)
+        parts = split_episodes(self.frames, self.stamps, place_markers(self.frame_times, self.markers))
         episodes = [e for e, _, _ in parts]
         self.out.mkdir(parents=True, exist_ok=True)
         # The dataset as ingested (labels beside it for inspection; training never reads them).
