@@ -263,7 +263,8 @@ def markdown(table: dict) -> str:
     main = [m for m in table["methods"] if m in METHODS]
     ablations = [m for m in table["methods"] if m in ABLATIONS]
     n = len(table["seeds"])
-    lines = [f"# Table 1 on PointMass ({n} seed{'s' if n > 1 else ''}: mean ± std over seeds)", ""]
+    partial = "; over the seeds run where some are not (listed at the end)" if table.get("cells_missing") else ""
+    lines = [f"# Table 1 on PointMass ({n} seed{'s' if n > 1 else ''}: mean ± std over seeds{partial})", ""]
 
     def block(title: str, methods: list[str], key: str, digits: int = 2) -> None:
         lines.extend([f"## {title}", "", "| method | " + " | ".join(dists) + " |", "|---" * (len(dists) + 1) + "|"])
