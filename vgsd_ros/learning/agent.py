@@ -127,9 +127,7 @@ class VGSDAgent(nn.Module):
         if self.cfg.act_by == "actor":
             return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
         command = self.plan(self.recent_window(obs, self.act_history), z)
-        if explore:
-            command = (command + torch.randn_like(command) * self.ddpg.stddev).clamp(-1.0, 1.0)
-        return command.numpy().astype(np.float64)
+        return (self.ddpg.explore(command) if explore else command).numpy().astype(np.float64)
 
     def plan(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         """The lookahead's command (``lookahead_actions``) for one normalised window of the last

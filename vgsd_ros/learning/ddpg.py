@@ -86,9 +86,11 @@ class DDPG(nn.Module):
     @torch.no_grad()
     def act(self, obs: torch.Tensor, skill: torch.Tensor, explore: bool) -> torch.Tensor:
         mu = self.actor(obs, skill)
-        if explore:
-            mu = (mu + torch.randn_like(mu) * self.stddev).clamp(-1.0, 1.0)
-        return mu
+        return self.explore(mu) if explore else mu
+
+    def explore(self, action: torch.Tensor) -> torch.Tensor:
+        """``action`` plus the exploration noise (Gaussian, ``stddev``), kept in [−1, 1]."""
+        return (action + torch.randn_like(action) * self.stddev).clamp(-1.0, 1.0)
 
     def update(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,

@@ -1,5 +1,6 @@
-"""One-step lookahead for the actor: a learned dynamics model, and the command that earns the
-most intrinsic reward one step ahead (optionally plus the critic's value after it).
+"""One-step lookahead: a learned dynamics model, and the command that earns the most intrinsic
+reward one step ahead (optionally plus the critic's value after it). The skills act by it
+(``act_by: lookahead``) and the actor regresses onto it.
 
 Why: on PointMass the phase-1 reward, maximised one step at a time over the snapped commands,
 reproduces every mode of every shipped prior on every seed tried
