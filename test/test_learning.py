@@ -90,6 +90,29 @@ def test_live_skills_are_the_codes_prior_episodes_express():
     assert off.find_live_skills(index) == [0, 1, 2, 3]
 
 
+@pytest.mark.parametrize("labels", ["episode", "future"])
+def test_value_pairs_are_labelled_with_their_episodes_skill(labels):
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(value_labels=labels), 2, 2)
+    # two behaviours that end at the same place and stay there: from the left, from the right
+    eps = [np.stack([np.r_[np.linspace(s * 0.8, 0, 16), np.zeros(4)], np.zeros(20)], 1).astype(np.float32) for s in (-1, 1) for _ in range(4)]
+    index = EpisodeIndex(eps)
+    agent.fit_normalizer(index)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        agent.skill_step(index, rng)
+    seen = []
+    phi = agent.value.phi
+    agent.value.phi = lambda x, skill: seen.append(skill) or phi(x, skill)
+    batch = agent._prior_batch(index, np.random.default_rng(5))
+    agent.value_loss(index, np.random.default_rng(5))
+    episode, future = batch[2], batch[1]
+    by_episode, by_future = torch.as_tensor(agent.episode_skills(index))[episode], agent.skills.skill_of(future)
+    assert (by_episode != by_future).any()  # at the shared end a future state may read either skill
+    assert torch.equal(seen[0], by_episode if labels == "episode" else by_future)
+    assert agent.cached_episode_skills(index) is agent.cached_episode_skills(index)  # once per prior
+
+
 def test_replay_sample_shapes():
     r = EpisodeReplay(1000, 10, 2, 2)
     for z in range(3):
@@ -461,7 +484,7 @@ def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
 
 def test_act_by_lookahead_plans_from_the_last_k_states():
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_horizon=3), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_horizon=3, plan_horizon=1), 2, 2)
     assert agent.cfg.act_by == "lookahead" and agent.act_history == 3
     obs = np.cumsum(np.random.default_rng(0).normal(scale=0.3, size=(6, 2)), 0)
     n = lambda a: agent.normalizer(torch.as_tensor(a, dtype=torch.float32)[None])  # noqa: E731
@@ -477,6 +500,33 @@ def test_act_by_lookahead_plans_from_the_last_k_states():
     np.testing.assert_allclose(actor.act(obs, 2), actor.ddpg.actor(actor.policy_input(obs[-1]), torch.tensor([2]))[0].detach().numpy(), atol=1e-6)
     with pytest.raises(ValueError, match="act_by lookahead needs lookahead"):
         VGSDConfig(lookahead="none")
+
+
+def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
+    from vgsd_ros.learning.lookahead import imagine
+
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3), 2, 2)
+    assert agent.plan_steps == 4 and agent.plan_switch_steps == [1, 2]
+    commands = agent.commands
+    # every sequence, written out: each command held, or switched to another at step 1 or 2
+    seqs = [torch.stack([a] * 4) for a in commands]
+    seqs += [torch.stack([a] * s + [b] * (4 - s)) for s in (1, 2) for a in commands for b in commands]
+    seqs = torch.stack(seqs)
+    obs = np.cumsum(np.random.default_rng(1).normal(scale=0.3, size=(7, 2)), 0)
+    for recent in (obs, obs[:2]):  # fewer than k: padded with the episode's first state
+        window = agent.recent_window(recent, agent.act_history)
+        for z in range(4):
+            with torch.no_grad():
+                states = imagine(agent.dynamics, window[-1], seqs)
+                reward = sum(agent.compute_intr_reward(window[i].expand(len(seqs), 2), torch.full((len(seqs),), z), states[:, i], states[:, i])
+                             for i in range(4))
+            np.testing.assert_allclose(agent.act(recent, z), seqs[reward.argmax(), 0].numpy(), atol=1e-6)
+    # exploring, the command is the one-step lookahead's plus noise
+    agent.ddpg.stddev = 1e-6
+    np.testing.assert_allclose(agent.act(obs, 1, explore=True), agent.plan(agent.recent_window(obs, 4), torch.tensor([1]), one_step=True).numpy(), atol=1e-4)
+    with pytest.raises(ValueError, match="plan_horizon must be in 0..reward_horizon"):
+        small_cfg(reward_horizon=4, plan_horizon=5)
 
 
 def test_dynamics_model_learns_pointmass_steps():

@@ -82,7 +82,8 @@ def bench_learning() -> dict[str, float]:
         "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
         "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,
         "ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
-        "act ms (lookahead, 25 commands)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
+        f"act ms (plan over {agent.plan_steps} steps, 25 commands)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
+        "act ms (one-step lookahead, exploring)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0, explore=True)) * 1e3,
         "act ms (actor)": timeit(lambda: actor.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
         "torch threads": float(torch.get_num_threads()),
     }

@@ -13,7 +13,7 @@ from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_futur
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
-from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands
+from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands, imagine
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import one_hot
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
@@ -122,18 +122,68 @@ class VGSDAgent(nn.Module):
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
         """A command for the latest observation; ``obs`` may also hold the recent ones, oldest
         first (``act_history`` of them are read). By ``act_by``: the DDPG actor's, or the
-        lookahead's best command (``plan``); ``explore`` adds the actor's exploration noise."""
+        lookahead's best command (``plan``); ``explore`` adds the actor's exploration noise to
+        the one-step lookahead's command."""
         z = torch.tensor([skill])
         if self.cfg.act_by == "actor":
             return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
-        command = self.plan(self.recent_window(obs, self.act_history), z)
-        return (self.ddpg.explore(command) if explore else command).numpy().astype(np.float64)
+        window = self.recent_window(obs, self.act_history)
+        if explore:
+            # Phase 2 explores around the one-step lookahead: the horizon's plan costs about 20
+            # times as much a step, and exploring, the dynamics model needs coverage, not the
+            # skill's best path.
+            return self.ddpg.explore(self.plan(window, z, one_step=True)).numpy().astype(np.float64)
+        return self.plan(window, z).numpy().astype(np.float64)
 
-    def plan(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        """The lookahead's command (``lookahead_actions``) for one normalised window of the last
-        k states (k × D, oldest first)."""
+    @property
+    def plan_steps(self) -> int:
+        """How many steps ahead ``plan`` looks: ``plan_horizon``, or k where that is 0."""
+        return self.cfg.plan_horizon or self.cfg.reward_horizon
+
+    @property
+    def plan_switch_steps(self) -> list[int]:
+        """The steps where a plan may change command: ``plan_switches`` of them, evenly spaced."""
+        H, n = self.plan_steps, self.cfg.plan_switches
+        return sorted({H * i // (n + 1) for i in range(1, n + 1)} - {0})
+
+    def plan(self, window: torch.Tensor, skill: torch.Tensor, one_step: bool = False) -> torch.Tensor:
+        """The lookahead's command for one normalised window of the last k states (k × D, oldest
+        first): over ``plan_steps`` (``plan_sequences``), or one step (``lookahead_actions``)."""
+        if self.plan_steps > 1 and not one_step:
+            return self.plan_sequences(window, skill)
         critic_window = window[-self.critic_history:].reshape(1, -1) if self.critic_history > 1 else None
         return self.lookahead_actions(window[-1:], window[:1], skill, critic_window)[0]
+
+    @torch.no_grad()
+    def plan_sequences(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        """The first command of the best plan over ``plan_steps``: each candidate command held,
+        or held until one of ``plan_switch_steps`` and then another held, scored by the
+        causal intrinsic reward of the modelled states summed over the horizon.
+
+        One step at a time the k-step reward cannot see a corner coming, nor pay for setting off
+        from a start several modes share (README, method: PointMass detour); two segments round
+        a corner within the horizon.
+        """
+        commands, H = self.commands, self.plan_steps
+        M = len(commands)
+        # x_{t+1−k} of each planned step lies in the recent window (plan_steps ≤ k), the same
+        # for every plan: phi is computed once per step and broadcast over the plans
+        past = window[len(window) - self.cfg.reward_horizon:][:H]
+
+        def rewards(states: torch.Tensor, first_step: int) -> torch.Tensor:
+            steps = states.shape[1]
+            return self.compute_intr_reward(past[None, first_step:first_step + steps], skill.expand(1, steps), states, states)
+
+        held = imagine(self.dynamics, window[-1], commands[:, None].expand(M, H, -1))
+        held_reward = rewards(held, 0)  # M × H
+        totals, firsts = [held_reward.sum(1)], [torch.arange(M)]
+        for switch in self.plan_switch_steps:
+            # from where each first command has led after ``switch`` steps, every second one
+            turned = imagine(self.dynamics, held[:, switch - 1].repeat_interleave(M, 0),
+                             commands.repeat(M, 1)[:, None].expand(M * M, H - switch, -1))
+            totals.append(held_reward[:, :switch].sum(1).repeat_interleave(M) + rewards(turned, switch).sum(1))
+            firsts.append(torch.arange(M).repeat_interleave(M))
+        return commands[torch.cat(firsts)[torch.cat(totals).argmax()]]
 
     @torch.no_grad()
     def skill_estimate(self, obs: np.ndarray) -> int:
@@ -256,6 +306,12 @@ class VGSDAgent(nn.Module):
         return np.array([np.bincount(codes[s:s + n], minlength=self.num_skills).argmax()
                          for s, n in zip(index.starts, index.lengths)])
 
+    def cached_episode_skills(self, index: EpisodeIndex) -> np.ndarray:
+        """``episode_skills`` of ``index``, computed once: the value model learns with the skills frozen."""
+        if getattr(self, "_episode_skills_of", (None,))[0] is not index:
+            self._episode_skills_of = (index, self.episode_skills(index))
+        return self._episode_skills_of[1]
+
     @torch.no_grad()
     def merge_inseparable_skills(self, index: EpisodeIndex) -> list[tuple[int, int, float]]:
         """Merge live skills that no gap parts: where the two skills' nearest episodes are not
@@ -293,10 +349,16 @@ class VGSDAgent(nn.Module):
         ``noise_agent_negatives``, of every uniform anchor too.
         """
         x, xf, ep, xp, has_past, x_pos = self._prior_batch(index, rng)
-        # The label is the skill q_enc reads in a future up to ``horizon`` ahead ("from here the
-        # prior moves into z"), so every skill is labelled from the start of its paths; the
-        # positive is the state k steps ahead, the pair the reward asks about.
-        skill = self.skills.skill_of(xf)
+        # The positive is the state k steps ahead, the pair the reward asks about.
+        if self.cfg.value_labels == "episode":
+            # The skill the pair's episode expresses: a skill is what the whole trajectory does.
+            # Read in a future state instead, the last leg of a path that ends where another
+            # mode ends (PointMass detour) took the other mode's label, and its skill had no value there.
+            skill = torch.as_tensor(self.cached_episode_skills(index))[ep]
+        else:
+            # the skill q_enc reads in a future up to ``horizon`` ahead ("from here the prior
+            # moves into z"), so every skill is labelled from the start of its paths
+            skill = self.skills.skill_of(xf)
         negatives = [agent_futures] if agent_futures is not None else []
         if self.cfg.noise_negatives > 0:
             negatives.append(self.noise_states(self.cfg.noise_negatives))

@@ -18,6 +18,7 @@ CHOICES = {
     "reward_timing": ("causal", "forward"),
     "adaptation_negatives": ("prior_anchors", "reached", "unreached", "both"),
     "value_future": ("reward_horizon", "uniform"),
+    "value_labels": ("episode", "future"),
     "skill_pairs": ("episode", "future"),
     "lookahead": ("none", "reward", "value"),
     "act_by": ("actor", "lookahead"),
@@ -52,6 +53,7 @@ class VGSDConfig:
     noise_agent_negatives: bool = True  # in phase 2 those anchors also take the agent's futures as negatives (agent.value_loss)
     noise_covers_replay: bool = True  # in phase 2 that box also covers every state the agent reached (agent.widen_noise_box)
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
+    value_labels: str = "episode"  # a prior pair's skill: the one its episode expresses | future: q_enc's in x_{t+Δ} (agent.value_loss)
     value_future: str = "reward_horizon"  # the value's positive: x_{t+k} (k = reward_horizon) or x_{t+Δ}, Δ uniform
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
     train_steps: int = 30000
@@ -76,6 +78,8 @@ class VGSDConfig:
     lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
     act_by: str = "lookahead"  # lookahead: each command is the lookahead's best one from the last k states | actor: the DDPG actor's, which is distilled from it (agent.act; README, method)
+    plan_horizon: int = 0  # steps act_by lookahead plans over, at most reward_horizon; 0: reward_horizon; 1: one step (agent.plan_sequences)
+    plan_switches: int = 2  # steps, evenly spaced in the horizon, where a plan may change its command (agent.plan_switch_steps)
     lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
     dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)
     dynamics_lr: float = 3e-4
@@ -102,6 +106,10 @@ class VGSDConfig:
             raise ValueError(f"config: lookahead {self.lookahead!r} needs reward_timing causal (the one-step reward), got {self.reward_timing!r}")
         if self.act_by == "lookahead" and self.lookahead == "none":
             raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
+        if not 0 <= self.plan_horizon <= self.reward_horizon:
+            raise ValueError(f"config: plan_horizon must be in 0..reward_horizon ({self.reward_horizon}): the plan reads each step's x_(t+1-k) from the recent states; got {self.plan_horizon}")
+        if self.plan_switches < 0:
+            raise ValueError(f"config: plan_switches must be >= 0, got {self.plan_switches}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
 

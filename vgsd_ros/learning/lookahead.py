@@ -46,3 +46,14 @@ def candidate_commands(action_dim: int, levels: int, max_grid: int = 256, genera
 def best_commands(scores: torch.Tensor, commands: torch.Tensor) -> torch.Tensor:
     """Per row of ``scores`` (B × M, one column per command), the command that scores highest."""
     return commands[scores.argmax(1)]
+
+
+
+def imagine(dynamics: DynamicsModel, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """The states the model predicts from ``x`` (N × D, normalised; or D, for every row) under
+    the action sequences ``actions`` (N × H × A): N × H × D, x_{t+1} first."""
+    states, state = [], x.expand(len(actions), -1)
+    for i in range(actions.shape[1]):
+        state = dynamics(state, actions[:, i])
+        states.append(state)
+    return torch.stack(states, 1)
