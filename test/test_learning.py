@@ -525,6 +525,10 @@ def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
     # exploring, the command is the one-step lookahead's plus noise
     agent.ddpg.stddev = 1e-6
     np.testing.assert_allclose(agent.act(obs, 1, explore=True), agent.plan(agent.recent_window(obs, 4), torch.tensor([1]), one_step=True).numpy(), atol=1e-4)
+    from vgsd_ros.learning.lookahead import switch_pairs
+
+    first, second = switch_pairs(256)  # the arm's 256 sampled commands: 1024 pairs, not 65536
+    assert len(first) == len(second) == 1024 and int(first.max()) < 256 and int(second.max()) < 256
     with pytest.raises(ValueError, match="plan_horizon must be in 0..reward_horizon"):
         small_cfg(reward_horizon=4, plan_horizon=5)
 

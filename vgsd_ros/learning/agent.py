@@ -13,7 +13,7 @@ from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_futur
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
-from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands, imagine
+from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands, imagine, switch_pairs
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import one_hot
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
@@ -68,6 +68,9 @@ class VGSDAgent(nn.Module):
             self.dynamics = DynamicsModel(obs_dim, action_dim, cfg.dynamics_hidden)
         self.dynamics_opt = torch.optim.Adam(self.dynamics.parameters(), lr=cfg.dynamics_lr)
         self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
+        first, second = switch_pairs(len(self.commands), generator=torch.Generator().manual_seed(cfg.seed + 1))
+        self.register_buffer("plan_first", first, persistent=False)
+        self.register_buffer("plan_second", second, persistent=False)
 
     @property
     def critic_history(self) -> int:
@@ -157,8 +160,8 @@ class VGSDAgent(nn.Module):
     @torch.no_grad()
     def plan_sequences(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         """The first command of the best plan over ``plan_steps``: each candidate command held,
-        or held until one of ``plan_switch_steps`` and then another held, scored by the
-        causal intrinsic reward of the modelled states summed over the horizon.
+        or held until one of ``plan_switch_steps`` and then another held (``switch_pairs``),
+        scored by the causal intrinsic reward of the modelled states summed over the horizon.
 
         One step at a time the k-step reward cannot see a corner coming, nor pay for setting off
         from a start several modes share (README, method: PointMass detour); two segments round
@@ -176,13 +179,13 @@ class VGSDAgent(nn.Module):
 
         held = imagine(self.dynamics, window[-1], commands[:, None].expand(M, H, -1))
         held_reward = rewards(held, 0)  # M × H
+        first, second = self.plan_first, self.plan_second
         totals, firsts = [held_reward.sum(1)], [torch.arange(M)]
         for switch in self.plan_switch_steps:
-            # from where each first command has led after ``switch`` steps, every second one
-            turned = imagine(self.dynamics, held[:, switch - 1].repeat_interleave(M, 0),
-                             commands.repeat(M, 1)[:, None].expand(M * M, H - switch, -1))
-            totals.append(held_reward[:, :switch].sum(1).repeat_interleave(M) + rewards(turned, switch).sum(1))
-            firsts.append(torch.arange(M).repeat_interleave(M))
+            # from where the first command has led after ``switch`` steps, the second one held
+            turned = imagine(self.dynamics, held[first, switch - 1], commands[second][:, None].expand(-1, H - switch, -1))
+            totals.append(held_reward[first, :switch].sum(1) + rewards(turned, switch).sum(1))
+            firsts.append(first)
         return commands[torch.cat(firsts)[torch.cat(totals).argmax()]]
 
     @torch.no_grad()

@@ -49,6 +49,15 @@ def best_commands(scores: torch.Tensor, commands: torch.Tensor) -> torch.Tensor:
 
 
 
+def switch_pairs(count: int, max_pairs: int = 1024, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """The (first, second) command indices a plan may switch between: every pair of ``count``
+    commands where there are at most ``max_pairs`` (PointMass's 25: 625), else ``max_pairs``
+    uniform pairs (the arm's 256 samples), so a plan costs the same on any robot."""
+    if count * count <= max_pairs:
+        return torch.arange(count).repeat_interleave(count), torch.arange(count).repeat(count)
+    return torch.randint(count, (max_pairs,), generator=generator), torch.randint(count, (max_pairs,), generator=generator)
+
+
 def imagine(dynamics: DynamicsModel, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """The states the model predicts from ``x`` (N × D, normalised; or D, for every row) under
     the action sequences ``actions`` (N × H × A): N × H × D, x_{t+1} first."""
