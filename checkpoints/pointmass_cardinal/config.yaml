@@ -26,6 +26,7 @@ trainer_node:
     noise_agent_negatives: true
     noise_covers_replay: true
     past_negatives: true
+    value_labels: episode
     value_future: reward_horizon
     train_steps: 30000
     actor_lr: 0.0003
@@ -49,6 +50,8 @@ trainer_node:
     lookahead: reward
     lookahead_levels: 5
     act_by: lookahead
+    plan_horizon: 0
+    plan_switches: 2
     lookahead_batch: 64
     dynamics_hidden: 64
     dynamics_lr: 0.0003
