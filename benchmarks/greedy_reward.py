@@ -1,6 +1,6 @@
 """Does a run's intrinsic reward, maximised one step at a time, reproduce the prior's modes?
 
-    .venv/bin/python benchmarks/greedy_reward.py RUN BAG
+    .venv/bin/python benchmarks/greedy_reward.py RUN BAG [--plan]
 
 For each skill, one episode from PointMass's start in which every step takes the snapped
 command whose transition earns the highest intrinsic reward (each of the 25 commands is tried
@@ -8,6 +8,11 @@ from the current state in the simulator; the causal reading, with the episode's 
 rollouts are scored as `vgsd eval` scores a policy. This separates the reward from the policy
 learning it: where this greedy controller reproduces every mode and the trained policy does
 not, the reward is not what is missing.
+
+With ``--plan`` each step takes the first command of the best plan over the run's
+``plan_steps``, as ``VGSDAgent.plan_sequences`` plans, but with the simulator as the model: every
+command held, or held until one of the run's ``plan_switch_steps`` and then every other held,
+scored by the reward summed over the horizon.
 """
 
 from __future__ import annotations
@@ -41,6 +46,39 @@ def greedy_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
     return np.stack(path)
 
 
+def planned_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
+    """(T+1) × 2 positions of one episode that plans as ``VGSDAgent.plan_sequences`` does,
+    through the simulator."""
+    import torch
+
+    from vgsd_ros.learning.lookahead import candidate_commands
+
+    k, H = agent.cfg.reward_horizon, agent.plan_steps
+    commands = candidate_commands(agent.action_dim, env.action_levels).numpy().astype(np.float64)
+
+    def hold(x, a, steps):
+        env.set_position(x)
+        return [env.step(a) for _ in range(steps)]
+
+    path = [env.reset(seed=seed)]
+    for _ in range(env.episode_length):
+        plans, firsts = [], []
+        for a in commands:
+            held = hold(path[-1], a, H)
+            plans.append(held), firsts.append(held[0])
+            for switch in agent.plan_switch_steps:
+                for b in commands:
+                    plans.append(held[:switch] + hold(held[switch - 1], b, H - switch)), firsts.append(held[0])
+        states = np.concatenate([np.repeat(np.asarray(path)[None], len(plans), 0), np.asarray(plans)], 1)
+        now = np.arange(len(path), len(path) + H)
+        with torch.no_grad():
+            n = lambda a: agent.normalizer(torch.as_tensor(a, dtype=torch.float32))  # noqa: E731
+            x_next, past = n(states[:, now]), n(states[:, np.maximum(now - k, 0)])
+            reward = agent.compute_intr_reward(past, torch.full(x_next.shape[:2], skill), x_next, x_next).sum(1)
+        path.append(firsts[int(reward.argmax())])
+    return np.stack(path)
+
+
 def main() -> int:
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.envs import make_env
@@ -50,16 +88,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run")
     ap.add_argument("bag", help="the prior bag with mode labels")
+    ap.add_argument("--plan", action="store_true", help="plan over the run's horizon instead of one step")
     args = ap.parse_args()
     agent, _ = load_checkpoint(args.run)
     if agent.cfg.env != "pointmass" or agent.cfg.reward_timing != "causal":
         raise SystemExit(f"{args.run}: this check needs a PointMass run with the causal reward reading")
     env = make_env("pointmass")
-    paths = {z: [greedy_rollout(agent, env, z)] for z in agent.eval_skills()}
+    rollout = planned_rollout if args.plan else greedy_rollout
+    paths = {z: [rollout(agent, env, z)] for z in agent.eval_skills()}
     prior = read_prior(args.bag)
     metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels))
     reached = sum(bool(m["skills"]) for m in metrics["modes"].values())
-    print(f"greedy one-step reward ascent: {reached}/{len(metrics['modes'])} modes, consistency {metrics['consistency']:.2f}")
+    how = f"planned over {agent.plan_steps} steps" if args.plan else "one-step"
+    print(f"greedy {how} reward ascent: {reached}/{len(metrics['modes'])} modes, consistency {metrics['consistency']:.2f}")
     for s in metrics["skills"]:
         print(f"  skill {s['skill']}: {s['mode'] or 'no mode'}, ends at {s['end']}, path distance {s['path_distance']:.3f} m")
     return 0
