@@ -132,7 +132,7 @@ class VGSDAgent(nn.Module):
             return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
         window = self.recent_window(obs, self.act_history)
         if explore:
-            # Phase 2 explores around the one-step lookahead: the horizon's plan costs about 20
+            # Phase 2 explores around the one-step lookahead: the horizon's plan costs about 40
             # times as much a step, and exploring, the dynamics model needs coverage, not the
             # skill's best path.
             return self.ddpg.explore(self.plan(window, z, one_step=True)).numpy().astype(np.float64)

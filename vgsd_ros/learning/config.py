@@ -78,7 +78,7 @@ class VGSDConfig:
     lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
     act_by: str = "lookahead"  # lookahead: each command is the lookahead's best one from the last k states | actor: the DDPG actor's, which is distilled from it (agent.act; README, method)
-    plan_horizon: int = 0  # steps act_by lookahead plans over, at most reward_horizon; 0: reward_horizon; 1: one step (agent.plan_sequences)
+    plan_horizon: int = 0  # steps the skills plan over (act_by lookahead, not exploring), at most reward_horizon; 0: reward_horizon; 1: one step (agent.plan_sequences)
     plan_switches: int = 2  # steps, evenly spaced in the horizon, where a plan may change its command (agent.plan_switch_steps)
     lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
     dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)

@@ -1,12 +1,16 @@
-"""One-step lookahead: a learned dynamics model, and the command that earns the most intrinsic
-reward one step ahead (optionally plus the critic's value after it). The skills act by it
-(``act_by: lookahead``) and the actor regresses onto it.
+"""Lookahead through a learned dynamics model: the command that earns the most intrinsic reward
+one step ahead (optionally plus the critic's value after it), which the actor regresses onto and
+phase 2 explores around, and the pieces of the skills' plan over the reward's horizon
+(``switch_pairs``, ``imagine``; ``VGSDAgent.plan_sequences``), which the skills act by
+(``act_by: lookahead``).
 
 Why: on PointMass the phase-1 reward, maximised one step at a time over the snapped commands,
 reproduces every mode of every shipped prior on every seed tried
 (``benchmarks/greedy_reward.py``), while DDPG's critic, even fitted to the one-step reward alone,
 does not resolve the command's effect finely enough to pick the right one. The reward is known
 exactly as a function of the next state, so the actor is taught through a model of that state.
+Where modes share a start or turn a corner (detour), one step ahead is not enough, and the skills
+plan over the reward's horizon (``--plan`` in the same script).
 """
 
 from __future__ import annotations
@@ -46,7 +50,6 @@ def candidate_commands(action_dim: int, levels: int, max_grid: int = 256, genera
 def best_commands(scores: torch.Tensor, commands: torch.Tensor) -> torch.Tensor:
     """Per row of ``scores`` (B × M, one column per command), the command that scores highest."""
     return commands[scores.argmax(1)]
-
 
 
 def switch_pairs(count: int, max_pairs: int = 1024, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
