@@ -65,10 +65,9 @@ def planned_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
         plans, firsts = [], []
         for a in commands:
             held = hold(path[-1], a, H)
-            plans.append(held), firsts.append(held[0])
-            for switch in agent.plan_switch_steps:
-                for b in commands:
-                    plans.append(held[:switch] + hold(held[switch - 1], b, H - switch)), firsts.append(held[0])
+            turned = [held[:switch] + hold(held[switch - 1], b, H - switch) for switch in agent.plan_switch_steps for b in commands]
+            plans += [held] + turned
+            firsts += [held[0]] * (1 + len(turned))
         states = np.concatenate([np.repeat(np.asarray(path)[None], len(plans), 0), np.asarray(plans)], 1)
         now = np.arange(len(path), len(path) + H)
         with torch.no_grad():
