@@ -165,6 +165,35 @@ def test_agent_updates_and_rewards():
     assert max(rewards) <= 0.0
 
 
+@pytest.mark.parametrize("timing", ["causal", "forward"])
+def test_cached_reward_terms_give_the_computed_rewards(timing):
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, lookahead="none" if timing == "forward" else "reward", act_by="actor"), 2, 2)
+    rng = np.random.default_rng(0)
+    index = EpisodeIndex([np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(6)])
+    agent.fit_normalizer(index)
+    for _ in range(20):
+        agent.skill_step(index, rng), agent.value_step(index, rng)
+    r = EpisodeReplay(50, 10, 2, 2)  # 5 slots: the later episodes overwrite the first
+    episodes = [(rng.normal(size=(11, 2)).astype(np.float32), z % 4) for z in range(8)]
+    for added, (obs, z) in enumerate(episodes):
+        r.add_episode(obs, rng.uniform(-1, 1, (10, 2)), z)
+        if added in (2, 3):  # synced part way, then the ring wraps past those slots
+            agent.frozen_reward_cache(r)
+        cache = agent.frozen_reward_cache(r)
+    assert cache.synced == r.added == 8
+    b = r.sample(64, 3, agent.cfg.reward_horizon, rng)
+    skill = torch.as_tensor(rng.integers(4, size=64))
+    torch.testing.assert_close(agent.batch_intr_reward(b, skill, cache), agent.batch_intr_reward(b, skill), atol=1e-5, rtol=1e-5)
+    past = agent.normalizer(torch.as_tensor(b["past_seq"][:, 0]))
+    torch.testing.assert_close(cache.phi_at(b["episode"], b["past_t"][:, 0], skill), agent.value.phi(past, skill), atol=1e-6, rtol=1e-5)
+    # any step of the phase-1 models drops the cache; with value_adaptation there is none
+    agent.value_step(index, rng)
+    assert agent.frozen_reward_cache(r) is not cache
+    agent.cfg.value_adaptation = True
+    assert agent.frozen_reward_cache(r) is None
+
+
 def test_noise_box_widens_to_the_states_the_agent_reached():
     agent = VGSDAgent(small_cfg(noise_covers_replay=True), 2, 2)
     index = EpisodeIndex([np.stack([np.linspace(0, 0.5, 20), np.zeros(20)], 1).astype(np.float32) for _ in range(3)])

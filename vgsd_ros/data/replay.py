@@ -18,6 +18,7 @@ class EpisodeReplay:
         self.action = np.zeros((self.capacity, self.T, action_dim), np.float32)
         self.skill = np.zeros(self.capacity, np.int64)
         self.size = 0
+        self.added = 0  # episodes ever added: which slots hold new ones (FrozenRewardCache)
         self._next = 0
 
     def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int) -> None:
@@ -28,6 +29,7 @@ class EpisodeReplay:
         self.skill[self._next] = skill
         self._next = (self._next + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+        self.added += 1
 
     @property
     def num_steps(self) -> int:
@@ -38,7 +40,8 @@ class EpisodeReplay:
 
         ``obs_seq`` holds x_t … x_{t+n}; ``future_seq`` the x_{t+i+k} (clipped at the episode end)
         for the forward value term of each of the n rewards, ``past_seq`` the x_{t+i+1−k}
-        (clipped at the start) for the causal one. With ``history`` h, ``history_seq``
+        (clipped at the start) for the causal one; ``future_t`` and ``past_t`` (B × n) are their time
+        indices in episode ``episode``. With ``history`` h, ``history_seq``
         (B × n+1 × h × D, for h > 1) holds the h states up to each of x_t … x_{t+n} (clipped at the start).
         """
         ep = rng.integers(self.size, size=batch)
@@ -56,6 +59,8 @@ class EpisodeReplay:
             "skill": self.skill[ep],
             "episode": ep,
             "t": t,
+            "future_t": fut,
+            "past_t": past,
         }
 
     def recent_episodes(self, count: int) -> np.ndarray:

@@ -15,7 +15,8 @@ from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
 from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands, imagine, switch_pairs
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
-from vgsd_ros.learning.nets import one_hot
+from vgsd_ros.learning.nets import adam, one_hot
+from vgsd_ros.learning.reward_cache import FrozenRewardCache
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
@@ -61,12 +62,12 @@ class VGSDAgent(nn.Module):
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
             obs_dim * self.critic_history, obs_dim * self.policy_history,
         )
-        self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=cfg.skill_lr)
-        self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
+        self.skill_opt = adam(self.skills.parameters(), cfg.skill_lr)
+        self.value_opt = adam(self.value.parameters(), cfg.value_lr)
         with torch.random.fork_rng():  # leaves the global stream, so every other model's draws, as before
             torch.manual_seed(cfg.seed)
             self.dynamics = DynamicsModel(obs_dim, action_dim, cfg.dynamics_hidden)
-        self.dynamics_opt = torch.optim.Adam(self.dynamics.parameters(), lr=cfg.dynamics_lr)
+        self.dynamics_opt = adam(self.dynamics.parameters(), cfg.dynamics_lr)
         self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
         first, second = switch_pairs(len(self.commands), generator=torch.Generator().manual_seed(cfg.seed + 1))
         self.register_buffer("plan_first", first, persistent=False)
@@ -200,10 +201,36 @@ class VGSDAgent(nn.Module):
 
         The matching term is read on the state the action led to, so it credits that action.
         """
+        return self.reward_of_terms(self.value.phi(x, skill), skill, self.value.psi(x_future), self.skills.encode(x_next))
+
+    def reward_of_terms(self, phi: torch.Tensor, skill: torch.Tensor, psi_future: torch.Tensor, q_next: torch.Tensor) -> torch.Tensor:
+        """``compute_intr_reward`` from its per-state terms: phi(x, z), psi(x_future) and q_enc(x_next)."""
         cfg = self.cfg
-        value = self.value.value(x, skill, x_future)
-        match = (one_hot(skill, self.num_skills) - self.skills.encode(x_next)).pow(2).sum(-1)
-        return cfg.value_weight * value + cfg.match_sign * cfg.match_weight * match
+        match = (one_hot(skill, self.num_skills) - q_next).pow(2).sum(-1)
+        return cfg.value_weight * ValueModel.similarity(phi, psi_future) + cfg.match_sign * cfg.match_weight * match
+
+    @torch.no_grad()
+    def state_reward_terms(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """phi(x, z) for every skill (N × K × R), psi(x) (N × R) and q_enc(x) (N × K) of raw states N × D."""
+        x = self.normalizer(raw)
+        N, K = len(x), self.num_skills
+        phi = self.value.phi(x.repeat_interleave(K, 0), torch.arange(K).repeat(N)).reshape(N, K, -1)
+        return phi, self.value.psi(x), self.skills.encode(x)
+
+    def frozen_reward_cache(self, replay: EpisodeReplay) -> FrozenRewardCache | None:
+        """``replay``'s per-state reward terms, brought up to date; None where the value model
+        learns in phase 2 (``value_adaptation``), so the terms would go stale."""
+        if self.cfg.value_adaptation:
+            return None
+        cache = getattr(self, "_reward_cache", None)
+        if cache is None or cache.replay is not replay:
+            cache = self._reward_cache = FrozenRewardCache(replay, self.num_skills, self.cfg.repr_dim)
+        cache.sync(self.state_reward_terms)
+        return cache
+
+    def _phase1_models_changed(self) -> None:
+        """Drop the cached reward terms: the skill or value model has just changed."""
+        self._reward_cache = None
 
     @torch.no_grad()
     def reward_for(self, obs: np.ndarray, skill: int, obs_future: np.ndarray, obs_next: np.ndarray) -> float:
@@ -266,6 +293,7 @@ class VGSDAgent(nn.Module):
         else:
             x, xf, ep, *_ = self._prior_batch(index, rng)
         loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), _same(ep))
+        self._phase1_models_changed()
         self.skill_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.skill_opt.step()
@@ -294,8 +322,9 @@ class VGSDAgent(nn.Module):
         counts = torch.bincount(self.skills.skill_of(self._prior_frames(index)), minlength=self.num_skills)
         sources = sorted(live, key=lambda k: -int(counts[k]))
         self.skills.split_skills([sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed))
+        self._phase1_models_changed()
         # fresh moments: the copies' rows had none, the sources' belong to the unsplit code
-        self.skill_opt = torch.optim.Adam(self.skills.parameters(), lr=self.cfg.skill_lr)
+        self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
         return dead
 
     def _prior_frames(self, index: EpisodeIndex) -> torch.Tensor:
@@ -341,6 +370,7 @@ class VGSDAgent(nn.Module):
             ratio, a, b = min(ratios)
             small, big = sorted((a, b), key=lambda z: len(groups[z]))
             self.skills.merge_skills([small], big)
+            self._phase1_models_changed()
             merges.append((small, big, float(ratio)))
         return merges
 
@@ -405,6 +435,7 @@ class VGSDAgent(nn.Module):
             adapt = self.adaptation_loss(agent)
             out["adaptation_loss"] = adapt.item()
             loss = loss + self.cfg.adaptation_weight * adapt
+        self._phase1_models_changed()
         self.value_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.value_opt.step()
@@ -460,21 +491,12 @@ class VGSDAgent(nn.Module):
         if task_reward is None:
             skill = relabel_skills(skill, self.live, cfg.skill_relabel)
         n = cfg.nstep
+        cache = self.frozen_reward_cache(replay) if task_reward is None else None
         with torch.no_grad():
-            B = len(skill)
-            flat = lambda a: a.reshape(B * n, -1)  # noqa: E731
-            nxt = obs_seq[:, 1:]
             if task_reward is not None:
-                rew = task_reward(raw_seq[:, 1:]).reshape(B * n)
-            elif cfg.reward_timing == "causal":
-                # r_t rewards arriving at x_{t+1}: how well x_{t+1} continues the prior's skill
-                # from x_{t+1−k}. Known when the action's result is, as the reward node does.
-                past = self.normalizer(torch.as_tensor(b["past_seq"]))
-                rew = self.compute_intr_reward(flat(past), skill.repeat_interleave(n), flat(nxt), flat(nxt))
+                rew = task_reward(raw_seq[:, 1:])
             else:
-                fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
-                rew = self.compute_intr_reward(flat(obs_seq[:, :n]), skill.repeat_interleave(n), flat(fut_seq), flat(nxt))
-            rew = rew.reshape(B, n)
+                rew = self.batch_intr_reward(b, skill, cache)
         critic_obs = next_critic_obs = None
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
@@ -486,10 +508,13 @@ class VGSDAgent(nn.Module):
             self.dynamics_opt.zero_grad(set_to_none=True)
             dyn_loss.backward()
             self.dynamics_opt.step()
-            rows = min(cfg.lookahead_batch, B)
-            past = self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0]))
+            rows = min(cfg.lookahead_batch, len(skill))
             window = None if critic_obs is None else critic_obs[:rows]
-            target = self.lookahead_actions(obs_seq[:rows, 0], past, skill[:rows], window)
+            if cache is not None:
+                past_phi = cache.phi_at(b["episode"][:rows], b["past_t"][:rows, 0], skill[:rows])
+            else:
+                past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
+            target = self.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window)
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
         if self.policy_history > 1:
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
@@ -500,15 +525,46 @@ class VGSDAgent(nn.Module):
         return metrics
 
     @torch.no_grad()
+    def batch_intr_reward(self, b: dict[str, np.ndarray], skill: torch.Tensor, cache: FrozenRewardCache | None = None) -> torch.Tensor:
+        """The n intrinsic rewards of each row of a replay batch ``b`` under ``skill`` (B × n),
+        read by ``reward_timing``; from the states' cached terms where ``cache`` is given."""
+        n = b["obs_seq"].shape[1] - 1
+        next_t = b["t"][:, None] + 1 + np.arange(n)
+        causal = self.cfg.reward_timing == "causal"
+        if cache is not None:
+            # r_t for arriving at x_{t+1} from x_{t+1−k} (causal) or for x_{t+k} from x_t (forward)
+            x_t, future_t = (b["past_t"], next_t) if causal else (next_t - 1, b["future_t"])
+            phi, psi, q = cache.reward_terms(b["episode"], x_t, future_t, next_t, skill)
+            return self.reward_of_terms(phi, skill[:, None], psi, q)
+        obs_seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
+        B = len(skill)
+        flat = lambda a: a.reshape(B * n, -1)  # noqa: E731
+        nxt = obs_seq[:, 1:]
+        if causal:
+            # r_t rewards arriving at x_{t+1}: how well x_{t+1} continues the prior's skill
+            # from x_{t+1−k}. Known when the action's result is, as the reward node does.
+            past = self.normalizer(torch.as_tensor(b["past_seq"]))
+            rew = self.compute_intr_reward(flat(past), skill.repeat_interleave(n), flat(nxt), flat(nxt))
+        else:
+            fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
+            rew = self.compute_intr_reward(flat(obs_seq[:, :n]), skill.repeat_interleave(n), flat(fut_seq), flat(nxt))
+        return rew.reshape(B, n)
+
+    @torch.no_grad()
     def lookahead_actions(self, x: torch.Tensor, past: torch.Tensor, skill: torch.Tensor, window: torch.Tensor | None) -> torch.Tensor:
         """For each row (normalised x_t, x_{t+1−k}, z, and the critic's window up to x_t), the
         candidate command whose modelled x_{t+1} earns the highest causal intrinsic reward, plus,
         with ``lookahead: value``, gamma times the target critic's value of the policy there."""
+        return self.lookahead_from_phi(x, self.value.phi(past, skill), skill, window)
+
+    @torch.no_grad()
+    def lookahead_from_phi(self, x: torch.Tensor, past_phi: torch.Tensor, skill: torch.Tensor, window: torch.Tensor | None) -> torch.Tensor:
+        """``lookahead_actions`` given phi(x_{t+1−k}, z) of each row (B × R) instead of x_{t+1−k}."""
         commands = self.commands
         B, M, D = len(x), len(commands), self.obs_dim
         # B × M: every row against every command (phi of each row once, broadcast over them)
         x_next = self.dynamics(x[:, None].expand(B, M, D), commands.expand(B, M, -1))
-        score = self.compute_intr_reward(past[:, None], skill[:, None], x_next, x_next)
+        score = self.reward_of_terms(past_phi[:, None], skill[:, None], self.value.psi(x_next), self.skills.encode(x_next))
         if self.cfg.lookahead == "value":
             # the critic's window after the step: the oldest state out, the modelled one in
             w = x_next if window is None else torch.cat([window[:, None, D:].expand(B, M, -1), x_next], -1)

@@ -7,7 +7,7 @@ import copy
 import torch
 from torch import nn
 
-from vgsd_ros.learning.nets import mlp, one_hot, soft_update
+from vgsd_ros.learning.nets import adam, mlp, one_hot, soft_update
 
 
 def _select(out: torch.Tensor, skill: torch.Tensor, width: int) -> torch.Tensor:
@@ -77,8 +77,8 @@ class DDPG(nn.Module):
         # states, where the reward depends on them; it is needed in training only.
         self.critic = Critic(critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=critic_lr)
+        self.actor_opt = adam(self.actor.parameters(), actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), critic_lr)
         self.gamma, self.nstep, self.tau = gamma, nstep, critic_tau
         self.stddev, self.stddev_clip = stddev, stddev_clip
         self.action_l2 = action_l2

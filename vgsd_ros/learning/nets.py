@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import torch
 from torch import nn
 
@@ -14,6 +16,12 @@ def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2, layernorm_trunk
         mods += [nn.Linear(hidden, hidden), nn.ReLU()]
     mods.append(nn.Linear(hidden, out_dim))
     return nn.Sequential(*mods)
+
+
+def adam(params: Iterable[nn.Parameter], lr: float) -> torch.optim.Adam:
+    """Adam as every model here uses it: the fused kernel, one pass over all parameters a step
+    instead of a few small ops per tensor (on CPU about half the cost of a critic's step)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 def one_hot(skill: torch.Tensor, num_skills: int) -> torch.Tensor:

@@ -24,4 +24,9 @@ class ValueModel(nn.Module):
 
     def value(self, x: torch.Tensor, skill: torch.Tensor, x_future: torch.Tensor) -> torch.Tensor:
         """Cosine similarity in [-1, 1]: how well x_future continues the prior's skill from x."""
-        return (self.phi(x, skill) * self.psi(x_future)).sum(-1)
+        return self.similarity(self.phi(x, skill), self.psi(x_future))
+
+    @staticmethod
+    def similarity(phi: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+        """phiᵀpsi of unit vectors (the value, from its two embeddings)."""
+        return (phi * psi).sum(-1)

@@ -20,7 +20,7 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import relabel_skills
-from vgsd_ros.learning.nets import mlp
+from vgsd_ros.learning.nets import adam, mlp
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class DIAYN(DDPGLearner):
         super().__init__(cfg, None, action_dim, num_policies=cfg.num_skills, obs_dim=prior.obs_dim)
         self.settings = settings
         self.disc = mlp(self.obs_dim, cfg.hidden, cfg.num_skills)
-        self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=settings.disc_lr)
+        self.disc_opt = adam(self.disc.parameters(), settings.disc_lr)
         self.every_skill = torch.ones(self.num_skills, dtype=torch.bool)  # relabelling draws from all K
 
     def batch_condition(self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator) -> torch.Tensor:

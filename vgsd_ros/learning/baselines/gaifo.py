@@ -17,7 +17,7 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.nets import mlp
+from vgsd_ros.learning.nets import adam, mlp
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class GAIfo(DDPGLearner):
         super().__init__(cfg, prior, action_dim, num_policies=1)
         self.settings = settings
         self.disc = mlp(2 * prior.obs_dim, cfg.hidden, 1)
-        self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=settings.disc_lr)
+        self.disc_opt = adam(self.disc.parameters(), settings.disc_lr)
 
     def meta_condition(self, skills: torch.Tensor) -> torch.Tensor:
         return torch.zeros_like(skills)  # one policy, whatever skill it is asked for

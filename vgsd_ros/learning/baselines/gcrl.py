@@ -26,7 +26,7 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.nets import mlp
+from vgsd_ros.learning.nets import adam, mlp
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ class DISCERN(GCRL):
     def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()) -> None:
         super().__init__(cfg, prior, action_dim, settings)
         self.embed = mlp(prior.obs_dim, cfg.hidden, settings.embed_dim)
-        self.embed_opt = torch.optim.Adam(self.embed.parameters(), lr=settings.embed_lr)
+        self.embed_opt = adam(self.embed.parameters(), settings.embed_lr)
 
     def embedding(self, x: torch.Tensor) -> torch.Tensor:
         return F.normalize(self.embed(x), dim=-1)
