@@ -323,6 +323,11 @@ def test_config_rejects_unknown_choices():
         VGSDConfig().updated({"reward_timing": "sideways"})
     with pytest.raises(ValueError, match="skill_relabel must be in"):
         VGSDConfig(skill_relabel=1.5)
+    with pytest.raises(ValueError, match="policy_hidden must be >= 0"):
+        VGSDConfig(policy_hidden=-1)
+    # the DDPG nets take policy_hidden where it is set, the shared hidden width otherwise
+    assert VGSDConfig(hidden=64).policy_width == 64 and VGSDConfig(hidden=64, policy_hidden=32).policy_width == 32
+    assert VGSDAgent(small_cfg(policy_hidden=16), 2, 2).ddpg.actor.net[0].out_features == 16
 
 
 def test_seed_actions_are_held_uniform_actions():

@@ -58,7 +58,7 @@ class VGSDAgent(nn.Module):
         self.skills = SkillModel(obs_dim, cfg.num_skills, cfg.hidden)
         self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
         self.ddpg = DDPG(
-            obs_dim, cfg.num_skills, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
+            obs_dim, cfg.num_skills, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
             obs_dim * self.critic_history, obs_dim * self.policy_history,
         )

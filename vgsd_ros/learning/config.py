@@ -35,6 +35,7 @@ class VGSDConfig:
     # --- phase 1: skills and value model (anchors: contrastive_rl, ICVF) ---
     num_skills: int = 8
     hidden: int = 256
+    policy_hidden: int = 0  # the DDPG actor's and critic's width (every method's); 0: hidden (VGSDConfig.policy_width)
     repr_dim: int = 64
     skill_pairs: str = "episode"  # q_enc(x_t) and q_dec(x_s) agree for any two frames of an episode | future: s = t+Δ
     skill_splits: int = 2  # times q_enc's live codes are copied into its dead ones during pretraining (agent.split_into_dead_skills)
@@ -112,10 +113,17 @@ class VGSDConfig:
             raise ValueError(f"config: plan_switches must be >= 0, got {self.plan_switches}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
+        if self.policy_hidden < 0:
+            raise ValueError(f"config: policy_hidden must be >= 0 (0: hidden), got {self.policy_hidden}")
 
     @classmethod
     def field_names(cls) -> list[str]:
         return [f.name for f in dataclasses.fields(cls)]
+
+    @property
+    def policy_width(self) -> int:
+        """The DDPG actor's and critic's hidden width: ``policy_hidden``, or ``hidden`` where that is 0."""
+        return self.policy_hidden or self.hidden
 
     def updated(self, overrides: dict[str, Any]) -> "VGSDConfig":
         """A copy with ``overrides`` applied; unknown keys raise, values are cast to the field type."""

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import torch
 from torch import nn
@@ -14,6 +16,17 @@ def _select(out: torch.Tensor, skill: torch.Tensor, width: int) -> torch.Tensor:
     """The ``skill``'s slice of a multi-head output (B × K·width → B × width)."""
     heads = out.reshape(len(out), -1, width)
     return heads[torch.arange(len(out)), skill.long()]
+
+
+@contextmanager
+def frozen(module: nn.Module) -> Iterator[None]:
+    """``module``'s parameters need no gradient inside: the actor's step differentiates through
+    the critic to the action only, and the critic's own weight gradients would be thrown away."""
+    module.requires_grad_(False)
+    try:
+        yield
+    finally:
+        module.requires_grad_(True)
 
 
 class Actor(nn.Module):
@@ -124,7 +137,8 @@ class DDPG(nn.Module):
             actor_loss = (self.actor(obs[:rows], skill[:rows]) - target).pow(2).sum(-1).mean()
         else:
             pre = self.actor.pre_tanh(obs, skill)
-            pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
+            with frozen(self.critic):
+                pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
             # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
             # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
             # range it costs nothing, so it does not bias the policy towards standing still.

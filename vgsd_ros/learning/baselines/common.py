@@ -36,7 +36,7 @@ class DDPGLearner(nn.Module):
         if prior is not None:
             self.normalizer.fit(prior.frames.reshape(len(prior.frames), -1))
         self.ddpg = DDPG(
-            self.obs_dim + cond_dim, num_policies, action_dim, cfg.hidden, cfg.actor_lr, cfg.critic_lr,
+            self.obs_dim + cond_dim, num_policies, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
         )
 
