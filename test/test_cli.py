@@ -101,5 +101,6 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     # --report writes the table from the cells there are, naming the ones still missing
     assert main(["table1", "--quick", "--out", str(out), "--quiet", "--report", "--seeds", "2", "--dists", "cardinal", "--methods", "vgsd"]) == 0
     assert json.loads((out / "table1.json").read_text())["cells_missing"] == ["vgsd_cardinal_s1", "scratch_cardinal_s1"]
+    assert "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()  # no spread of one seed
     assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
     assert "unknown methods ['bc']" in capsys.readouterr().err

@@ -255,7 +255,11 @@ def summarise(results: list[dict], methods: Sequence[str], dists: Sequence[str],
 
 
 def _fmt(stat: dict | None, digits: int = 2) -> str:
-    return "–" if stat is None else f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+    if stat is None:
+        return "–"
+    if stat["n"] == 1:  # no spread to give: say so rather than print ± 0
+        return f"{stat['mean']:.{digits}f} (1 seed)"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
 
 
 def markdown(table: dict) -> str:
