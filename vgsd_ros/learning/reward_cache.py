@@ -36,13 +36,13 @@ class FrozenRewardCache:
         replay = self.replay
         new = min(replay.added - self.synced, replay.size)
         if new > 0:
-            slots = torch.as_tensor(replay.recent_episodes(new).copy())
-            obs = torch.as_tensor(replay.obs[slots.numpy()])
-            phi, psi, q = terms(obs.reshape(-1, obs.shape[-1]))
+            slots = replay.recent_episodes(new)
+            phi, psi, q = terms(torch.as_tensor(replay.obs[slots]).flatten(0, 1))
             shape = (len(slots), replay.T + 1)
-            self.phi[slots] = phi.reshape(*shape, *phi.shape[1:])
-            self.psi[slots] = psi.reshape(*shape, -1)
-            self.q[slots] = q.reshape(*shape, -1)
+            at = torch.as_tensor(slots)
+            self.phi[at] = phi.reshape(*shape, *phi.shape[1:])
+            self.psi[at] = psi.reshape(*shape, -1)
+            self.q[at] = q.reshape(*shape, -1)
         self.synced = replay.added
 
     def phi_at(self, episode: np.ndarray, t: np.ndarray, skill: torch.Tensor) -> torch.Tensor:
