@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import torch
 
 from vgsd_ros.cli import main
 from vgsd_ros.data.bag_reader import read_prior
@@ -71,6 +72,13 @@ def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint
     assert result["task"] == "reach:0,0.8" and [s for s, _ in result["curve"]] == [0, 100]
     agent, meta = load_checkpoint(out)
     assert meta["phase"] == "finetune" and meta["finetune_skill"] == result["skill"] and meta["pretrained_run"] == str(shipped_checkpoint)
+    # 100 steps are inside the critic's warm-up: the actor is the pretrained one, the critic not
+    pretrained, _ = load_checkpoint(shipped_checkpoint)
+    assert 100 < agent.cfg.finetune_critic_warmup
+    for name, net in (("actor", agent.ddpg.actor), ("critic", agent.ddpg.critic)):
+        before_w = dict(getattr(pretrained.ddpg, name).named_parameters())
+        same = all(torch.equal(p, before_w[k]) for k, p in net.named_parameters())
+        assert same == (name == "actor"), name
     assert (out / "finetune.png").stat().st_size > 5_000
     assert (shipped_checkpoint / "model.pt").read_bytes() == before
     assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:north", "--out", str(out)]) == 2

@@ -304,6 +304,13 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
     (tmp_path / "bad.pt").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a vgsd_ros model"):
         load_checkpoint(tmp_path / "bad.pt")
+    # the DDPG width fixes the actor's and critic's shapes: a clear message, not a state_dict error
+    with pytest.raises(ValueError, match="policy_hidden is 0 there, 16 in the config"):
+        load_checkpoint(tmp_path / "run", {"policy_hidden": 16})
+    # a checkpoint from before policy_hidden used the phase-1 width
+    del payload["config"]["policy_hidden"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt")[0].cfg.policy_hidden == 0
 
 
 def test_config_from_ros_parameter_file(tmp_path, repo):
@@ -350,7 +357,7 @@ def agent_on_a_line_prior(cfg) -> tuple[VGSDAgent, EpisodeIndex]:
     return agent, index
 
 
-def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phase():
+def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phase_and_stays_there_in_finetuning():
     from vgsd_ros.envs.pointmass import PointMass
     from vgsd_ros.learning.finetune import finetune, parse_task
     from vgsd_ros.learning.train import exploration_stddev, train_skills
@@ -363,11 +370,15 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     agent, index = agent_on_a_line_prior(cfg)
     train_skills(agent, PointMass(), index, 300)
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
-    # phase 3 explores with the constant stddev, whatever phase 2 left
+    # phase 3 explores with a constant noise, whatever was set before: from learned skills the
+    # one phase 2 ends on, from scratch the one it starts with
     assert agent.cfg.act_by == "lookahead"
+    agent.ddpg.stddev = 0.33
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
-    assert agent.ddpg.stddev == pytest.approx(0.4)
+    assert agent.ddpg.stddev == pytest.approx(0.1)
     assert agent.cfg.act_by == "actor"  # the task is the actor's to learn: the lookahead plans for the intrinsic reward
+    finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, pretrained=False, eval_every=50, eval_episodes=1)
+    assert agent.ddpg.stddev == pytest.approx(0.4)
 
 
 def test_every_phase2_episode_logs_how_far_its_skill_went():
@@ -618,3 +629,23 @@ def test_actor_regresses_onto_lookahead_targets_and_config_checks():
         torch.testing.assert_close(ddpg.actor(obs[:32], skill[:32]), 0.9 * target[:32], atol=0.05, rtol=0)
     with pytest.raises(ValueError, match="lookahead 'reward' needs reward_timing causal"):
         VGSDConfig(lookahead="reward", reward_timing="forward")
+
+
+def test_ddpg_critic_only_steps_leave_the_actor():
+    """Phase 3's warm-up: with ``learn_actor`` off an update trains the critic alone."""
+    from vgsd_ros.learning.ddpg import DDPG
+
+    torch.manual_seed(0)
+    ddpg = DDPG(2, 4, 2, 32, 1e-3, 1e-3, 0.9, 1, 0.01, 0.2, 0.3)
+    actor = {k: v.clone() for k, v in ddpg.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in ddpg.critic.state_dict().items()}
+    obs, skill = torch.randn(64, 2), torch.arange(64) % 4
+    ddpg.learn_actor = False
+    metrics = ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs)
+    assert "actor_loss" not in metrics
+    for k, v in ddpg.actor.state_dict().items():
+        torch.testing.assert_close(v, actor[k])
+    assert any(not torch.equal(v, critic[k]) for k, v in ddpg.critic.state_dict().items())
+    ddpg.learn_actor = True
+    assert "actor_loss" in ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs)
+    assert any(not torch.equal(v, actor[k]) for k, v in ddpg.actor.state_dict().items())

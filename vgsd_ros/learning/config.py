@@ -68,6 +68,7 @@ class VGSDConfig:
     stddev: float = 0.4  # exploration noise as phase 2 starts (URLB 0.2; PointMass snaps actions to levels 0.5 apart)
     stddev_final: float = 0.1  # ...falling linearly to this at its end, the target smoothing's too (train.exploration_stddev)
     stddev_clip: float = 0.3
+    finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     seed_frames: int = 4000
     seed_hold_max: int = 50  # each seed-phase random action is held 1..this many steps (train.held_uniform_actions)

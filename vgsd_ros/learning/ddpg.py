@@ -95,6 +95,7 @@ class DDPG(nn.Module):
         self.gamma, self.nstep, self.tau = gamma, nstep, critic_tau
         self.stddev, self.stddev_clip = stddev, stddev_clip
         self.action_l2 = action_l2
+        self.learn_actor = True  # False: update steps train the critic alone (phase 3's warm-up)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, skill: torch.Tensor, explore: bool) -> torch.Tensor:
@@ -128,6 +129,9 @@ class DDPG(nn.Module):
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
+        if not self.learn_actor:
+            soft_update(self.critic_target, self.critic, self.tau)
+            return {"critic_loss": critic_loss.item(), "q": q1.mean().item()}
 
         if actor_target is not None:
             rows = len(actor_target)

@@ -3,7 +3,8 @@
 Following URLB's finetuning: the pretrained actor and critic are kept, the skill is fixed for
 the whole phase (here the one whose noise-free rollout earns the most task reward), and DDPG
 continues on the task reward alone. A learner from scratch gets the seed phase of held random
-actions first, as in phase 2; a pretrained one acts with its policy from the first step.
+actions first, as in phase 2; a pretrained one acts with its policy from the first step, and its
+critic learns the task alone for ``finetune_critic_warmup`` steps before the actor follows it.
 """
 
 from __future__ import annotations
@@ -98,9 +99,13 @@ def finetune(
         # what phase 2 distilled into it (README, method)
         learner.cfg = learner.cfg.updated({"act_by": "actor"})
     cfg = learner.cfg
-    # Phase 3 explores with the constant ``stddev``, from a checkpoint or straight after
-    # train_skills (which leaves the learner at the end of its schedule) alike, and as from scratch.
-    learner.ddpg.stddev = cfg.stddev
+    # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps
+    # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
+    # policy far from the skill's noise-free one, and the actor, ascending it, loses the skill.
+    learner.ddpg.stddev = cfg.stddev_final if pretrained else cfg.stddev
+    # The pretrained critic values the intrinsic reward: the actor ascending it before it has
+    # learnt the task's values drops the skill it started from (success 1.0 → 0.0 within 500 steps).
+    warmup = cfg.finetune_critic_warmup if pretrained else 0
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
     skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
@@ -115,6 +120,7 @@ def finetune(
         if progress:
             progress(env.episode_length)
         if step >= seed_frames:
+            learner.ddpg.learn_actor = step > warmup
             for _ in range(env.episode_length // cfg.update_every):
                 metrics = learner.update(replay, rng, task_reward=task.reward)
             if log:
@@ -123,6 +129,7 @@ def finetune(
             curve.append((step, success_rate(learner, env, task, skill, eval_episodes, seed + 1000)))
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
+    learner.ddpg.learn_actor = True
     return {"task": task.name, "skill": int(skill), "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE)}
 
 
