@@ -65,23 +65,31 @@ def bench_learning() -> dict[str, float]:
     from vgsd_ros.data.prior import pointmass_prior_episodes
     from vgsd_ros.data.replay import EpisodeReplay
     from vgsd_ros.learning.agent import VGSDAgent
-    from vgsd_ros.learning.config import VGSDConfig
+    from vgsd_ros.learning.baselines import make_baseline
+    from vgsd_ros.cli import default_config_path
+    from vgsd_ros.learning.config import load_config
 
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = VGSDConfig()
+    cfg = load_config(default_config_path())  # what `vgsd pretrain` and `vgsd table1` train with
     episodes, _ = pointmass_prior_episodes("cardinal", 16)
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
     actor = VGSDAgent(cfg.updated({"act_by": "actor"}), 2, 2)
+    wide = VGSDAgent(cfg.updated({"policy_hidden": 0}), 2, 2)  # DDPG as wide as the phase-1 models
+    wide.fit_normalizer(index)
+    # a baseline's update is the DDPG core alone: what the width buys Table 1's baseline cells
+    gcrl = {c.policy_width: make_baseline("gcrl", c, index, 2) for c in (cfg, wide.cfg)}
     replay = EpisodeReplay(10000, 50, 2, 2)
     for e in episodes:
         replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
     return {
         "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
         "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,
-        "ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
+        f"ddpg update ms (width {cfg.policy_width})": timeit(lambda: agent.update(replay, rng)) * 1e3,
+        f"ddpg update ms (width {wide.cfg.policy_width})": timeit(lambda: wide.update(replay, rng)) * 1e3,
+        **{f"gcrl update ms (width {w})": timeit(lambda g=g: g.update(replay, rng)) * 1e3 for w, g in gcrl.items()},
         f"act ms (plan over {agent.plan_steps} steps, 25 commands)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
         "act ms (one-step lookahead, exploring)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0, explore=True)) * 1e3,
         "act ms (actor)": timeit(lambda: actor.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
