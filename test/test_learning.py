@@ -629,6 +629,8 @@ def test_actor_regresses_onto_lookahead_targets_and_config_checks():
         torch.testing.assert_close(ddpg.actor(obs[:32], skill[:32]), 0.9 * target[:32], atol=0.05, rtol=0)
     with pytest.raises(ValueError, match="lookahead 'reward' needs reward_timing causal"):
         VGSDConfig(lookahead="reward", reward_timing="forward")
+    with pytest.raises(ValueError, match="finetune_critic_warmup must be >= 0"):
+        VGSDConfig(finetune_critic_warmup=-1)
 
 
 def test_ddpg_critic_only_steps_leave_the_actor():

@@ -61,12 +61,12 @@ def bench_pointmass() -> dict[str, float]:
 def bench_learning() -> dict[str, float]:
     import torch
 
+    from vgsd_ros.cli import default_config_path
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.data.prior import pointmass_prior_episodes
     from vgsd_ros.data.replay import EpisodeReplay
     from vgsd_ros.learning.agent import VGSDAgent
     from vgsd_ros.learning.baselines import make_baseline
-    from vgsd_ros.cli import default_config_path
     from vgsd_ros.learning.config import load_config
 
     torch.manual_seed(0)

@@ -116,6 +116,8 @@ class VGSDConfig:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
         if self.policy_hidden < 0:
             raise ValueError(f"config: policy_hidden must be >= 0 (0: hidden), got {self.policy_hidden}")
+        if self.finetune_critic_warmup < 0:
+            raise ValueError(f"config: finetune_critic_warmup must be >= 0 (environment steps), got {self.finetune_critic_warmup}")
 
     @classmethod
     def field_names(cls) -> list[str]:
