@@ -10,8 +10,8 @@ learning it: where this greedy controller reproduces every mode and the trained 
 not, the reward is not what is missing.
 
 With ``--plan`` each step takes the first command of the best plan over the run's
-``plan_steps``, as ``VGSDAgent.plan_sequences`` plans, but with the simulator as the model: every
-command held, or held until one of the run's ``plan_switch_steps`` and then every other held,
+``Planner.steps``, as ``Planner.plan_batch`` plans, but with the simulator as the model: every
+command held, or held until one of the run's ``Planner.switch_steps`` and then every other held,
 scored by the reward summed over the horizon.
 """
 
@@ -53,7 +53,7 @@ def planned_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
 
     from vgsd_ros.learning.lookahead import candidate_commands
 
-    k, H = agent.cfg.reward_horizon, agent.plan_steps
+    k, H = agent.cfg.reward_horizon, agent.planner.steps
     commands = candidate_commands(agent.action_dim, env.action_levels).numpy().astype(np.float64)
 
     def hold(x, a, steps):
@@ -65,7 +65,7 @@ def planned_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
         plans, firsts = [], []
         for a in commands:
             held = hold(path[-1], a, H)
-            turned = [held[:switch] + hold(held[switch - 1], b, H - switch) for switch in agent.plan_switch_steps for b in commands]
+            turned = [held[:switch] + hold(held[switch - 1], b, H - switch) for switch in agent.planner.switch_steps for b in commands]
             plans += [held] + turned
             firsts += [held[0]] * (1 + len(turned))
         states = np.concatenate([np.repeat(np.asarray(path)[None], len(plans), 0), np.asarray(plans)], 1)
@@ -98,7 +98,7 @@ def main() -> int:
     prior = read_prior(args.bag)
     metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels))
     reached = sum(bool(m["skills"]) for m in metrics["modes"].values())
-    how = f"planned over {agent.plan_steps} steps" if args.plan else "one-step"
+    how = f"planned over {agent.planner.steps} steps" if args.plan else "one-step"
     print(f"greedy {how} reward ascent: {reached}/{len(metrics['modes'])} modes, consistency {metrics['consistency']:.2f}")
     for s in metrics["skills"]:
         print(f"  skill {s['skill']}: {s['mode'] or 'no mode'}, ends at {s['end']}, path distance {s['path_distance']:.3f} m")

@@ -51,8 +51,8 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
     assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing
     # eval's --set changes the rollouts, not the run
-    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--episodes-per-skill", "1", "--set", "act_by=actor"]) == 0
-    assert load_checkpoint(run)[0].cfg.act_by == "lookahead"
+    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--episodes-per-skill", "1", "--set", "act_by=lookahead"]) == 0
+    assert load_checkpoint(run)[0].cfg.act_by == "actor"
     assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=planner"]) == 2
     assert "act_by must be one of actor, lookahead" in capsys.readouterr().err
 

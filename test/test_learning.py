@@ -372,7 +372,7 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
     # phase 3 explores with a constant noise, whatever was set before: from learned skills the
     # one phase 2 ends on, from scratch the one it starts with
-    assert agent.cfg.act_by == "lookahead"
+    agent.cfg = agent.cfg.updated({"act_by": "lookahead"})
     agent.ddpg.stddev = 0.33
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
     assert agent.ddpg.stddev == pytest.approx(0.1)
@@ -518,7 +518,7 @@ def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
     assert commands.shape == (25, 2) and torch.equal(agent.commands, commands)
     x, past = torch.randn(6, 2), torch.randn(6, 2)
     skill = torch.arange(6) % 4
-    chosen = agent.lookahead_actions(x, past, skill, None)
+    chosen = agent.planner.lookahead(x, past, skill, None)
     for i in range(6):  # the same choice, one row and one command at a time
         with torch.no_grad():
             nxt = agent.dynamics(x[i].expand(25, 2), commands)
@@ -529,13 +529,13 @@ def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
 
 def test_act_by_lookahead_plans_from_the_last_k_states():
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_horizon=3, plan_horizon=1), 2, 2)
-    assert agent.cfg.act_by == "lookahead" and agent.act_history == 3
+    agent = VGSDAgent(small_cfg(reward_horizon=3, plan_horizon=1, act_by="lookahead"), 2, 2)
+    assert agent.act_history == 3
     obs = np.cumsum(np.random.default_rng(0).normal(scale=0.3, size=(6, 2)), 0)
     n = lambda a: agent.normalizer(torch.as_tensor(a, dtype=torch.float32)[None])  # noqa: E731
     for recent, past in ((obs, obs[-3]), (obs[:2], obs[0])):  # fewer than k: the episode's first state
         for z in range(4):
-            expected = agent.lookahead_actions(n(recent[-1]), n(past), torch.tensor([z]), n(recent[-3:] if len(recent) >= 3 else np.concatenate([recent[:1], recent])).reshape(1, -1))[0]
+            expected = agent.planner.lookahead(n(recent[-1]), n(past), torch.tensor([z]), n(recent[-3:] if len(recent) >= 3 else np.concatenate([recent[:1], recent])).reshape(1, -1))[0]
             np.testing.assert_allclose(agent.act(recent, z), expected.numpy(), atol=1e-6)
     agent.ddpg.stddev = 0.5
     explored = np.stack([agent.act(obs, 1, explore=True) for _ in range(20)])
@@ -544,15 +544,15 @@ def test_act_by_lookahead_plans_from_the_last_k_states():
     assert actor.act_history == 1
     np.testing.assert_allclose(actor.act(obs, 2), actor.ddpg.actor(actor.policy_input(obs[-1]), torch.tensor([2]))[0].detach().numpy(), atol=1e-6)
     with pytest.raises(ValueError, match="act_by lookahead needs lookahead"):
-        VGSDConfig(lookahead="none")
+        VGSDConfig(lookahead="none", act_by="lookahead")
 
 
 def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
     from vgsd_ros.learning.lookahead import imagine
 
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3), 2, 2)
-    assert agent.plan_steps == 4 and agent.plan_switch_steps == [1, 2]
+    agent = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, act_by="lookahead", plan_first_candidates=9), 2, 2)
+    assert agent.planner.steps == 4 and agent.planner.switch_steps == [1, 2]
     commands = agent.commands
     # every sequence, written out: each command held, or switched to another at step 1 or 2
     seqs = [torch.stack([a] * 4) for a in commands]
@@ -569,11 +569,30 @@ def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
             np.testing.assert_allclose(agent.act(recent, z), seqs[reward.argmax(), 0].numpy(), atol=1e-6)
     # exploring, the command is the one-step lookahead's plus noise
     agent.ddpg.stddev = 1e-6
-    np.testing.assert_allclose(agent.act(obs, 1, explore=True), agent.plan(agent.recent_window(obs, 4), torch.tensor([1]), one_step=True).numpy(), atol=1e-4)
-    from vgsd_ros.learning.lookahead import switch_pairs
-
-    first, second = switch_pairs(256)  # the arm's 256 sampled commands: 1024 pairs, not 65536
-    assert len(first) == len(second) == 1024 and int(first.max()) < 256 and int(second.max()) < 256
+    np.testing.assert_allclose(agent.act(obs, 1, explore=True), agent.planner.plan(agent.recent_window(obs, 4), torch.tensor([1]), one_step=True).numpy(), atol=1e-4)
+    # a batch of windows plans each row as it would alone (the actor's labels in training)
+    windows = torch.stack([agent.recent_window(obs[:n], 4) for n in (2, 5, 7)])
+    skills = torch.tensor([0, 3, 1])
+    batch = agent.planner.plan_batch(windows, skills)
+    for w, z, a in zip(windows, skills, batch):
+        torch.testing.assert_close(a, agent.planner.plan(w, z))
+    # with fewer first candidates, each switch starts from the best commands held so far
+    pruned = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, act_by="lookahead", plan_first_candidates=2), 2, 2)
+    pruned.load_state_dict(agent.state_dict())
+    window = agent.recent_window(obs, 4)
+    for z in range(4):
+        with torch.no_grad():
+            states = imagine(agent.dynamics, window[-1], seqs)
+            reward = torch.stack([agent.compute_intr_reward(window[i].expand(len(seqs), 2), torch.full((len(seqs),), z), states[:, i], states[:, i])
+                                  for i in range(4)], 1)
+        allowed = torch.zeros(len(seqs), dtype=torch.bool)
+        allowed[:9] = True  # every command held
+        for j, s in enumerate((1, 2)):
+            top = reward[:9, :s].sum(1).topk(2).indices
+            for f in top:
+                allowed[9 + 81 * j + 9 * f: 9 + 81 * j + 9 * f + 9] = True
+        best = torch.where(allowed, reward.sum(1), -torch.inf).argmax()
+        np.testing.assert_allclose(pruned.act(obs, z), seqs[best, 0].numpy(), atol=1e-6)
     with pytest.raises(ValueError, match="plan_horizon must be in 0..reward_horizon"):
         small_cfg(reward_horizon=4, plan_horizon=5)
 
@@ -624,7 +643,7 @@ def test_actor_regresses_onto_lookahead_targets_and_config_checks():
     obs, skill = torch.randn(64, 2), torch.arange(64) % 4
     target = torch.where(skill[:, None] < 2, 1.0, -1.0).repeat(1, 2)
     for _ in range(600):
-        ddpg.update(obs, skill, torch.zeros(64, 2), torch.zeros(64, 1), obs, actor_target=target[:32])
+        ddpg.update(obs, skill, torch.zeros(64, 2), torch.zeros(64, 1), obs, actor_target=(obs[:32], skill[:32], target[:32]))
     with torch.no_grad():
         torch.testing.assert_close(ddpg.actor(obs[:32], skill[:32]), 0.9 * target[:32], atol=0.05, rtol=0)
     with pytest.raises(ValueError, match="lookahead 'reward' needs reward_timing causal"):

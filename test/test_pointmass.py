@@ -49,7 +49,7 @@ def test_render_top_down():
     assert abs(cx - 24) < 3 and abs(cy - 24) < 3  # the point starts at the centre
 
 
-@pytest.mark.parametrize("dist", ["cardinal", "diagonal", "bifurcate"])
+@pytest.mark.parametrize("dist", ["cardinal", "diagonal", "bifurcate", "detour", "stops", "outback"])
 def test_experts_reach_their_modes(dist):
     env = make_env("pointmass")
     rng = np.random.default_rng(0)
@@ -57,3 +57,16 @@ def test_experts_reach_their_modes(dist):
         path = rollout_expert(env, mode, rng)
         assert path.shape == (51, 2)
         assert np.linalg.norm(path[-1] - mode.waypoints[-1]) < 0.06
+        for w in mode.waypoints:  # every waypoint on the way, in turn
+            assert np.linalg.norm(path - w, axis=1).min() < 0.06
+
+
+def test_behaviour_test_priors_differ_where_they_stop_and_in_time():
+    env = make_env("pointmass")
+    rng = np.random.default_rng(0)
+    ends = {m.label: rollout_expert(env, m, rng, angle_jitter_deg=0.0) for m in modes("stops") + modes("outback")}
+    assert np.linalg.norm(ends["stops_0_short"][-1]) == pytest.approx(0.4, abs=0.02)
+    assert np.linalg.norm(ends["stops_0_long"][-1]) == pytest.approx(0.8, abs=0.02)
+    out_and_back = ends["outback_0"]
+    assert np.linalg.norm(out_and_back[-1]) < 0.02 and out_and_back[:, 0].max() == pytest.approx(0.5, abs=0.02)
+    assert np.argmax(out_and_back[:, 0]) == pytest.approx(20, abs=1)  # out at full speed, then back

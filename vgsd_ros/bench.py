@@ -29,6 +29,18 @@ def timeit(fn: Callable[[], object], min_time: float = 0.3, repeat: int = 5) -> 
     return best
 
 
+def percentile_ms(fn: Callable[[], object], q: float, calls: int = 2000) -> float:
+    """The ``q``-th percentile of one call's time in milliseconds over ``calls`` calls (a
+    real-time budget is a bound on the slow calls, not on the mean)."""
+    fn()
+    times = np.empty(calls)
+    for i in range(calls):
+        t = time.perf_counter()
+        fn()
+        times[i] = time.perf_counter() - t
+    return float(np.percentile(times, q) * 1e3)
+
+
 def bench_adapters() -> dict[str, float]:
     from msg_adapters import array_to_image, image_to_array, rclpy_types, rosbags_types
 
@@ -76,11 +88,13 @@ def bench_learning() -> dict[str, float]:
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
-    actor = VGSDAgent(cfg.updated({"act_by": "actor"}), 2, 2)
+    planner = VGSDAgent(cfg.updated({"act_by": "lookahead"}), 2, 2)  # the opt-in planner
+    planner.fit_normalizer(index)
     wide = VGSDAgent(cfg.updated({"policy_hidden": 0}), 2, 2)  # DDPG as wide as the phase-1 models
     wide.fit_normalizer(index)
     # a baseline's update is the DDPG core alone: what the width buys Table 1's baseline cells
     gcrl = {c.policy_width: make_baseline("gcrl", c, index, 2) for c in (cfg, wide.cfg)}
+    recent = np.zeros((cfg.reward_horizon, 2))
     replay = EpisodeReplay(10000, 50, 2, 2)
     for e in episodes:
         replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
@@ -90,9 +104,11 @@ def bench_learning() -> dict[str, float]:
         f"ddpg update ms (width {cfg.policy_width})": timeit(lambda: agent.update(replay, rng)) * 1e3,
         f"ddpg update ms (width {wide.cfg.policy_width})": timeit(lambda: wide.update(replay, rng)) * 1e3,
         **{f"gcrl update ms (width {w})": timeit(lambda g=g: g.update(replay, rng)) * 1e3 for w, g in gcrl.items()},
-        f"act ms (plan over {agent.plan_steps} steps, 25 commands)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
-        "act ms (one-step lookahead, exploring)": timeit(lambda: agent.act(np.zeros((cfg.reward_horizon, 2)), 0, explore=True)) * 1e3,
-        "act ms (actor)": timeit(lambda: actor.act(np.zeros((cfg.reward_horizon, 2)), 0)) * 1e3,
+        "act ms (actor, the default)": timeit(lambda: agent.act(recent, 0)) * 1e3,
+        "act ms p99 (actor, the default)": percentile_ms(lambda: agent.act(recent, 0), 99),
+        f"act ms (act_by lookahead: plan over {planner.planner.steps} steps, 25 commands)": timeit(lambda: planner.act(recent, 0)) * 1e3,
+        f"plan labels ms a state (training, {cfg.plan_labels} a batch)": timeit(
+            lambda: planner.planner.plan_batch(torch.zeros(cfg.plan_labels, cfg.reward_horizon, 2), torch.zeros(cfg.plan_labels, dtype=torch.long))) * 1e3 / max(cfg.plan_labels, 1),
         "torch threads": float(torch.get_num_threads()),
     }
 

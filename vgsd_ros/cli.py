@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from vgsd_ros.envs.experts import DISTRIBUTIONS
+from vgsd_ros.envs.experts import DISTRIBUTIONS, PRIORS
 
 def default_config_path() -> Path | None:
     """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pr = sub.add_parser("prior", help="prior data from scripted experts, to a bag")
     pr.add_argument("env", choices=["pointmass", "kitchen"])
-    pr.add_argument("--dist", default="cardinal", choices=DISTRIBUTIONS, help="pointmass")
+    pr.add_argument("--dist", default="cardinal", choices=PRIORS, help="pointmass")
     pr.add_argument("--tasks", default="all", help="kitchen: comma-separated task names, or all")
     pr.add_argument("--width", type=int, default=84, help="kitchen image width")
     pr.add_argument("--height", type=int, default=84, help="kitchen image height")

@@ -61,7 +61,7 @@ def stop_nodes(procs: list[subprocess.Popen]) -> None:
 class DemoDriver:
     """An rclpy node that drives the skills and records every topic of the graph raw."""
 
-    def __init__(self, bag_path: Path) -> None:
+    def __init__(self, bag_path: Path, period_s: float) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.serialization import deserialize_message
@@ -77,10 +77,12 @@ class DemoDriver:
         self._types = {"joint_states": JointState, "intrinsic_reward": Float32, "skill_estimate": Int32, "episode": String}
         self.Trigger, self.Int32 = Trigger, Int32
         self.node = rclpy.create_node("vgsd_demo")
+        self.period_ns = int(period_s * 1e9)
         self.bag = BagWriter(bag_path).__enter__()
         self.lock = threading.Lock()
         self.states: list[tuple[int, int, np.ndarray]] = []  # (stamp, received, position)
         self.scalars: dict[str, list] = {"intrinsic_reward": [], "skill_estimate": []}
+        self.command_times: list[int] = []  # when each command arrived
         self.episodes: list[dict] = []
         for topic, msgtype in RECORDED.items():
             qos = sensor_qos() if topic.startswith("camera") else reliable_qos(depth=100)
@@ -100,6 +102,8 @@ class DemoDriver:
                 if topic == "joint_states":
                     msg = self._deserialize(raw, self._types[topic])
                     self.states.append((stamp_to_ns(msg.header.stamp), t, np.frombuffer(msg.position, np.float64).copy()))
+                elif topic == "commands":
+                    self.command_times.append(t)
                 elif topic in ("intrinsic_reward", "skill_estimate"):
                     self.scalars[topic].append((t, self._deserialize(raw, self._types[topic]).data))
         return cb
@@ -156,7 +160,11 @@ class DemoDriver:
         with self.lock:
             self.states = [s for s in self.states if s[0] > (states[-1][0] if states else start_ns)]
             window = {k: [v for t, v in vals if t_first <= t <= t_last] for k, vals in self.scalars.items()}
-        ep = {"skill": skill, "positions": [s[2] for s in states], "rewards": window["intrinsic_reward"], "estimates": window["skill_estimate"]}
+            # the commands that answered this episode's states: after its first one arrived,
+            # up to the last state's answer (one control period after it at most)
+            commands = sum(t_first <= t <= t_last + self.period_ns for t in self.command_times)
+        ep = {"skill": skill, "positions": [s[2] for s in states], "rewards": window["intrinsic_reward"],
+              "estimates": window["skill_estimate"], "commands": min(commands, len(states))}
         self.episodes.append(ep)
         return ep
 
@@ -206,7 +214,7 @@ def run_demo(args) -> int:
     rclpy.init()
     driver = None
     try:
-        driver = DemoDriver(bag_path)
+        driver = DemoDriver(bag_path, 1.0 / args.rate_hz)
         print("starting sim_node, policy_node, skill_reward_node ...")
         driver.wait_for_graph()
         with tqdm(total=len(skills) * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
@@ -228,16 +236,33 @@ def run_demo(args) -> int:
     rewards = {e["skill"]: [float(np.mean(e["rewards"]))] for e in episodes if e["rewards"]}
     metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels), rewards)
     print()
-    print("| skill | steps | end (x, y) m | prior mode | path distance m | mean intrinsic reward | q_enc reads |")
-    print("|---|---|---|---|---|---|---|")
-    for e, s in zip(episodes, metrics["skills"]):
+    print("| skill | steps | commands answered | end (x, y) m | prior mode | path distance m | mean intrinsic reward | q_enc reads |")
+    print("|---|---|---|---|---|---|---|---|")
+    by_skill = {s["skill"]: s for s in metrics["skills"]}
+    for e in episodes:
+        s = by_skill.get(e["skill"])
+        if s is None:  # no state came back for this skill
+            print(f"| {e['skill']} | 0 | 0 | - | none | - | - | - |")
+            continue
         est = max(set(e["estimates"]), key=e["estimates"].count) if e["estimates"] else "-"
-        print(f"| {s['skill']} | {len(e['positions']) - 1} | ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}) | {s['mode'] or 'none'} | "
-              f"{s['path_distance']:.3f} | {s['mean_intrinsic_reward']:+.3f} | {est} |")
+        reward = f"{s['mean_intrinsic_reward']:+.3f}" if s["mean_intrinsic_reward"] is not None else "-"
+        print(f"| {s['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}) | "
+              f"{s['mode'] or 'none'} | {s['path_distance']:.3f} | {reward} | {est} |")
     covered = [m for m, v in metrics["modes"].items() if v["skills"]]
+    answered = sum(e["commands"] for e in episodes)
+    states = sum(len(e["positions"]) for e in episodes)
+    metrics["commands_answered"] = {"commands": answered, "states": states}
     print(f"\nprior modes reproduced: {len(covered)}/{len(metrics['modes'])} ({', '.join(covered)})")
+    print(f"commands answered per state: {answered}/{states} ({answered / max(states, 1):.0%})")
     plot_trajectories(out / "trajectories.png", prior.episodes, paths, {s["skill"]: s["mode"] for s in metrics["skills"]},
                       title=f"vgsd demo: {checkpoint.name} over {prior_path.name}")
     (out / "demo_metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"bag: {bag_path}  plot: {out / 'trajectories.png'}  ({time.perf_counter() - t0:.0f} s)")
-    return 0 if len(paths) == len(skills) else 1
+    expected = min(len(skills), len(metrics["modes"]))
+    if len(covered) < expected:
+        missed = [f"skill {s['skill']} ended at ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}), on no mode" for s in metrics["skills"] if not s["mode"]]
+        print(f"FAILED: {len(covered)} prior modes reproduced, {expected} expected (the checkpoint's {len(skills)} live skills "
+              f"over {len(metrics['modes'])} modes); {'; '.join(missed) or 'skills share modes'}. "
+              f"Commands answered {answered} of {states} states (see {out}/policy_node.log).", file=sys.stderr)
+        return 1
+    return 0

@@ -9,6 +9,8 @@ import numpy as np
 from vgsd_ros.envs.pointmass import MAX_SPEED, PointMass
 
 RADIUS = 0.8  # end radius of cardinal and diagonal lines
+SHORT_RADIUS = 0.4  # where the short reaches of ``stops`` stop
+OUT_RADIUS = 0.5  # how far ``outback``'s modes go out
 TRUNK_RADIUS = 0.5  # where bifurcate's diagonals split
 BRANCH_LENGTH = 0.35  # length of each bifurcate branch
 BRANCH_ANGLE = 30.0  # degrees either side of the diagonal
@@ -51,11 +53,27 @@ def modes(dist: str) -> list[Mode]:
             Mode("detour_south", np.stack([np.array([RADIUS / 2, -RADIUS / 2]), end])),
             Mode("detour_west", -end[None]),
         ]
-    raise ValueError(f"dist: expected one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
+    if dist == "stops":
+        # Modes that share their path and differ only in where they stop: a short and a long
+        # reach along each direction (one skill must stop, the other go on).
+        return [Mode(f"stops_{a}_{name}", r * _unit(a)[None])
+                for a in (0, 180) for name, r in (("short", SHORT_RADIUS), ("long", RADIUS))]
+    if dist == "outback":
+        # Modes that go out and come back, ending where they began, beside modes that go out
+        # and stay: only the order in time tells a return from staying at the start.
+        return [
+            Mode("outback_0", np.stack([OUT_RADIUS * _unit(0), np.zeros(2)])),
+            Mode("outback_90", np.stack([OUT_RADIUS * _unit(90), np.zeros(2)])),
+            Mode("out_180", OUT_RADIUS * _unit(180)[None]),
+            Mode("out_270", OUT_RADIUS * _unit(270)[None]),
+        ]
+    raise ValueError(f"dist: expected one of {', '.join(PRIORS)}, got {dist!r}")
 
 
-#: the three of DESIGN.md, then the project's own test of behaviour over end points
+#: Table 1's priors: the three of DESIGN.md, then the project's own test of behaviour over end points
 DISTRIBUTIONS = ("cardinal", "diagonal", "bifurcate", "detour")
+#: every prior ``vgsd prior pointmass`` writes: Table 1's and two more behaviour tests
+PRIORS = DISTRIBUTIONS + ("stops", "outback")
 
 
 def waypoint_action(position: np.ndarray, target: np.ndarray, control_period: float) -> np.ndarray:

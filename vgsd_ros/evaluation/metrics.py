@@ -4,7 +4,9 @@ Path distance between two paths A and B (T×2 positions, metres) is the larger o
 nearest-point distances, max(mean_a min_b |a−b|, mean_b min_a |a−b|): a rollout that stops half
 way, or wanders off, is far from the mode even if it passes through part of it. A rollout
 *follows* a mode when its path distance to the mode's mean path is under ``PATH_THRESHOLD`` and it
-ends within ``END_THRESHOLD`` of the mode's mean end point.
+ends within ``END_THRESHOLD`` of the mode's mean end point; for a mode that returns to where it
+began (``returns_to_start``), whose points as a set cannot tell going out and back from other
+orders, also when its step-by-step distance (``timed_distance``) is under ``TIMED_THRESHOLD``.
 """
 
 from __future__ import annotations
@@ -16,11 +18,25 @@ import numpy as np
 
 PATH_THRESHOLD = 0.1  # m
 END_THRESHOLD = 0.15  # m
+TIMED_THRESHOLD = 0.1  # m, mean distance at the same step, for modes that return to their start
 
 
 def path_distance(a: np.ndarray, b: np.ndarray) -> float:
     d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)
     return float(max(d.min(1).mean(), d.min(0).mean()))
+
+
+def timed_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean distance between two paths step by step, over their common length."""
+    n = min(len(a), len(b))
+    return float(np.linalg.norm(a[:n] - b[:n], axis=-1).mean())
+
+
+def returns_to_start(path: np.ndarray) -> bool:
+    """Whether ``path`` ends near its start (``END_THRESHOLD``) after going out further than
+    twice that: a mode whose order in time matters."""
+    away = np.linalg.norm(path - path[0], axis=-1)
+    return bool(away[-1] < END_THRESHOLD and away.max() > 2 * END_THRESHOLD)
 
 
 def mode_mean_paths(episodes: Sequence[np.ndarray], labels: Sequence[str | None]) -> dict[str, np.ndarray]:
@@ -55,6 +71,7 @@ def evaluate_skills(
 ) -> dict:
     """Per-skill and per-mode results, coverage and consistency, as a JSON-ready dict."""
     names = list(modes)
+    timed = np.array([returns_to_start(modes[m]) for m in names])
     skills: list[SkillResult] = []
     mode_best: dict[str, tuple[float, int | None]] = {m: (float("inf"), None) for m in names}
     for z, paths in sorted(rollouts.items()):
@@ -62,7 +79,8 @@ def evaluate_skills(
         for p in paths:
             d = np.array([path_distance(p, modes[m]) for m in names])
             e = np.array([np.linalg.norm(p[-1] - modes[m][-1]) for m in names])
-            ok = (d < PATH_THRESHOLD) & (e < END_THRESHOLD)
+            in_time = np.array([not t or timed_distance(p, modes[m]) < TIMED_THRESHOLD for m, t in zip(names, timed)])
+            ok = (d < PATH_THRESHOLD) & (e < END_THRESHOLD) & in_time
             follows.append(names[int(np.argmin(np.where(ok, d, np.inf)))] if ok.any() else None)
             dists.append(d)
         dists_arr = np.mean(dists, axis=0)
@@ -86,4 +104,6 @@ def evaluate_skills(
         "skills": [asdict(s) for s in skills],
         "path_threshold_m": PATH_THRESHOLD,
         "end_threshold_m": END_THRESHOLD,
+        "timed_threshold_m": TIMED_THRESHOLD,
+        "timed_modes": [m for m, t in zip(names, timed) if t],
     }

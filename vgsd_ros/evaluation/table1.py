@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from vgsd_ros.envs.experts import DISTRIBUTIONS
+from vgsd_ros.envs.experts import DISTRIBUTIONS, PRIORS
 
 METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 #: VGSD with one part switched off, or K unlike the number of modes
 ABLATIONS: dict[str, dict[str, Any]] = {
     "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (README, method)
-    "vgsd-actor": {"act_by": "actor"},  # the skills run by the DDPG actor, not the lookahead it is distilled from
+    "vgsd-lookahead": {"act_by": "lookahead"},  # the skills act by the planner the actor learns from (opt-in), not the actor
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},
@@ -179,9 +179,9 @@ def run_table(
     unknown = [m for m in methods if m not in METHODS and m not in ABLATIONS]
     if unknown:
         raise ValueError(f"table1: unknown methods {unknown}; expected from {list(METHODS) + list(ABLATIONS)}")
-    bad = [d for d in dists if d not in DISTRIBUTIONS]
+    bad = [d for d in dists if d not in PRIORS]
     if bad:
-        raise ValueError(f"table1: unknown distributions {bad}; expected from {list(DISTRIBUTIONS)}")
+        raise ValueError(f"table1: unknown distributions {bad}; expected from {list(PRIORS)}")
     out = Path(out)
     cell_dir = out / "table1" / "cells"
     cell_dir.mkdir(parents=True, exist_ok=True)

@@ -10,10 +10,10 @@ import torch
 from torch import nn
 
 from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_future_pairs
-from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.data.replay import CommandLabels, EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
-from vgsd_ros.learning.lookahead import DynamicsModel, best_commands, candidate_commands, imagine, switch_pairs
+from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import adam, one_hot
 from vgsd_ros.learning.reward_cache import FrozenRewardCache
@@ -69,9 +69,8 @@ class VGSDAgent(nn.Module):
             self.dynamics = DynamicsModel(obs_dim, action_dim, cfg.dynamics_hidden)
         self.dynamics_opt = adam(self.dynamics.parameters(), cfg.dynamics_lr)
         self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
-        first, second = switch_pairs(len(self.commands), generator=torch.Generator().manual_seed(cfg.seed + 1))
-        self.register_buffer("plan_first", first, persistent=False)
-        self.register_buffer("plan_second", second, persistent=False)
+        self.planner = Planner(self)
+        self.plan_labels = CommandLabels(cfg.plan_label_capacity)
 
     @property
     def critic_history(self) -> int:
@@ -87,9 +86,10 @@ class VGSDAgent(nn.Module):
 
     @property
     def act_history(self) -> int:
-        """How many recent states ``act`` reads: the actor's, or with ``act_by: lookahead`` the
-        last k, whose oldest the causal reward of the next state reads."""
-        return max(self.policy_history, self.cfg.reward_horizon if self.cfg.act_by == "lookahead" else 1)
+        """How many recent states ``act`` (and ``teach``) reads: the actor's, or where the planner
+        acts the last k, whose oldest the causal reward of the next state reads."""
+        plans = self.cfg.act_by == "lookahead" or self.labels_with_plan
+        return max(self.policy_history, self.cfg.reward_horizon if plans else 1)
 
     def recent_window(self, obs: np.ndarray, h: int) -> torch.Tensor:
         """The last ``h`` of raw ``obs`` (one observation, D, or the recent ones, oldest first,
@@ -125,69 +125,34 @@ class VGSDAgent(nn.Module):
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
         """A command for the latest observation; ``obs`` may also hold the recent ones, oldest
-        first (``act_history`` of them are read). By ``act_by``: the DDPG actor's, or the
-        lookahead's best command (``plan``); ``explore`` adds the actor's exploration noise to
-        the one-step lookahead's command."""
+        first (``act_history`` of them are read). By ``act_by``: the DDPG actor's (one forward
+        pass; ``explore`` adds its exploration noise), or, opt-in, the planner's (``Planner.plan``;
+        exploring, the one-step lookahead's command plus that noise)."""
         z = torch.tensor([skill])
         if self.cfg.act_by == "actor":
             return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
         window = self.recent_window(obs, self.act_history)
         if explore:
-            # Phase 2 explores around the one-step lookahead: the horizon's plan costs about 40
-            # times as much a step, and exploring, the dynamics model needs coverage, not the
-            # skill's best path.
-            return self.ddpg.explore(self.plan(window, z, one_step=True)).numpy().astype(np.float64)
-        return self.plan(window, z).numpy().astype(np.float64)
+            # the horizon's plan costs about 40 times as much a step, and exploring, the
+            # dynamics model needs coverage, not the skill's best path
+            return self.ddpg.explore(self.planner.plan(window, z, one_step=True)).numpy().astype(np.float64)
+        return self.planner.plan(window, z).numpy().astype(np.float64)
 
-    @property
-    def plan_steps(self) -> int:
-        """How many steps ahead ``plan`` looks: ``plan_horizon``, or k where that is 0."""
-        return self.cfg.plan_horizon or self.cfg.reward_horizon
-
-    @property
-    def plan_switch_steps(self) -> list[int]:
-        """The steps where a plan may change command: ``plan_switches`` of them, evenly spaced."""
-        H, n = self.plan_steps, self.cfg.plan_switches
-        return sorted({H * i // (n + 1) for i in range(1, n + 1)} - {0})
-
-    def plan(self, window: torch.Tensor, skill: torch.Tensor, one_step: bool = False) -> torch.Tensor:
-        """The lookahead's command for one normalised window of the last k states (k × D, oldest
-        first): over ``plan_steps`` (``plan_sequences``), or one step (``lookahead_actions``)."""
-        if self.plan_steps > 1 and not one_step:
-            return self.plan_sequences(window, skill)
-        critic_window = window[-self.critic_history:].reshape(1, -1) if self.critic_history > 1 else None
-        return self.lookahead_actions(window[-1:], window[:1], skill, critic_window)[0]
+    def teaches(self, episode: int) -> bool:
+        """Whether phase-2 episode ``episode`` (counted from the end of the seed phase) is acted
+        by the planner (``teach``): every ``teacher_every``-th, while the actor learns from it."""
+        return self.labels_with_plan and self.cfg.teacher_every > 0 and episode % self.cfg.teacher_every == 0
 
     @torch.no_grad()
-    def plan_sequences(self, window: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        """The first command of the best plan over ``plan_steps``: each candidate command held,
-        or held until one of ``plan_switch_steps`` and then another held (``switch_pairs``),
-        scored by the causal intrinsic reward of the modelled states summed over the horizon.
-
-        One step at a time the k-step reward cannot see a corner coming, nor pay for setting off
-        from a start several modes share (README, method: PointMass detour); two segments round
-        a corner within the horizon.
-        """
-        commands, H = self.commands, self.plan_steps
-        M = len(commands)
-        # x_{t+1−k} of each planned step lies in the recent window (plan_steps ≤ k), the same
-        # for every plan: phi is computed once per step and broadcast over the plans
-        past = window[len(window) - self.cfg.reward_horizon:][:H]
-
-        def rewards(states: torch.Tensor, first_step: int) -> torch.Tensor:
-            steps = states.shape[1]
-            return self.compute_intr_reward(past[None, first_step:first_step + steps], skill.expand(1, steps), states, states)
-
-        held = imagine(self.dynamics, window[-1], commands[:, None].expand(M, H, -1))
-        held_reward = rewards(held, 0)  # M × H
-        first, second = self.plan_first, self.plan_second
-        totals, firsts = [held_reward.sum(1)], [torch.arange(M)]
-        for switch in self.plan_switch_steps:
-            # from where the first command has led after ``switch`` steps, the second one held
-            turned = imagine(self.dynamics, held[first, switch - 1], commands[second][:, None].expand(-1, H - switch, -1))
-            totals.append(held_reward[first, :switch].sum(1) + rewards(turned, switch).sum(1))
-            firsts.append(first)
-        return commands[torch.cat(firsts)[torch.cat(totals).argmax()]]
+    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray:
+        """The planner's command for the latest of ``obs`` (the recent ones, oldest first), kept
+        as the actor's label for that state, plus the exploration noise (DART: the teacher's
+        paths widened by the noise, each state with the teacher's noise-free command)."""
+        window = self.recent_window(obs, self.cfg.reward_horizon)
+        z = torch.tensor([skill])
+        command = self.planner.plan(window, z)
+        self.plan_labels.add(window[None, -self.policy_history:].flatten(1).numpy(), z.numpy(), command[None].numpy())
+        return (self.ddpg.explore(command) if explore else command).numpy().astype(np.float64)
 
     @torch.no_grad()
     def skill_estimate(self, obs: np.ndarray) -> int:
@@ -467,17 +432,65 @@ class VGSDAgent(nn.Module):
         return self.live_skills
 
     def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        """The updates due after one episode of T steps: T / update_every DDPG updates, and a
+        """The updates due after one episode of T steps: the planner's labels of the episodes
+        added since the last call (``plan_labels``), T / update_every DDPG updates, and a
         value-model step (prior pairs plus the agent-data adaptation) every ``adapt_every`` of them."""
         cfg = self.cfg
         metrics: dict[str, float] = {}
         if cfg.noise_covers_replay:
             self.widen_noise_box(replay.obs[:replay.size])
+        if self.labels_with_plan:
+            metrics.update(self.label_new_episodes(replay, rng))
         for i in range(replay.T // cfg.update_every):
             metrics.update(self.update(replay, rng))
             if cfg.value_adaptation and (i + 1) % cfg.adapt_every == 0:
                 metrics.update(self.value_step(prior, rng, replay))
         return metrics
+
+    @property
+    def labels_with_plan(self) -> bool:
+        """Whether the actor regresses onto the planner's commands (``teach``, ``label_new_episodes``)
+        rather than the one-step lookahead's on replay rows."""
+        return (self.cfg.plan_labels > 0 or self.cfg.teacher_every > 0) and self.cfg.lookahead != "none"
+
+    def dynamics_step(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> float:
+        loss = self.dynamics.loss(obs, action, next_obs)
+        self.dynamics_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.dynamics_opt.step()
+        return loss.item()
+
+    def label_new_episodes(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
+        """The planner's command at ``plan_labels`` states of each episode added since the last
+        call, under that episode's skill, into ``plan_labels`` (the actor's regression targets).
+
+        Most phase-2 episodes are acted by the actor, so its own states get labels (DAgger) beside
+        the teacher's episodes (``teach``): where it drifts off the teacher's paths it still learns
+        the way back. Before the first labels, the dynamics model the planner imagines with is
+        fitted to the seed phase.
+        """
+        cfg = self.cfg
+        new = min(replay.added - getattr(self, "_labelled", 0), replay.size)
+        if new <= 0:
+            return {}
+        if not getattr(self, "_labelled", 0):
+            for _ in range(cfg.dynamics_warmup):
+                b = replay.sample(cfg.batch_size, 1, 1, rng)
+                seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
+                self.dynamics_step(seq[:, 0], torch.as_tensor(b["action"]), seq[:, 1])
+        self._labelled = replay.added
+        if cfg.plan_labels == 0:
+            return {}
+        k, h = self.cfg.reward_horizon, self.policy_history
+        eps = replay.recent_episodes(new)
+        ep = np.repeat(eps, cfg.plan_labels)
+        t = rng.integers(0, replay.T, size=len(ep))
+        idx = np.maximum(t[:, None] - np.arange(k - 1, -1, -1), 0)  # the last k states up to x_t, clipped at the start
+        windows = self.normalizer(torch.as_tensor(replay.obs[ep[:, None], idx]))
+        skills = torch.as_tensor(replay.skill[ep])
+        commands = torch.cat([self.planner.plan_batch(w, z) for w, z in zip(windows.split(16), skills.split(16))])
+        self.plan_labels.add(windows[:, k - h:].flatten(1).numpy(), skills.numpy(), commands.numpy())
+        return {"plan_labels": float(len(self.plan_labels))}
 
     def update(self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None) -> dict[str, float]:
         """One DDPG update on intrinsic rewards computed from the current models (as URLB does),
@@ -502,25 +515,26 @@ class VGSDAgent(nn.Module):
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
             critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
         action = torch.as_tensor(b["action"])
-        target = None
-        if cfg.lookahead != "none" and task_reward is None:
-            dyn_loss = self.dynamics.loss(obs_seq[:, 0], action, obs_seq[:, 1])
-            self.dynamics_opt.zero_grad(set_to_none=True)
-            dyn_loss.backward()
-            self.dynamics_opt.step()
-            rows = min(cfg.lookahead_batch, len(skill))
-            window = None if critic_obs is None else critic_obs[:rows]
-            if cache is not None:
-                past_phi = cache.phi_at(b["episode"][:rows], b["past_t"][:rows, 0], skill[:rows])
-            else:
-                past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
-            target = self.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window)
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
         if self.policy_history > 1:
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
+        target = None
+        if cfg.lookahead != "none" and task_reward is None:
+            dyn_loss = self.dynamics_step(obs_seq[:, 0], action, obs_seq[:, 1])
+            rows = min(cfg.lookahead_batch, len(skill))
+            if self.labels_with_plan:
+                if len(self.plan_labels):
+                    target = tuple(torch.as_tensor(a) for a in self.plan_labels.sample(cfg.batch_size, rng))
+            else:
+                window = None if critic_obs is None else critic_obs[:rows]
+                if cache is not None:
+                    past_phi = cache.phi_at(b["episode"][:rows], b["past_t"][:rows, 0], skill[:rows])
+                else:
+                    past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
+                target = (actor_obs[:rows], skill[:rows], self.planner.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window))
         metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target)
-        if target is not None:
-            metrics["dynamics_loss"] = dyn_loss.item()
+        if cfg.lookahead != "none" and task_reward is None:
+            metrics["dynamics_loss"] = dyn_loss
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics
 
@@ -549,27 +563,3 @@ class VGSDAgent(nn.Module):
             fut_seq = self.normalizer(torch.as_tensor(b["future_seq"]))
             rew = self.compute_intr_reward(flat(obs_seq[:, :n]), skill.repeat_interleave(n), flat(fut_seq), flat(nxt))
         return rew.reshape(B, n)
-
-    @torch.no_grad()
-    def lookahead_actions(self, x: torch.Tensor, past: torch.Tensor, skill: torch.Tensor, window: torch.Tensor | None) -> torch.Tensor:
-        """For each row (normalised x_t, x_{t+1−k}, z, and the critic's window up to x_t), the
-        candidate command whose modelled x_{t+1} earns the highest causal intrinsic reward, plus,
-        with ``lookahead: value``, gamma times the target critic's value of the policy there."""
-        return self.lookahead_from_phi(x, self.value.phi(past, skill), skill, window)
-
-    @torch.no_grad()
-    def lookahead_from_phi(self, x: torch.Tensor, past_phi: torch.Tensor, skill: torch.Tensor, window: torch.Tensor | None) -> torch.Tensor:
-        """``lookahead_actions`` given phi(x_{t+1−k}, z) of each row (B × R) instead of x_{t+1−k}."""
-        commands = self.commands
-        B, M, D = len(x), len(commands), self.obs_dim
-        # B × M: every row against every command (phi of each row once, broadcast over them)
-        x_next = self.dynamics(x[:, None].expand(B, M, D), commands.expand(B, M, -1))
-        score = self.reward_of_terms(past_phi[:, None], skill[:, None], self.value.psi(x_next), self.skills.encode(x_next))
-        if self.cfg.lookahead == "value":
-            # the critic's window after the step: the oldest state out, the modelled one in
-            w = x_next if window is None else torch.cat([window[:, None, D:].expand(B, M, -1), x_next], -1)
-            w, z = w.reshape(B * M, -1), skill.repeat_interleave(M)
-            actor_input = w if self.policy_history > 1 else x_next.reshape(B * M, D)
-            q1, q2 = self.ddpg.critic_target(w, z, self.ddpg.actor(actor_input, z))
-            score = score + self.cfg.gamma * torch.min(q1, q2).reshape(B, M)
-        return best_commands(score, commands)

@@ -79,9 +79,14 @@ class VGSDConfig:
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
-    act_by: str = "lookahead"  # lookahead: each command is the lookahead's best one from the last k states | actor: the DDPG actor's, which is distilled from it (agent.act; README, method)
-    plan_horizon: int = 0  # steps the skills plan over (act_by lookahead, not exploring), at most reward_horizon; 0: reward_horizon; 1: one step (agent.plan_sequences)
-    plan_switches: int = 2  # steps, evenly spaced in the horizon, where a plan may change its command (agent.plan_switch_steps)
+    act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~45 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
+    teacher_every: int = 4  # every n-th phase-2 episode after the seed phase is acted by the planner plus noise, each state labelled with its command (agent.teach) | 0: none
+    plan_labels: int = 4  # states of each other phase-2 episode (the actor's) the planner labels (agent.label_new_episodes); the actor regresses onto all labels | both 0: onto the one-step lookahead on replay rows
+    plan_label_capacity: int = 8000  # the newest labels kept (replay.CommandLabels)
+    dynamics_warmup: int = 500  # dynamics-model steps on the seed phase before the first labels
+    plan_horizon: int = 0  # steps the skills plan over (act_by lookahead, not exploring), at most reward_horizon; 0: reward_horizon; 1: one step (Planner.plan_batch)
+    plan_switches: int = 2  # steps, evenly spaced in the horizon, where a plan may change its command (Planner.switch_steps)
+    plan_first_candidates: int = 5  # at each switch, the first commands (the best held so far) a plan may switch from; >= the commands: all (Planner.plan_batch)
     lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
     dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)
     dynamics_lr: float = 3e-4
@@ -110,6 +115,11 @@ class VGSDConfig:
             raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
         if not 0 <= self.plan_horizon <= self.reward_horizon:
             raise ValueError(f"config: plan_horizon must be in 0..reward_horizon ({self.reward_horizon}): the plan reads each step's x_(t+1-k) from the recent states; got {self.plan_horizon}")
+        if self.plan_first_candidates < 1:
+            raise ValueError(f"config: plan_first_candidates must be >= 1, got {self.plan_first_candidates}")
+        for key in ("teacher_every", "plan_labels", "plan_label_capacity", "dynamics_warmup"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"config: {key} must be >= 0, got {getattr(self, key)}")
         if self.plan_switches < 0:
             raise ValueError(f"config: plan_switches must be >= 0, got {self.plan_switches}")
         if not 0.0 <= self.skill_relabel <= 1.0:

@@ -109,12 +109,12 @@ class DDPG(nn.Module):
     def update(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
         critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
-        actor_target: torch.Tensor | None = None,
+        actor_target: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
     ) -> dict[str, float]:
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
         ``next_critic_obs`` are the critic's inputs where they differ from the actor's. With
-        ``actor_target`` (B' × A, for the first B' rows) the actor regresses onto those actions
-        instead of ascending the critic (``lookahead``)."""
+        ``actor_target`` (actor inputs, skills, commands: a teacher's labels) the actor regresses
+        onto those commands instead of ascending the critic (``lookahead``, ``plan_labels``)."""
         critic_obs = obs if critic_obs is None else critic_obs
         next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
@@ -134,11 +134,11 @@ class DDPG(nn.Module):
             return {"critic_loss": critic_loss.item(), "q": q1.mean().item()}
 
         if actor_target is not None:
-            rows = len(actor_target)
+            label_obs, label_skill, label_action = actor_target
             # inside tanh's range: a target of ±1 would drive the pre-tanh action without bound
             # into tanh's flat tail, where it could hardly move again (see action_l2)
-            target = actor_target.clamp(-0.9, 0.9)
-            actor_loss = (self.actor(obs[:rows], skill[:rows]) - target).pow(2).sum(-1).mean()
+            target = label_action.clamp(-0.9, 0.9)
+            actor_loss = (self.actor(label_obs, label_skill) - target).pow(2).sum(-1).mean()
         else:
             pre = self.actor.pre_tanh(obs, skill)
             with frozen(self.critic):

@@ -80,9 +80,13 @@ def episode_distances(obs: np.ndarray, skill: int) -> dict[str, float]:
     return {f"skill_{skill}/end_distance": float(d[-1]), f"skill_{skill}/max_distance": float(d.max())}
 
 
-def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def collect_episode(
+    env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False,
+    policy: Callable[[np.ndarray, int, bool], np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
-    seed phase's held random actions instead of the policy's)."""
+    seed phase's held random actions instead of the policy's; ``policy``: another than ``agent.act``)."""
+    policy = policy or agent.act
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     actions = []
     history = getattr(agent, "act_history", 1)  # a policy that reads recent states gets them
@@ -91,7 +95,7 @@ def collect_episode(env: Env, agent: SkillLearner, skill: int, explore: bool, rn
         if seed_actions is not None:
             a = seed_actions[t]
         else:
-            a = agent.act(np.stack(obs[-history:]) if history > 1 else obs[-1], skill, explore=explore)
+            a = policy(np.stack(obs[-history:]) if history > 1 else obs[-1], skill, explore)
         actions.append(a)
         obs.append(env.step(a))
     return np.stack(obs), np.stack(actions)
@@ -107,16 +111,21 @@ def train_skills(
     start_step: int = 0,
 ) -> EpisodeReplay:
     """Collect episodes under skills from ``init_meta`` (held random actions for the first
-    ``seed_frames`` steps), and after each one run the learner's updates."""
+    ``seed_frames`` steps), and after each one run the learner's updates. A learner with a
+    teacher (``teaches(episode)``) has some episodes acted by it (``teach``) instead of ``act``."""
     cfg = agent.cfg
     torch.manual_seed(cfg.seed + 1)
     rng = np.random.default_rng(cfg.seed + 1)
     replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
-    step = 0
+    teaches = getattr(agent, "teaches", None)
+    step = learning_episodes = 0
     while step < steps:
         skill = agent.init_meta(rng)
         agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
-        obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=start_step + step < cfg.seed_frames)
+        seeding = start_step + step < cfg.seed_frames
+        policy = agent.teach if not seeding and teaches is not None and teaches(learning_episodes) else None
+        learning_episodes += not seeding
+        obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding, policy=policy)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
         if progress:

@@ -21,6 +21,14 @@ class SkillNode(Node):
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
+        # One torch thread by default: the robot's other processes share the cores, and two
+        # threads competing for one busy core made a command take 1.1 s instead of milliseconds.
+        self.torch_threads = int(self.declare_parameter("torch_threads", 1).value)
+        if self.torch_threads < 1:
+            raise SystemExit(f"{name}: torch_threads must be >= 1, got {self.torch_threads}")
+        import torch
+
+        torch.set_num_threads(self.torch_threads)
         self.checkpoint = self.declare_parameter("checkpoint", "").value
         self.skill = int(self.declare_parameter("default_skill", 0).value)
         self.bad = OnceLogger(self.get_logger())

@@ -1,0 +1,25 @@
+"""``vgsd demo`` as a user runs it: the shipped checkpoint in the real-time graph, while an
+unrelated CPU-bound process keeps one of the machine's cores busy."""
+
+import os
+import re
+import subprocess
+import sys
+
+
+def test_demo_reproduces_every_mode_in_real_time_beside_a_busy_core(tmp_path):
+    # the user's environment: no OMP_NUM_THREADS (the nodes pin torch to one thread themselves)
+    env = {k: v for k, v in os.environ.items() if k != "OMP_NUM_THREADS"}
+    hog = subprocess.Popen([sys.executable, "-c", "import time\nend = time.time() + 240\nwhile time.time() < end: pass"])
+    try:
+        done = subprocess.run([sys.executable, "-m", "vgsd_ros.cli", "demo", "--out", str(tmp_path / "demo")],
+                              capture_output=True, text=True, timeout=200, env=env)
+    finally:
+        hog.kill()
+        hog.wait()
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    modes = re.search(r"prior modes reproduced: (\d+)/(\d+)", done.stdout)
+    assert modes and modes[1] == modes[2], done.stdout[-2000:]
+    answered = re.search(r"commands answered per state: (\d+)/(\d+)", done.stdout)
+    assert answered and int(answered[1]) >= 0.95 * int(answered[2]), done.stdout[-2000:]
+    assert (tmp_path / "demo" / "demo_bag" / "metadata.yaml").is_file() and (tmp_path / "demo" / "trajectories.png").is_file()
