@@ -540,8 +540,10 @@ def test_act_by_lookahead_plans_from_the_last_k_states():
     agent.ddpg.stddev = 0.5
     explored = np.stack([agent.act(obs, 1, explore=True) for _ in range(20)])
     assert np.abs(explored).max() <= 1.0 and len(np.unique(explored.round(6), axis=0)) > 1
-    actor = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False), 2, 2)
+    actor = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False, teacher_every=0, plan_labels=0), 2, 2)
     assert actor.act_history == 1
+    taught = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False), 2, 2)
+    assert taught.act_history == 3  # its teacher plans from the last k states
     np.testing.assert_allclose(actor.act(obs, 2), actor.ddpg.actor(actor.policy_input(obs[-1]), torch.tensor([2]))[0].detach().numpy(), atol=1e-6)
     with pytest.raises(ValueError, match="act_by lookahead needs lookahead"):
         VGSDConfig(lookahead="none", act_by="lookahead")

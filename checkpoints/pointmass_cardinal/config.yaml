@@ -8,6 +8,7 @@ trainer_node:
     seed: 0
     num_skills: 8
     hidden: 256
+    policy_hidden: 128
     repr_dim: 64
     skill_pairs: episode
     skill_splits: 2
@@ -39,6 +40,7 @@ trainer_node:
     stddev: 0.4
     stddev_final: 0.1
     stddev_clip: 0.3
+    finetune_critic_warmup: 2000
     action_l2: 1.0
     seed_frames: 4000
     seed_hold_max: 50
@@ -49,9 +51,14 @@ trainer_node:
     skill_relabel: 0.5
     lookahead: reward
     lookahead_levels: 5
-    act_by: lookahead
+    act_by: actor
+    teacher_every: 4
+    plan_labels: 4
+    plan_label_capacity: 8000
+    dynamics_warmup: 500
     plan_horizon: 0
     plan_switches: 2
+    plan_first_candidates: 5
     lookahead_batch: 64
     dynamics_hidden: 64
     dynamics_lr: 0.0003
