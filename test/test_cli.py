@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from vgsd_ros.cli import main
@@ -17,6 +18,9 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     tiny = ["--set", "pretrain_steps=20", "--set", "train_steps=200", "--set", "seed_frames=100", "--set", "num_skills=4"]
     assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     assert (run / "model.pt").is_file() and (run / "config.yaml").is_file() and list((run / "tb").iterdir())
+    before = (run / "model.pt").read_bytes()
+    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 2  # a run is there
+    assert "a run is there already" in capsys.readouterr().err and (run / "model.pt").read_bytes() == before
     assert main(["train", "--run", str(run), "--quiet"]) == 0
     _, meta = load_checkpoint(run)
     assert meta["env_steps"] == 200 and meta["phase"] == "train"
@@ -26,12 +30,19 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     assert set(metrics["modes"]) == {"cardinal_0", "cardinal_90", "cardinal_180", "cardinal_270"}
     agent, _ = load_checkpoint(run)  # the skills the model found in the prior, at most K = 4
     assert [s["skill"] for s in metrics["skills"]] == agent.live_skills and 1 <= len(agent.live_skills) <= 4
-    assert 0.0 <= metrics["coverage"] <= 1.0
+    assert metrics["coverage"] == sum(bool(m["skills"]) for m in metrics["modes"].values()) / 4
     assert (out / "trajectories.png").stat().st_size > 10_000
     rollouts = read_prior(out / "rollouts")
     assert rollouts.labels == [f"skill:{z}" for z in agent.live_skills for _ in range(2)]
     assert all(len(e) == 51 for e in rollouts.episodes)
-    assert np.all(np.abs(np.concatenate(rollouts.episodes)) <= 1.0)
+    assert all(np.linalg.norm(e[0]) <= 0.015 for e in rollouts.episodes)  # each from a reset at the origin
+    # an eval replaces its own earlier output, never a folder it did not write
+    assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
+    foreign = tmp_path / "foreign"
+    (foreign / "rollouts").mkdir(parents=True)
+    (foreign / "rollouts" / "keep.txt").write_text("mine")
+    assert main(["eval", "--run", str(run), "--out", str(foreign)]) == 2
+    assert "not an earlier 'vgsd eval' output" in capsys.readouterr().err and (foreign / "rollouts" / "keep.txt").exists()
 
 
 def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
@@ -55,6 +66,27 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert load_checkpoint(run)[0].cfg.act_by == "actor"
     assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=planner"]) == 2
     assert "act_by must be one of actor, lookahead" in capsys.readouterr().err
+
+
+class _Payload:
+    """Pickles to a call of ``os.system``: what a checkpoint must never run when read."""
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("touch ran_code_from_a_checkpoint",))
+
+
+def test_a_checkpoint_loads_as_data_only(tmp_path, monkeypatch, shipped_checkpoint):
+    import torch
+
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "model.pt"
+    torch.save({"state_dict": {}, "config": {}, "meta": _Payload()}, bad)
+    with pytest.raises(ValueError, match=f"checkpoint {bad}: not a vgsd_ros model"):
+        load_checkpoint(bad)
+    assert not (tmp_path / "ran_code_from_a_checkpoint").exists()
+    load_checkpoint(shipped_checkpoint)  # the shipped one is data
 
 
 def test_errors_are_one_line_messages(tmp_path, capsys):

@@ -77,7 +77,7 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import pretrain_run
 
     cfg = load_config(args.config or default_config_path(), parse_overrides(args.set))
-    run = pretrain_run(cfg, args.prior, args.out, quiet=args.quiet)
+    run = pretrain_run(cfg, args.prior, args.out, quiet=args.quiet, force=args.force)
     print(f"pretrained {run}")
     return 0
 
@@ -166,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--config", help="ROS 2 parameter file (default config/pointmass.yaml)")
     pt.add_argument("--prior", nargs="+", required=True)
     pt.add_argument("--out", required=True)
+    pt.add_argument("--force", action="store_true", help="pretrain over a run already in --out (its model is replaced)")
     add_set_option(pt, "override one parameter")
     pt.set_defaults(func=_cmd_pretrain)
 

@@ -47,9 +47,14 @@ def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path]) -> PriorData:
     return read_prior(priors, topic=cfg.observation_topic, joint_names=cfg.joint_names or None)
 
 
-def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False) -> Path:
-    """Phase 1 from bags into a new run directory."""
+def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False, force: bool = False) -> Path:
+    """Phase 1 from bags into a new run directory (an existing run only with ``force``)."""
+    from vgsd_ros.learning.checkpoint import MODEL_FILE
+
     out = Path(out)
+    if (out / MODEL_FILE).exists() and not force:
+        raise FileExistsError(f"--out {out}: a run is there already (its {MODEL_FILE} would be replaced); "
+                              "pass --force to pretrain over it, or choose another directory")
     out.mkdir(parents=True, exist_ok=True)
     prior = load_prior_for(cfg, priors)
     if prior.kind != "state":
@@ -135,6 +140,9 @@ def eval_run(
     if bag.exists():
         import shutil
 
+        # replace only what an earlier eval wrote here: its bag beside its metrics.json
+        if not (out / "metrics.json").is_file() or not (bag / "metadata.yaml").is_file():
+            raise FileExistsError(f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory")
         shutil.rmtree(bag)
     episodes = [p for z in sorted(paths) for p in paths[z]]
     labels = [f"skill:{z}" for z in sorted(paths) for _ in paths[z]]

@@ -79,7 +79,8 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
     """
     model = resolve_model_path(checkpoint)
     try:
-        payload = torch.load(model, map_location="cpu", weights_only=False)
+        # data only: a file carrying pickled code fails here instead of running it
+        payload = torch.load(model, map_location="cpu", weights_only=True)
         saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
