@@ -47,8 +47,8 @@ def greedy_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
 
 
 def planned_rollout(agent, env, skill: int, seed: int = 0) -> np.ndarray:
-    """(T+1) × 2 positions of one episode that plans as ``VGSDAgent.plan_sequences`` does,
-    through the simulator."""
+    """(T+1) × 2 positions of one episode that plans over the run's horizon and switch
+    steps (as ``Planner.plan_batch``, with every pair of commands), through the simulator."""
     import torch
 
     from vgsd_ros.learning.lookahead import candidate_commands

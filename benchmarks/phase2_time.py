@@ -5,7 +5,7 @@
 Runs ``train_skills`` for the cell's method (a baseline, or VGSD after its phase 1) with the
 table's budget and prints wall and CPU seconds per ``--every`` environment steps and in all. Two
 copies side by side (from two checkouts, say) compare code under the same load; the same cell's
-time has varied up to 2x with the host's load (README, Table 1: time).
+time has varied up to 2x with the host's load (docs/results.md, time).
 """
 
 from __future__ import annotations

@@ -26,5 +26,5 @@ trainer_node:
     observation_topic: joint_states
     joint_names: [root_x, root_y]
     # the DDPG actor's and critic's width, every method's (the skill and value models keep
-    # hidden, 256): a 2-D state needs no more, and it halves a DDPG update (README, Table 1: time)
+    # hidden, 256): a 2-D state needs no more, and it halves a DDPG update (docs/results.md, time)
     policy_hidden: 128

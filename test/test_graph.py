@@ -211,3 +211,26 @@ def test_trainer_pretrains_from_bag_files(graph, tmp_path):
         assert agent.num_skills == 4 and meta["prior"] == [str(bag)]
     finally:
         assert trainer.stop() == 0
+
+
+def test_sim_holds_still_when_commands_stop(graph, tmp_path):
+    sim = NodeProcess("sim_node", {"rate_hz": 20.0, "auto_reset": "false", "publish_images": "false", "command_timeout_s": 0.3}, tmp_path)
+    try:
+        node = graph.node
+        commands = node.create_publisher(Float64MultiArray, "commands", reliable_qos())
+        log = StateLog(graph)
+        graph.wait_for(lambda: commands.get_subscription_count() >= 1 and len(log.states) > 2, 30, "sim_node")
+        for _ in range(10):  # a commander at 20 Hz for 0.5 s, then gone
+            commands.publish(Float64MultiArray(data=[1.0, 0.0]))
+            time.sleep(0.05)
+        stopped = time.monotonic()
+        graph.wait_for(lambda: "holding still" in sim.log(), 10, "the command timeout")
+        time.sleep(0.5)
+        x_then = log.states[-1][1][0]
+        time.sleep(0.5)
+        assert log.states[-1][1][0] == x_then  # no step since: the stale command is not applied
+        # it moved while commanded, and for at most the timeout after (a step is 2.5 cm at full speed)
+        assert 0.05 < x_then < 0.025 * (0.5 + 0.3 + 0.2) / 0.05
+        assert time.monotonic() - stopped < 5
+    finally:
+        assert sim.stop() == 0

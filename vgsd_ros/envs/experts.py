@@ -1,4 +1,4 @@
-"""Scripted PointMass experts: the prior distributions of DESIGN.md as waypoint paths."""
+"""Scripted PointMass experts: the PointMass prior distributions as waypoint paths."""
 
 from __future__ import annotations
 
@@ -70,7 +70,7 @@ def modes(dist: str) -> list[Mode]:
     raise ValueError(f"dist: expected one of {', '.join(PRIORS)}, got {dist!r}")
 
 
-#: Table 1's priors: the three of DESIGN.md, then the project's own test of behaviour over end points
+#: Table 1's priors: cardinal, diagonal and bifurcate, then the project's own test of behaviour over end points
 DISTRIBUTIONS = ("cardinal", "diagonal", "bifurcate", "detour")
 #: every prior ``vgsd prior pointmass`` writes: Table 1's and two more behaviour tests
 PRIORS = DISTRIBUTIONS + ("stops", "outback")

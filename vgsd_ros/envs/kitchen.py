@@ -1,7 +1,7 @@
 """Franka Kitchen on plain MuJoCo: the gymnasium-robotics MJCF, our own control and tasks.
 
 Only the model files come from gymnasium-robotics; its Python helpers are never imported
-(they break on mujoco ≥ 3.12, see DESIGN.md).
+(they break on mujoco ≥ 3.12: an enum comparison in its joint helpers).
 """
 
 from __future__ import annotations

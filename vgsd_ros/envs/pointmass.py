@@ -1,4 +1,4 @@
-"""The PointMass of DESIGN.md in MuJoCo: a velocity-commanded point in a 2 m square arena."""
+"""PointMass in MuJoCo: a velocity-commanded point in a 2 m square arena."""
 
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ from vgsd_ros.envs.experts import DISTRIBUTIONS, PRIORS
 METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 #: VGSD with one part switched off, or K unlike the number of modes
 ABLATIONS: dict[str, dict[str, Any]] = {
-    "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (README, method)
+    "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (docs/method.md)
     "vgsd-lookahead": {"act_by": "lookahead"},  # the skills act by the planner the actor learns from (opt-in), not the actor
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},

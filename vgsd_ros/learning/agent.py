@@ -252,7 +252,7 @@ class VGSDAgent(nn.Module):
         if self.cfg.skill_pairs == "episode":
             # Any two frames of a trajectory: a skill is what the whole trajectory does. With
             # forward pairs only, q_enc was free to give a path's first and second half codes of
-            # their own (README, method), and a skill for the first half stops half way.
+            # their own (docs/method.md), and a skill for the first half stops half way.
             a, b, episode = sample_episode_pairs(index, self.cfg.pretrain_batch, rng)
             x, xf, ep = self.normalizer(torch.as_tensor(a)), self.normalizer(torch.as_tensor(b)), torch.as_tensor(episode)
         else:
@@ -411,7 +411,7 @@ class VGSDAgent(nn.Module):
         """Negatives only, from a sample of agent pairs ``b``: never a positive, so the agent's behaviour is never
         declared good. ``adaptation_negatives`` picks the reading of the paper:
 
-        - ``unreached`` (default, DESIGN.md's "futures the agent did not reach"): from agent
+        - ``unreached`` (the design's "futures the agent did not reach"): from agent
           states under z, the futures reached in episodes of other skills.
         - ``reached``: the futures the agent reached (its own and the batch's) are negatives
           from its states. This lowers the value of whatever the agent does, on the prior's

@@ -77,7 +77,7 @@ class VGSDConfig:
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
     actor_history: bool = True  # ...and so does the actor (the lookahead's best command depends on them too); policy_node keeps them
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
-    lookahead: str = "reward"  # reward: the actor regresses onto the command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; README, method)
+    lookahead: str = "reward"  # trains the dynamics model the planner imagines with; with teacher_every and plan_labels 0, the actor regresses onto the one-step command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; docs/method.md)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
     act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~45 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
     teacher_every: int = 4  # every n-th phase-2 episode after the seed phase is acted by the planner plus noise, each state labelled with its command (agent.teach) | 0: none
@@ -97,8 +97,8 @@ class VGSDConfig:
     reward_horizon: int = 10  # k of the value term, in agent steps
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
-    value_adaptation: bool = False  # off since the lookahead: it lowered the reward where the policy went, and skills decayed (README, method)
-    adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: README, method
+    value_adaptation: bool = False  # off since the lookahead: it lowered the reward where the policy went, and skills decayed (docs/method.md)
+    adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: docs/method.md
     adaptation_weight: float = 1.0
     adapt_every: int = 2
     adapt_recent_episodes: int = 20  # adapt against what the policy does now, not its first steps

@@ -96,7 +96,7 @@ def finetune(
     (success rate of noise-free episodes every ``eval_every`` steps, from step 0)."""
     if learner.cfg.act_by != "actor":
         # the lookahead plans for the intrinsic reward; the task is the actor's to learn, from
-        # what phase 2 distilled into it (README, method)
+        # what phase 2 distilled into it (docs/method.md)
         learner.cfg = learner.cfg.updated({"act_by": "actor"})
     cfg = learner.cfg
     # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps

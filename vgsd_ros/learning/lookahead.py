@@ -99,8 +99,9 @@ class Planner:
     def plan_batch(self, windows: torch.Tensor, skills: torch.Tensor) -> torch.Tensor:
         """For each normalised window of the last k states (B × k × D) and skill (B), the first
         command of the best plan over ``steps``: each candidate command held, or held until one of
-        ``switch_steps`` and then another held (``switch_pairs``), scored by the causal intrinsic
-        reward of the modelled states summed over the horizon.
+        ``switch_steps`` and then another held (from the ``plan_first_candidates`` first commands
+        that earned the most up to the switch), scored by the causal intrinsic reward of the
+        modelled states summed over the horizon.
 
         One step at a time the k-step reward cannot see a corner coming, nor pay for setting off
         from a start several modes share (PointMass detour); two segments round a corner within

@@ -44,6 +44,11 @@ class SimNode(Node):
         self.auto_reset = bool(p("auto_reset", True).value)
         self.seed = int(p("seed", 0).value)
         self.episode_length = int(p("episode_length", self.env.episode_length).value)
+        # Real time: a command older than this is not applied (the robot holds still), as robot
+        # drivers do when their commander stops: a policy that died must not steer the robot.
+        self.command_timeout_s = float(p("command_timeout_s", 3 * self.env.control_period).value)
+        if not self.command_timeout_s > 0:
+            raise SystemExit(f"sim_node: command_timeout_s must be > 0, got {self.command_timeout_s}")
         self.types = rclpy_types()
         self.bad = OnceLogger(self.get_logger())
 
@@ -121,6 +126,12 @@ class SimNode(Node):
             self.step_once()
 
     def tick(self) -> None:
+        stale = time.monotonic() - self.last_command_wall
+        if stale > self.command_timeout_s and any(self.command):
+            self.command = [0.0] * self.env.action_spec.dim
+            self.get_logger().warning(
+                f"no command for {stale:.2f} s (command_timeout_s {self.command_timeout_s:.2f}): holding still",
+                throttle_duration_sec=5.0)
         self.step_once()
 
     def heartbeat(self) -> None:
