@@ -1,4 +1,7 @@
+"""Models, losses, the agent, DDPG, pretraining and phase 2 on small configurations."""
+
 import re
+
 import numpy as np
 import pytest
 import torch
@@ -9,10 +12,7 @@ from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig, load_config
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
-
-
-def small_cfg(**kw):
-    return VGSDConfig(num_skills=4, hidden=32, repr_dim=8, pretrain_batch=32, batch_size=32, **kw)
+from learning_helpers import agent_on_a_line_prior, small_cfg
 
 
 def test_skill_infonce_prefers_consistent_balanced_codes():
@@ -346,15 +346,6 @@ def test_seed_actions_are_held_uniform_actions():
     changes = [(np.abs(np.diff(held_uniform_actions(50, 2, 50, rng), axis=0)).sum(1) > 0).sum() for _ in range(200)]
     assert 0 < np.mean(changes) < 5  # a few long segments an episode
     assert (np.abs(np.diff(held_uniform_actions(50, 2, 1, rng), axis=0)).sum(1) > 0).all()  # 1: fresh every step
-
-
-def agent_on_a_line_prior(cfg) -> tuple[VGSDAgent, EpisodeIndex]:
-    """A fresh agent for PointMass and a prior of four straight runs to (0.5, 0), its normaliser fitted."""
-    torch.manual_seed(0)
-    agent = VGSDAgent(cfg, 2, 2)
-    index = EpisodeIndex([np.linspace(0, 0.5, 51)[:, None] * np.array([[1.0, 0.0]]) for _ in range(4)])
-    agent.fit_normalizer(index)
-    return agent, index
 
 
 def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phase_and_stays_there_in_finetuning():

@@ -4,24 +4,14 @@ import numpy as np
 import pytest
 import torch
 
-from vgsd_ros.data.pairs import EpisodeIndex
+from learning_helpers import agent_on_a_line_prior, small_cfg as base_cfg
 from vgsd_ros.data.replay import CommandLabels
 from vgsd_ros.envs.pointmass import PointMass
-from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.train import train_skills
 
 
 def small_cfg(**kw):
-    return VGSDConfig(num_skills=4, hidden=32, repr_dim=8, pretrain_batch=32, batch_size=32, reward_horizon=4, **kw)
-
-
-def line_agent(cfg):
-    torch.manual_seed(0)
-    agent = VGSDAgent(cfg, 2, 2)
-    index = EpisodeIndex([np.linspace(0, 0.5, 51)[:, None] * np.array([[1.0, 0.0]]) for _ in range(4)])
-    agent.fit_normalizer(index)
-    return agent, index
+    return base_cfg(**{"reward_horizon": 4, **kw})
 
 
 def test_command_labels_ring_keeps_the_newest_rows():
@@ -35,7 +25,7 @@ def test_command_labels_ring_keeps_the_newest_rows():
 
 
 def test_teach_labels_the_state_with_the_plan_and_explores_around_it():
-    agent, _ = line_agent(small_cfg())
+    agent, _ = agent_on_a_line_prior(small_cfg())
     obs = np.cumsum(np.random.default_rng(0).normal(scale=0.1, size=(6, 2)), 0)
     agent.ddpg.stddev = 0.0
     command = agent.teach(obs, 2)
@@ -52,13 +42,13 @@ def test_teach_labels_the_state_with_the_plan_and_explores_around_it():
 def test_phase2_has_teacher_episodes_and_labels_the_actors_own():
     # seed phase 2 episodes, then 4 learning episodes: the 1st and 3rd acted by the teacher
     cfg = small_cfg(seed_frames=100, train_steps=300, teacher_every=2, plan_labels=3, dynamics_warmup=5)
-    agent, index = line_agent(cfg)
+    agent, index = agent_on_a_line_prior(cfg)
     assert [agent.teaches(e) for e in range(4)] == [True, False, True, False]
     train_skills(agent, PointMass(), index, 300)
     # 2 teacher episodes × 50 states, and 3 labels for each of the 6 episodes (2 seed) as they arrive
     assert len(agent.plan_labels) == 2 * 50 + 3 * 6
     # with neither, the actor learns from the one-step lookahead on replay rows, as before
-    plain, _ = line_agent(small_cfg(teacher_every=0, plan_labels=0))
+    plain, _ = agent_on_a_line_prior(small_cfg(teacher_every=0, plan_labels=0))
     assert not plain.labels_with_plan and not plain.teaches(0)
     with pytest.raises(ValueError, match="teacher_every must be >= 0"):
         small_cfg(teacher_every=-1)
