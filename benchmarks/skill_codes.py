@@ -1,6 +1,6 @@
 """Which skill code does each prior mode get? Phase 1's skill model alone, over seeds.
 
-    .venv/bin/python benchmarks/skill_codes.py BAG [--seeds 0,1,2] [--skill-splits N] [--skill-gap G]
+    .venv/bin/python benchmarks/skill_codes.py BAG [--seeds 0,1,2] [--skill-splits N] [--skill-gap G] [--skill-pairs P]
 
 Trains q_enc/q_dec as `vgsd pretrain` does (default config, the given seed, `skill_splits` and
 `skill_gap`), prints each merge with its gap ratio (a large `--skill-gap` merges down to one
@@ -35,11 +35,12 @@ def main() -> int:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--skill-splits", type=int, default=VGSDConfig.skill_splits)
     parser.add_argument("--skill-gap", type=float, default=VGSDConfig.skill_gap)
+    parser.add_argument("--skill-pairs", default=VGSDConfig.skill_pairs, choices=("episode", "future"))
     args = parser.parse_args()
     prior = read_prior(args.bag)
     index = EpisodeIndex(prior.episodes)
     for seed in (int(s) for s in args.seeds.split(",")):
-        cfg = VGSDConfig(seed=seed, skill_splits=args.skill_splits, skill_gap=args.skill_gap)
+        cfg = VGSDConfig(seed=seed, skill_splits=args.skill_splits, skill_gap=args.skill_gap, skill_pairs=args.skill_pairs)
         torch.manual_seed(seed)
         agent = VGSDAgent(cfg, index.obs_dim, 2)
         agent.fit_normalizer(index)

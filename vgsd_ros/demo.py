@@ -20,7 +20,7 @@ import numpy as np
 
 from msg_adapters import stamp_to_ns
 from vgsd_ros.nodes.common import DISCOVERY_VAR
-from vgsd_ros.paths import shipped_path
+from vgsd_ros.paths import resolve_shipped, shipped_path
 
 SHIPPED_CHECKPOINT = "checkpoints/pointmass_cardinal"
 
@@ -195,7 +195,7 @@ def run_demo(args) -> int:
     t0 = time.perf_counter()
     checkpoint = Path(args.checkpoint) if args.checkpoint else shipped_path(SHIPPED_CHECKPOINT)
     agent, meta = load_checkpoint(checkpoint)
-    prior_path = Path(args.prior) if args.prior else shipped_path(meta["prior"][0]) if not Path(meta["prior"][0]).exists() else Path(meta["prior"][0])
+    prior_path = Path(args.prior) if args.prior else resolve_shipped(meta["prior"][0])
     prior = read_prior(prior_path, joint_names=agent.cfg.joint_names)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

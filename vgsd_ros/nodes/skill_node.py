@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 from msg_adapters import JointSelector
 from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.nodes.common import OnceLogger, reliable_qos
+from vgsd_ros.paths import resolve_shipped
 
 
 class SkillNode(Node):
@@ -42,7 +43,7 @@ class SkillNode(Node):
     def load(self) -> str:
         """Load the checkpoint; on failure keep the model already loaded and say why."""
         try:
-            agent, meta = load_checkpoint(self.checkpoint)
+            agent, meta = load_checkpoint(resolve_shipped(self.checkpoint))
         except (FileNotFoundError, ValueError) as exc:
             self.get_logger().error(str(exc))
             return str(exc)
