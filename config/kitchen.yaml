@@ -1,6 +1,6 @@
 # ROS 2 parameter file for the Franka Kitchen simulator:
 #   sim_node --ros-args --params-file config/kitchen.yaml
-sim_node:
+/**/sim_node:
   ros__parameters:
     env: kitchen
     lockstep: false

@@ -1,6 +1,6 @@
 # ROS 2 parameter file for the PointMass graph. `vgsd pretrain --config` reads trainer_node's
 # section too; every value not set here takes its default from vgsd_ros/learning/config.py.
-sim_node:
+/**/sim_node:
   ros__parameters:
     env: pointmass
     lockstep: false
@@ -9,16 +9,16 @@ sim_node:
     image_height: 64
     publish_images: true
 
-policy_node:
+/**/policy_node:
   ros__parameters:
     checkpoint: checkpoints/pointmass_cardinal
     default_skill: 0
 
-skill_reward_node:
+/**/skill_reward_node:
   ros__parameters:
     checkpoint: checkpoints/pointmass_cardinal
 
-trainer_node:
+/**/trainer_node:
   ros__parameters:
     # what the prior is; every hyperparameter (num_skills, horizon, train_steps, ...) can be set
     # here too, and is otherwise the default in vgsd_ros/learning/config.py

@@ -17,8 +17,8 @@ from rclpy.executors import SingleThreadedExecutor
 class NodeProcess:
     """A vgsd_ros node in its own process (inherits the test's discovery range and domain)."""
 
-    def __init__(self, module: str, params: dict, log_dir: Path) -> None:
-        cmd = [sys.executable, "-m", f"vgsd_ros.nodes.{module}", "--ros-args"]
+    def __init__(self, module: str, params: dict, log_dir: Path, ros_args: list[str] = ()) -> None:
+        cmd = [sys.executable, "-m", f"vgsd_ros.nodes.{module}", "--ros-args", *ros_args]
         for k, v in params.items():
             cmd += ["-p", f"{k}:={v}"]
         self.log_path = log_dir / f"{module}.log"

@@ -234,3 +234,23 @@ def test_sim_holds_still_when_commands_stop(graph, tmp_path):
         assert time.monotonic() - stopped < 5
     finally:
         assert sim.stop() == 0
+
+
+def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, repo):
+    # /**/policy_node: the file's checkpoint reaches the node under /robot1 too (a relative path,
+    # resolved among the shipped files from any directory); without it the node cannot start
+    args = ["-r", "__ns:=/robot1", "--params-file", str(repo / "config" / "pointmass.yaml")]
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path, args)
+    policy = NodeProcess("policy_node", {}, tmp_path, args)
+    try:
+        node = graph.node
+        got = []
+        node.create_subscription(Float64MultiArray, "/robot1/commands", lambda m: got.append(list(m.data)), reliable_qos())
+        skill = node.create_publisher(Int32, "/robot1/skill", reliable_qos())
+        graph.wait_for(lambda: skill.get_subscription_count() >= 1, 30, "policy_node under /robot1")
+        assert "loaded checkpoints/pointmass_cardinal" in policy.log()
+        graph.wait_for(lambda: len(got) >= 3, 30, "commands from the namespaced policy")  # the lockstep sim and policy drive each other
+        assert sim.alive() and policy.alive()
+    finally:
+        for p in (sim, policy):
+            assert p.stop() == 0

@@ -173,14 +173,15 @@ _ROS_PARAMS = {"use_sim_time"}
 
 
 def read_ros_params(path: str | Path, node: str) -> dict[str, Any]:
-    """The ``ros__parameters`` of ``node`` in a ROS 2 parameter file (``/**`` applies to all)."""
+    """The ``ros__parameters`` of ``node`` in a ROS 2 parameter file (``/**`` applies to all;
+    ``/**/node`` to the node under any namespace, the form the shipped files use)."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"config {path}: not a readable YAML file ({exc})") from exc
     params: dict[str, Any] = {}
-    for key in ("/**", node, "/" + node):
+    for key in ("/**", node, "/" + node, "/**/" + node):
         section = doc.get(key) or {}
         params.update(section.get("ros__parameters") or {})
     return params
