@@ -1,11 +1,13 @@
-"""What every node shares: the discovery check, QoS profiles, once-only error logs, main()."""
+"""What every node shares: the discovery check, QoS profiles, throttled bad-input logs, main()."""
 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -38,18 +40,28 @@ def reliable_qos(depth: int = 10):
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
-class OnceLogger:
-    """Log each kind of bad input once (with what was expected), then count it silently."""
+class BadInputLog:
+    """Log each kind of bad input (topic, error, message with its numbers masked) when first seen
+    and then at most every ``period_s`` with the count so far; nothing bad is dropped unsaid."""
 
-    def __init__(self, logger: Any) -> None:
+    def __init__(self, logger: Any, period_s: float = 5.0) -> None:
         self._logger = logger
+        self.period_s = period_s
         self.counts: dict[str, int] = {}
+        self._last: dict[str, float] = {}
+
+    @staticmethod
+    def kind(topic: str, exc: Exception) -> str:
+        return f"{topic}:{type(exc).__name__}:{re.sub(r'[-+]?(?:nan|inf|[0-9][0-9.eE+-]*)', '#', str(exc), flags=re.I)}"
 
     def bad_input(self, topic: str, exc: Exception) -> None:
-        key = f"{topic}:{type(exc).__name__}:{str(exc).split(':')[0]}"
+        key = self.kind(topic, exc)
         self.counts[key] = self.counts.get(key, 0) + 1
-        if self.counts[key] == 1:
-            self._logger.error(f"dropped a message on {topic}: {exc} (further ones like it are dropped silently)")
+        now = time.monotonic()
+        if now - self._last.get(key, -float("inf")) >= self.period_s:
+            self._last[key] = now
+            n = self.counts[key]
+            self._logger.error(f"dropped a message on {topic}: {exc} ({n} like it so far; logged at most every {self.period_s:g} s)")
 
 
 def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> None:

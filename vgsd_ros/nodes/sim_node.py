@@ -21,7 +21,7 @@ from msg_adapters import (
     rclpy_types,
 )
 from vgsd_ros.envs import make_env
-from vgsd_ros.nodes.common import OnceLogger, reliable_qos, sensor_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, sensor_qos, spin_node
 
 
 class SimNode(Node):
@@ -50,7 +50,7 @@ class SimNode(Node):
         if not self.command_timeout_s > 0:
             raise SystemExit(f"sim_node: command_timeout_s must be > 0, got {self.command_timeout_s}")
         self.types = rclpy_types()
-        self.bad = OnceLogger(self.get_logger())
+        self.bad = BadInputLog(self.get_logger())
 
         self.joint_pub = self.create_publisher(JointState, "joint_states", reliable_qos())
         self.object_pub = None

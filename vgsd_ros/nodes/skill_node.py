@@ -13,7 +13,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector
 from vgsd_ros.learning.checkpoint import load_checkpoint
-from vgsd_ros.nodes.common import OnceLogger, reliable_qos
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos
 from vgsd_ros.paths import resolve_shipped
 
 
@@ -32,7 +32,7 @@ class SkillNode(Node):
         torch.set_num_threads(self.torch_threads)
         self.checkpoint = self.declare_parameter("checkpoint", "").value
         self.skill = int(self.declare_parameter("default_skill", 0).value)
-        self.bad = OnceLogger(self.get_logger())
+        self.bad = BadInputLog(self.get_logger())
         self.agent = None
         self.load()
         if self.agent is None:

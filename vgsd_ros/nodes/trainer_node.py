@@ -35,7 +35,7 @@ from vgsd_ros.learning.checkpoint import atomic_write_bytes, load_checkpoint, sa
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import episode_distances
-from vgsd_ros.nodes.common import OnceLogger, reliable_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, spin_node
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
 MODES = ("bags", "live", "online")
@@ -67,7 +67,7 @@ class TrainerNode(Node):
         self.save_every_episodes = int(own["save_every_episodes"])
         if self.mode not in MODES:
             raise SystemExit(f"trainer_node: mode must be one of {MODES}, got {self.mode!r}")
-        self.bad = OnceLogger(self.get_logger())
+        self.bad = BadInputLog(self.get_logger())
         self.status_pub = self.create_publisher(String, "trainer/status", reliable_qos())
         self.status = {"phase": "starting", "step": 0, "losses": {}}
         self.create_timer(1.0, self.publish_status)
