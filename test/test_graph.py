@@ -107,6 +107,7 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
             skill.publish(Int32(data=99))  # out of range
             states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
             states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
+            states.publish(JointState(name=["root_x", "root_y"], position=[1e308, 0.0]))  # finite, but not once standardised
             time.sleep(0.2)
             return ("dropped a message on commands" in sim.log() and "dropped a message on skill" in policy.log()
                     and "dropped a message on joint_states" in reward.log())
@@ -114,6 +115,7 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
         graph.wait_for(send_bad_inputs, 30, "the bad inputs to be logged")
         assert "expected 2 values, got 3" in sim.log()
         assert "expected an integer in [0, 7], got 99" in policy.log()
+        graph.wait_for(lambda: "expected finite joint positions near the prior's range, got [1e+308" in policy.log(), 10, "the huge state to be refused")
         # still working: a valid episode runs through the whole graph
         log = StateLog(graph)
         reset = node.create_client(Trigger, "reset")

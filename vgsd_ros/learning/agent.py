@@ -99,6 +99,15 @@ class VGSDAgent(nn.Module):
         window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
         return self.normalizer(torch.as_tensor(window))
 
+    @torch.no_grad()
+    def check_observation(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` if the model can read it: finite, and finite once standardised (a reading of
+        1e308 is finite but not after normalisation); else a ValueError naming the values."""
+        z = self.normalizer(torch.as_tensor(np.asarray(obs, dtype=np.float64), dtype=torch.float32))
+        if not torch.isfinite(z).all() or z.abs().max() > 1e6:
+            raise ValueError(f"observation: expected finite joint positions near the prior's range, got {np.asarray(obs).tolist()}")
+        return obs
+
     def policy_input(self, obs: np.ndarray) -> torch.Tensor:
         """The actor's normalised input (1 × policy_history·D) from raw ``obs`` (``recent_window``)."""
         return self.recent_window(obs, self.policy_history).reshape(1, -1)

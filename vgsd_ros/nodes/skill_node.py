@@ -57,9 +57,9 @@ class SkillNode(Node):
         return msg
 
     def observation(self, msg: JointState) -> np.ndarray | None:
-        """The checkpoint's joints from a JointState, or None (logged once) if it does not fit."""
+        """The checkpoint's joints from a JointState, or None (logged, throttled) if it does not fit or the model cannot read it."""
         try:
-            return self.selector(msg)
+            return self.agent.check_observation(self.selector(msg))
         except ValueError as exc:
             self.bad.bad_input("joint_states", exc)
             return None
