@@ -256,3 +256,18 @@ def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, r
     finally:
         for p in (sim, policy):
             assert p.stop() == 0
+
+
+def test_a_burst_of_reset_calls_is_answered_every_one(graph, tmp_path):
+    from vgsd_ros.nodes.common import service_qos
+
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    try:
+        reset = graph.node.create_client(Trigger, "reset", qos_profile=service_qos())
+        graph.wait_for(reset.service_is_ready, 30, "sim_node's reset")
+        futures = [reset.call_async(Trigger.Request()) for _ in range(50)]
+        graph.wait_for(lambda: all(f.done() for f in futures), 30, "50 reset answers")
+        episodes = [json.loads(f.result().message)["episode"] for f in futures]
+        assert sorted(episodes) == list(range(episodes[0], episodes[0] + 50))  # one new episode each
+    finally:
+        assert sim.stop() == 0

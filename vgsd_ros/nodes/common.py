@@ -40,6 +40,13 @@ def reliable_qos(depth: int = 10):
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def service_qos():
+    """Services keep every request: the default depth of 10 lost calls of a burst (11 of 20)."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
 class BadInputLog:
     """Log each kind of bad input (topic, error, message with its numbers masked) when first seen
     and then at most every ``period_s`` with the count so far; nothing bad is dropped unsaid."""

@@ -21,7 +21,7 @@ from msg_adapters import (
     rclpy_types,
 )
 from vgsd_ros.envs import make_env
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, sensor_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, sensor_qos, service_qos, spin_node
 
 
 class SimNode(Node):
@@ -61,7 +61,7 @@ class SimNode(Node):
         self.episode_pub = self.create_publisher(String, "episode", reliable_qos())
         self.clock_pub = self.create_publisher(Clock, "clock", reliable_qos())
         self.create_subscription(Float64MultiArray, "commands", self.on_command, reliable_qos())
-        self.create_service(Trigger, "reset", self.on_reset)
+        self.create_service(Trigger, "reset", self.on_reset, qos_profile=service_qos())
         self._k = intrinsics_from_fovy(self.width, self.height, self.env.camera_fovy)
 
         self.command = [0.0] * self.env.action_spec.dim

@@ -13,7 +13,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector
 from vgsd_ros.learning.checkpoint import load_checkpoint
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos
 from vgsd_ros.paths import resolve_shipped
 
 
@@ -38,7 +38,7 @@ class SkillNode(Node):
         if self.agent is None:
             raise SystemExit(f"{name}: cannot start without a checkpoint (parameter checkpoint={self.checkpoint!r})")
         self.create_subscription(Int32, "skill", self.on_skill, reliable_qos())
-        self.create_service(Trigger, "~/reload", self.on_reload)
+        self.create_service(Trigger, "~/reload", self.on_reload, qos_profile=service_qos())
 
     def load(self) -> str:
         """Load the checkpoint; on failure keep the model already loaded and say why."""

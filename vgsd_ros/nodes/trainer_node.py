@@ -35,7 +35,7 @@ from vgsd_ros.learning.checkpoint import atomic_write_bytes, load_checkpoint, sa
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import episode_distances
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos, spin_node
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
 MODES = ("bags", "live", "online")
@@ -127,7 +127,7 @@ class TrainerNode(Node):
         # is taken ahead of the last frames of the episode before it (bag_reader.place_markers).
         self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
         self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
-        self.create_service(Trigger, "~/finish", self.on_finish)
+        self.create_service(Trigger, "~/finish", self.on_finish, qos_profile=service_qos())
         self.create_timer(0.2, self.check_idle)
         self.set_status("ingesting")
 
@@ -210,8 +210,8 @@ class TrainerNode(Node):
         self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
         self.create_subscription(Float32, "intrinsic_reward", lambda m: self.rewards.append(m.data), reliable_qos(depth=100))
         self.create_subscription(String, "episode", self.on_online_marker, reliable_qos())
-        self.reset_client = self.create_client(Trigger, "reset")
-        self.reload_clients = [self.create_client(Trigger, n) for n in ("policy_node/reload", "skill_reward_node/reload")]
+        self.reset_client = self.create_client(Trigger, "reset", qos_profile=service_qos())
+        self.reload_clients = [self.create_client(Trigger, n, qos_profile=service_qos()) for n in ("policy_node/reload", "skill_reward_node/reload")]
         self.collecting = False
         self.awaiting_reset = False
         self.create_timer(0.5, self.maybe_start_episode)
