@@ -25,8 +25,8 @@ def plot_trajectories(
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(5.2, 5))
-    for e in prior_episodes:
-        ax.plot(e[:, 0], e[:, 1], color="0.75", lw=0.8, zorder=1)
+    for i, e in enumerate(prior_episodes):
+        ax.plot(e[:, 0], e[:, 1], color="0.75", lw=0.8, zorder=1, label="prior episodes" if i == 0 else None)
     cmap = plt.get_cmap("tab10" if len(rollouts) <= 10 else "tab20")
     for i, (z, paths) in enumerate(sorted(rollouts.items())):
         colour = cmap(i % cmap.N)
@@ -37,6 +37,9 @@ def plot_trajectories(
     ax.set_xlim(-1, 1)
     ax.set_ylim(-1, 1)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)", fontsize=8)
+    ax.set_ylabel("y (m)", fontsize=8)
+    ax.tick_params(labelsize=7)
     ax.set_title(title, fontsize=9)
     if own:
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
