@@ -320,7 +320,9 @@ def test_config_from_ros_parameter_file(tmp_path, repo):
     f.write_text("trainer_node:\n  ros__parameters:\n    num_skills: 5\n    bogus: 1\n")
     with pytest.raises(ValueError, match=r"unknown trainer_node parameters \['bogus'\]"):
         load_config(f)
-    assert load_config(None, {"num_skills": "6"}).num_skills == 6
+    assert load_config(None, {"num_skills": 6}).num_skills == 6
+    with pytest.raises(ValueError, match="num_skills must be a whole number, got '6'"):
+        load_config(None, {"num_skills": "6"})  # typed, not cast: a string is not a count
 
 
 def test_config_rejects_unknown_choices():

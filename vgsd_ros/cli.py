@@ -21,6 +21,8 @@ def default_config_path() -> Path | None:
 
 
 def _cmd_prior(args: argparse.Namespace) -> int:
+    if args.episodes < 1:
+        raise ValueError(f"--episodes: expected at least 1, got {args.episodes}")
     if args.env == "pointmass":
         from vgsd_ros.data.prior import write_pointmass_prior
 

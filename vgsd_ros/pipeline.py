@@ -128,6 +128,8 @@ def eval_run(
 
     agent, meta = load_checkpoint(run, overrides)
     n = agent.cfg.eval_episodes_per_skill if episodes_per_skill is None else episodes_per_skill
+    if n < 1:
+        raise ValueError(f"--episodes-per-skill: expected at least 1, got {n}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = load_prior_for(agent.cfg, _prior_paths(meta, prior))

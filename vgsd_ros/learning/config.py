@@ -25,6 +25,18 @@ CHOICES = {
 }
 
 
+#: settings that count something: at least 1
+POSITIVE_INTS = (
+    "num_skills", "hidden", "repr_dim", "horizon", "pretrain_steps", "pretrain_batch", "train_steps", "batch_size",
+    "nstep", "update_every", "seed_hold_max", "replay_size", "lookahead_levels", "lookahead_batch", "dynamics_hidden",
+    "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity",
+)
+#: settings that count something that may be none
+NON_NEGATIVE_INTS = ("skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives")
+#: rates, temperatures and widths that must be above 0
+POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
+
+
 @dataclass
 class VGSDConfig:
     # --- data ---
@@ -106,6 +118,18 @@ class VGSDConfig:
     eval_episodes_per_skill: int = 3
 
     def __post_init__(self) -> None:
+        for key in POSITIVE_INTS:
+            if getattr(self, key) < 1:
+                raise ValueError(f"config: {key} must be >= 1, got {getattr(self, key)}")
+        for key in NON_NEGATIVE_INTS:
+            if getattr(self, key) < 0:
+                raise ValueError(f"config: {key} must be >= 0, got {getattr(self, key)}")
+        for key in POSITIVE_FLOATS:
+            if not getattr(self, key) > 0:  # also refuses NaN
+                raise ValueError(f"config: {key} must be > 0, got {getattr(self, key)}")
+        for key in ("gamma", "critic_tau"):
+            if not 0 < getattr(self, key) <= 1:
+                raise ValueError(f"config: {key} must be in (0, 1], got {getattr(self, key)}")
         for key, allowed in CHOICES.items():
             if getattr(self, key) not in allowed:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
@@ -139,23 +163,47 @@ class VGSDConfig:
         return self.policy_hidden or self.hidden
 
     def updated(self, overrides: dict[str, Any]) -> "VGSDConfig":
-        """A copy with ``overrides`` applied; unknown keys raise, values are cast to the field type."""
+        """A copy with ``overrides`` applied; unknown keys, values of the wrong type (a float
+        that is not a whole number where an integer belongs, a list for a number) and values out
+        of range raise a ValueError naming the key."""
         known = {f.name: f for f in dataclasses.fields(self)}
         values = dataclasses.asdict(self)
         for key, value in overrides.items():
             if key not in known:
                 raise ValueError(f"config: unknown parameter {key!r}; known are {sorted(known)}")
-            default = values[key]
-            if isinstance(default, bool):
-                values[key] = bool(value)
-            elif isinstance(default, (int, float)) and not isinstance(value, bool):
-                values[key] = type(default)(value)
-            else:
-                values[key] = value
+            values[key] = _typed(key, values[key], value)
         return VGSDConfig(**values)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def _typed(key: str, default: Any, value: Any) -> Any:
+    """``value`` as the type of the field's ``default``, or a ValueError naming ``key``."""
+    def wrong(expected: str) -> ValueError:
+        return ValueError(f"config: {key} must be {expected}, got {value!r}")
+
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise wrong("true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+            raise wrong("a whole number")
+        return int(value)
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise wrong("a number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise wrong("a string")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise wrong("a list of names")
+        return list(value)
+    return value
 
 
 TRAINER_SECTION = "trainer_node"
@@ -180,10 +228,15 @@ def read_ros_params(path: str | Path, node: str) -> dict[str, Any]:
         doc = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"config {path}: not a readable YAML file ({exc})") from exc
+    if not isinstance(doc, dict):
+        raise ValueError(f"config {path}: expected a ROS 2 parameter file (node_name: ros__parameters: ...), got a {type(doc).__name__}")
     params: dict[str, Any] = {}
     for key in ("/**", node, "/" + node, "/**/" + node):
         section = doc.get(key) or {}
-        params.update(section.get("ros__parameters") or {})
+        inner = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(section, dict) or not isinstance(inner or {}, dict):
+            raise ValueError(f"config {path}: {key} must hold 'ros__parameters:' with a mapping of names to values")
+        params.update(inner or {})
     return params
 
 
@@ -195,8 +248,14 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
         unknown = set(params) - set(VGSDConfig.field_names()) - set(TRAINER_NODE_DEFAULTS) - _ROS_PARAMS
         if unknown:
             raise ValueError(f"config {path}: unknown trainer_node parameters {sorted(unknown)}")
-        cfg = cfg.updated({k: v for k, v in params.items() if k in VGSDConfig.field_names()})
-    return cfg.updated(overrides or {})
+        try:
+            cfg = cfg.updated({k: v for k, v in params.items() if k in VGSDConfig.field_names()})
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
+    try:
+        return cfg.updated(overrides or {})
+    except ValueError as exc:
+        raise ValueError(f"--set: {exc}") from exc
 
 
 def write_config(cfg: VGSDConfig, path: str | Path) -> None:

@@ -1,0 +1,52 @@
+"""Every setting is checked once, with its type and range, and the error names the key and where it came from."""
+
+import pytest
+
+from vgsd_ros.cli import main
+from vgsd_ros.learning.config import VGSDConfig, load_config
+
+BAD_SETTINGS = [
+    ({"train_steps": -500}, "train_steps must be >= 1, got -500"),
+    ({"pretrain_batch": 0}, "pretrain_batch must be >= 1, got 0"),
+    ({"hidden": 0}, "hidden must be >= 1, got 0"),
+    ({"batch_size": 0}, "batch_size must be >= 1, got 0"),
+    ({"train_steps": 100.5}, "train_steps must be a whole number, got 100.5"),
+    ({"num_skills": [1, 2]}, "num_skills must be a whole number, got [1, 2]"),
+    ({"value_temperature": 0}, "value_temperature must be > 0, got 0.0"),
+    ({"actor_lr": float("nan")}, "actor_lr must be > 0, got nan"),
+    ({"gamma": 1.5}, "gamma must be in (0, 1], got 1.5"),
+    ({"live_skills": "yes"}, "live_skills must be true or false, got 'yes'"),
+    ({"joint_names": "root_x"}, "joint_names must be a list of names, got 'root_x'"),
+    ({"act_by": "planner"}, "act_by must be one of actor, lookahead"),
+    ({"seed_frames": -1}, "seed_frames must be >= 0, got -1"),
+]
+
+
+@pytest.mark.parametrize("override,message", BAD_SETTINGS)
+def test_bad_settings_name_the_key(override, message):
+    with pytest.raises(ValueError, match="--set: config: " + message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+        load_config(None, override)
+
+
+def test_whole_floats_are_integers_and_the_file_is_named(tmp_path):
+    assert load_config(None, {"train_steps": 1e3}).train_steps == 1000
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**/trainer_node:\n  ros__parameters:\n    hidden: 0\n")
+    with pytest.raises(ValueError, match=f"{bad}: config: hidden must be >= 1"):
+        load_config(bad)
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(ValueError, match="expected a ROS 2 parameter file"):
+        load_config(bad)
+    bad.write_text("trainer_node: [1, 2]\n")
+    with pytest.raises(ValueError, match="trainer_node must hold 'ros__parameters:'"):
+        load_config(bad)
+    assert VGSDConfig().updated({}).train_steps == VGSDConfig.train_steps
+
+
+def test_bad_counts_on_the_command_line_are_one_line_errors(tmp_path, capsys, shipped_checkpoint):
+    assert main(["eval", "--run", str(shipped_checkpoint), "--out", str(tmp_path / "e"), "--episodes-per-skill", "0"]) == 2
+    assert "--episodes-per-skill: expected at least 1, got 0" in capsys.readouterr().err
+    assert main(["prior", "pointmass", "--episodes", "-3", "--out", str(tmp_path / "p")]) == 2
+    assert "--episodes: expected at least 1, got -3" in capsys.readouterr().err
+    assert main(["pretrain", "--prior", "x", "--out", str(tmp_path / "r"), "--set", "num_skills=[1,2]"]) == 2
+    assert "num_skills must be a whole number" in capsys.readouterr().err
