@@ -665,3 +665,13 @@ def test_ddpg_critic_only_steps_leave_the_actor():
     ddpg.learn_actor = True
     assert "actor_loss" in ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs)
     assert any(not torch.equal(v, actor[k]) for k, v in ddpg.actor.state_dict().items())
+
+
+def test_a_save_removes_the_temp_files_of_killed_saves(tmp_path):
+    agent, _ = agent_on_a_line_prior(small_cfg())
+    for name in ("model.pt", "run.json", "config.yaml"):
+        (tmp_path / f".{name}abc123.tmp").write_bytes(b"half a file")
+    (tmp_path / "notes.tmp").write_text("the user's")
+    save_checkpoint(tmp_path, agent, {"env_steps": 7})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.yaml", "model.pt", "notes.tmp", "run.json"]
+    assert load_checkpoint(tmp_path)[1]["env_steps"] == 7

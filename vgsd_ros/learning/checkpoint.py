@@ -11,7 +11,7 @@ from typing import Any
 import torch
 
 from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, read_ros_params, write_config
+from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
 
 MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.yaml"
@@ -48,9 +48,21 @@ def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any])
         "meta": meta,
     }
     atomic_write_bytes(run_dir / MODEL_FILE, lambda f: torch.save(payload, f))
-    write_config(agent.cfg, run_dir / CONFIG_FILE)
+    atomic_write_text(run_dir / CONFIG_FILE, config_text(agent.cfg))
     atomic_write_text(run_dir / META_FILE, json.dumps(meta, indent=2))
+    remove_leftover_temp_files(run_dir)
     return run_dir / MODEL_FILE
+
+
+def remove_leftover_temp_files(run_dir: Path) -> list[Path]:
+    """Delete the temp files of writes that were killed before their rename (``atomic_write_bytes``
+    names them ``.<file><random>.tmp``); the files they were for are whole, old or new."""
+    removed = []
+    for name in (MODEL_FILE, CONFIG_FILE, META_FILE):
+        for tmp in run_dir.glob(f".{name}*.tmp"):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
 
 
 def resolve_model_path(checkpoint: str | Path) -> Path:
@@ -72,7 +84,8 @@ LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
-    """The agent saved in ``checkpoint`` and the run's meta data.
+    """The agent saved in ``checkpoint`` and the run's meta data (the copy inside the model file,
+    which is written first: ``run.json`` beside it can lag it after a killed save).
 
     ``overrides`` change saved hyperparameters (phase 2 settings edited in a run's
     ``config.yaml``); the architecture fields must keep their saved values.

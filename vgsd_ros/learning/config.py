@@ -258,5 +258,6 @@ def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None
         raise ValueError(f"--set: {exc}") from exc
 
 
-def write_config(cfg: VGSDConfig, path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump({TRAINER_SECTION: {"ros__parameters": cfg.to_dict()}}, sort_keys=False))
+def config_text(cfg: VGSDConfig) -> str:
+    """``cfg`` as a ROS 2 parameter file's ``trainer_node`` section (a run's ``config.yaml``)."""
+    return yaml.safe_dump({TRAINER_SECTION: {"ros__parameters": cfg.to_dict()}}, sort_keys=False)
