@@ -29,12 +29,13 @@ def share_directories() -> list[Path]:
 
 def shipped_path(rel: str) -> Path:
     """A shipped file from the source checkout, or from an installed share directory."""
-    if (PACKAGE_ROOT / rel).exists():
+    if (PACKAGE_ROOT / rel).exists():  # the checkout first: the index is not asked then
         return PACKAGE_ROOT / rel
-    bases = [PACKAGE_ROOT, *share_directories()]
-    for base in bases[1:]:
+    shares = share_directories()
+    for base in shares:
         if (base / rel).exists():
             return base / rel
+    bases = [PACKAGE_ROOT, *shares]
     raise FileNotFoundError(f"{rel}: not found in {', '.join(str(b) for b in bases)}")
 
 

@@ -1,5 +1,7 @@
 """Every setting is checked once, with its type and range, and the error names the key and where it came from."""
 
+import re
+
 import pytest
 
 from vgsd_ros.cli import main
@@ -24,7 +26,7 @@ BAD_SETTINGS = [
 
 @pytest.mark.parametrize("override,message", BAD_SETTINGS)
 def test_bad_settings_name_the_key(override, message):
-    with pytest.raises(ValueError, match="--set: config: " + message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(ValueError, match="--set: config: " + re.escape(message)):
         load_config(None, override)
 
 

@@ -95,10 +95,12 @@ class CommandLabels:
         if self.inputs is None:
             self.inputs = np.zeros((self.capacity, inputs.shape[1]), np.float32)
             self.command = np.zeros((self.capacity, command.shape[1]), np.float32)
-        for x, z, a in zip(inputs, skill, command):
-            self.inputs[self._next], self.skill[self._next], self.command[self._next] = x, z, a
-            self._next = (self._next + 1) % self.capacity
-            self.size = min(self.size + 1, self.capacity)
+        n = len(inputs)
+        slots = (self._next + np.arange(n)) % self.capacity
+        keep = slice(max(0, n - self.capacity), n)  # more rows than slots: the newest win
+        self.inputs[slots[keep]], self.skill[slots[keep]], self.command[slots[keep]] = inputs[keep], skill[keep], command[keep]
+        self._next = (self._next + n) % self.capacity
+        self.size = min(self.size + n, self.capacity)
 
     def sample(self, batch: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         i = rng.integers(self.size, size=batch)

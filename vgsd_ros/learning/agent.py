@@ -71,6 +71,7 @@ class VGSDAgent(nn.Module):
         self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
         self.planner = Planner(self)
         self.plan_labels = CommandLabels(cfg.plan_label_capacity)
+        self._labelled = 0  # replay episodes ever added that label_new_episodes has seen
 
     @property
     def critic_history(self) -> int:
@@ -449,6 +450,8 @@ class VGSDAgent(nn.Module):
         if cfg.noise_covers_replay:
             self.widen_noise_box(replay.obs[:replay.size])
         if self.labels_with_plan:
+            if self._labelled == 0:
+                self.warm_up_dynamics(replay, rng)
             metrics.update(self.label_new_episodes(replay, rng))
         for i in range(replay.T // cfg.update_every):
             metrics.update(self.update(replay, rng))
@@ -469,24 +472,26 @@ class VGSDAgent(nn.Module):
         self.dynamics_opt.step()
         return loss.item()
 
+    def warm_up_dynamics(self, replay: EpisodeReplay, rng: np.random.Generator) -> None:
+        """``dynamics_warmup`` dynamics-model steps on the replay (the seed phase), before the
+        planner it imagines with first teaches."""
+        for _ in range(self.cfg.dynamics_warmup):
+            b = replay.sample(self.cfg.batch_size, 1, 1, rng)
+            seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
+            self.dynamics_step(seq[:, 0], torch.as_tensor(b["action"]), seq[:, 1])
+
     def label_new_episodes(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
         """The planner's command at ``plan_labels`` states of each episode added since the last
         call, under that episode's skill, into ``plan_labels`` (the actor's regression targets).
 
         Most phase-2 episodes are acted by the actor, so its own states get labels (DAgger) beside
         the teacher's episodes (``teach``): where it drifts off the teacher's paths it still learns
-        the way back. Before the first labels, the dynamics model the planner imagines with is
-        fitted to the seed phase.
+        the way back.
         """
         cfg = self.cfg
-        new = min(replay.added - getattr(self, "_labelled", 0), replay.size)
+        new = min(replay.added - self._labelled, replay.size)
         if new <= 0:
             return {}
-        if not getattr(self, "_labelled", 0):
-            for _ in range(cfg.dynamics_warmup):
-                b = replay.sample(cfg.batch_size, 1, 1, rng)
-                seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
-                self.dynamics_step(seq[:, 0], torch.as_tensor(b["action"]), seq[:, 1])
         self._labelled = replay.added
         if cfg.plan_labels == 0:
             return {}
@@ -527,14 +532,14 @@ class VGSDAgent(nn.Module):
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
         if self.policy_history > 1:
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
-        target = None
+        target = dyn_loss = None
         if cfg.lookahead != "none" and task_reward is None:
             dyn_loss = self.dynamics_step(obs_seq[:, 0], action, obs_seq[:, 1])
-            rows = min(cfg.lookahead_batch, len(skill))
             if self.labels_with_plan:
                 if len(self.plan_labels):
                     target = tuple(torch.as_tensor(a) for a in self.plan_labels.sample(cfg.batch_size, rng))
             else:
+                rows = min(cfg.lookahead_batch, len(skill))
                 window = None if critic_obs is None else critic_obs[:rows]
                 if cache is not None:
                     past_phi = cache.phi_at(b["episode"][:rows], b["past_t"][:rows, 0], skill[:rows])
@@ -542,7 +547,7 @@ class VGSDAgent(nn.Module):
                     past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
                 target = (actor_obs[:rows], skill[:rows], self.planner.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window))
         metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target)
-        if cfg.lookahead != "none" and task_reward is None:
+        if dyn_loss is not None:
             metrics["dynamics_loss"] = dyn_loss
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics

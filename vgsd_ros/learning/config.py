@@ -29,10 +29,13 @@ CHOICES = {
 POSITIVE_INTS = (
     "num_skills", "hidden", "repr_dim", "horizon", "pretrain_steps", "pretrain_batch", "train_steps", "batch_size",
     "nstep", "update_every", "seed_hold_max", "replay_size", "lookahead_levels", "lookahead_batch", "dynamics_hidden",
-    "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity",
+    "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity", "plan_first_candidates",
 )
 #: settings that count something that may be none
-NON_NEGATIVE_INTS = ("skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives")
+NON_NEGATIVE_INTS = (
+    "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "teacher_every", "plan_labels",
+    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup",
+)
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
 
@@ -91,7 +94,7 @@ class VGSDConfig:
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     lookahead: str = "reward"  # trains the dynamics model the planner imagines with; with teacher_every and plan_labels 0, the actor regresses onto the one-step command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; docs/method.md)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
-    act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~45 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
+    act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~16 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
     teacher_every: int = 4  # every n-th phase-2 episode after the seed phase is acted by the planner plus noise, each state labelled with its command (agent.teach) | 0: none
     plan_labels: int = 4  # states of each other phase-2 episode (the actor's) the planner labels (agent.label_new_episodes); the actor regresses onto all labels | both 0: onto the one-step lookahead on replay rows
     plan_label_capacity: int = 8000  # the newest labels kept (replay.CommandLabels)
@@ -139,19 +142,8 @@ class VGSDConfig:
             raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
         if not 0 <= self.plan_horizon <= self.reward_horizon:
             raise ValueError(f"config: plan_horizon must be in 0..reward_horizon ({self.reward_horizon}): the plan reads each step's x_(t+1-k) from the recent states; got {self.plan_horizon}")
-        if self.plan_first_candidates < 1:
-            raise ValueError(f"config: plan_first_candidates must be >= 1, got {self.plan_first_candidates}")
-        for key in ("teacher_every", "plan_labels", "plan_label_capacity", "dynamics_warmup"):
-            if getattr(self, key) < 0:
-                raise ValueError(f"config: {key} must be >= 0, got {getattr(self, key)}")
-        if self.plan_switches < 0:
-            raise ValueError(f"config: plan_switches must be >= 0, got {self.plan_switches}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
-        if self.policy_hidden < 0:
-            raise ValueError(f"config: policy_hidden must be >= 0 (0: hidden), got {self.policy_hidden}")
-        if self.finetune_critic_warmup < 0:
-            raise ValueError(f"config: finetune_critic_warmup must be >= 0 (environment steps), got {self.finetune_critic_warmup}")
 
     @classmethod
     def field_names(cls) -> list[str]:

@@ -66,10 +66,11 @@ def imagine(dynamics: DynamicsModel, x: torch.Tensor, actions: torch.Tensor) -> 
 class Planner:
     """The skills' planner through the learned dynamics model, for one agent's intrinsic reward.
 
-    Phase 2 uses it as the actor's teacher: the actor regresses onto its commands (``plan_labels``
-    states of each episode, or the one-step lookahead on replay rows), so that what acts is one
-    forward pass of the actor. ``act_by: lookahead`` acts by it instead (opt-in: about 45 ms a
-    command on one core, against well under a millisecond for the actor).
+    Phase 2 uses it as the actor's teacher: the actor regresses onto its commands (in the
+    teacher's own episodes and at ``plan_labels`` states of the others, or the one-step lookahead
+    on replay rows), so that what acts is one forward pass of the actor. ``act_by: lookahead``
+    acts by it instead (opt-in: about 16 ms a command on one core, ``vgsd bench``, against
+    0.2 ms for the actor).
     """
 
     def __init__(self, agent) -> None:  # a VGSDAgent: its reward, value model and DDPG
