@@ -10,3 +10,20 @@
     publish_images: true
     camera: default      # a free view of the whole workspace; or left_cap / right_cap
     fast_render: true    # shadows, reflections and multisampling off
+
+# `vgsd pretrain --config config/kitchen.yaml --prior bags/kitchen_prior --out RUN`: skills and
+# the value model from the prior video, on the frozen encoder's features (docs/kitchen.md)
+/**/trainer_node:
+  ros__parameters:
+    env: kitchen
+    observation_topic: camera/image_raw
+    encoder: efficientnet-lite0
+    # frames at 42 x 42: compression artefacts of an 84 x 84 JPEG moved the features further
+    # than the spread of the whole prior; at 42 a third of it (docs/kitchen.md)
+    encoder_size: 42
+    feature_dim: 64      # the prior's top principal components of the encoder's 1280 features
+    obs_scaling: shared  # one scale for all components: standardising each one weighs the small ones as much as the big
+    num_skills: 8
+    # skill merges, re-derived on these features: halves of one task 0.6-1.0 neighbour
+    # spacings apart, two tasks at least 3.75 (docs/kitchen.md)
+    skill_gap: 2.0

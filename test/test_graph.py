@@ -271,3 +271,49 @@ def test_a_burst_of_reset_calls_is_answered_every_one(graph, tmp_path):
         assert sorted(episodes) == list(range(episodes[0], episodes[0] + 50))  # one new episode each
     finally:
         assert sim.stop() == 0
+
+
+def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path):
+    """A run pretrained on a video-only bag: the reward node encodes each camera image with the
+    run's encoder and projection, and its skill estimates are the skills of `vgsd skills`."""
+    from sensor_msgs.msg import Image
+
+    from msg_adapters import array_to_image
+    from msg_adapters.types import rclpy_types
+    from test_video_skills import behaviour, write_video_bag
+    from vgsd_ros.cli import main
+    from vgsd_ros.nodes.common import sensor_qos
+    from vgsd_ros.pipeline import skills_run
+
+    run = tmp_path / "run"
+    prior = write_video_bag(tmp_path / "prior", range(6), compressed=True)
+    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
+                 "--set", "pretrain_steps=300", "--set", "num_skills=2", "--set", f"feature_cache={tmp_path / 'cache'}"]) == 0
+    skill_of = {t: v["skill"] for t, v in skills_run(run, [prior])["tasks"].items()}
+    assert skill_of["right"] != skill_of["down"]
+
+    node = NodeProcess("skill_reward_node", {"checkpoint": run}, tmp_path)
+    rewards, estimates = [], []
+    graph.node.create_subscription(Float32, "intrinsic_reward", lambda m: rewards.append(m.data), reliable_qos(100))
+    graph.node.create_subscription(Int32, "skill_estimate", lambda m: estimates.append(m.data), reliable_qos(100))
+    pub = graph.node.create_publisher(Image, "camera/image_raw", sensor_qos())
+    types = rclpy_types()
+    try:
+        graph.wait_for(lambda: pub.get_subscription_count() > 0, 30, "the reward node's camera subscription")
+        time.sleep(0.5)
+        for kind in ("right", "down"):
+            estimates.clear()
+            for _ in range(3):
+                for frame in behaviour(kind, seed=50):
+                    pub.publish(array_to_image(frame, types))
+                    time.sleep(0.05)
+            graph.wait_for(lambda: len(estimates) >= 12, 20, f"skill estimates for {kind}")
+            assert np.bincount(estimates).argmax() == skill_of[kind], (kind, estimates)
+        assert rewards and np.isfinite(rewards).all()
+        bad = array_to_image(np.zeros((8, 8, 3), np.uint8), types)
+        bad.encoding = "yuv422"
+        pub.publish(bad)
+        graph.wait_for(lambda: "dropped a message on camera/image_raw" in node.log(), 10, "the bad image logged")
+        assert node.alive()
+    finally:
+        assert node.stop() == 0

@@ -38,7 +38,8 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     with tqdm(total=len(tasks) * args.episodes, desc="kitchen prior", unit="episode") as bar:
         report = write_kitchen_prior(
             tasks, args.episodes, args.out, width=args.width, height=args.height, compressed=args.compressed,
-            storage=args.storage, seed=args.seed, steps=args.steps, camera=args.camera, progress=bar.update,
+            storage=args.storage, seed=args.seed, steps=args.steps, camera=args.camera, video_only=args.video_only,
+            progress=bar.update,
         )
     for task, rate in report.rates().items():
         print(f"  {task:12s} expert success {report.successes[task]}/{report.episodes[task]} ({rate:.0%})")
@@ -102,6 +103,17 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_skills(args: argparse.Namespace) -> int:
+    from vgsd_ros.pipeline import skills_run
+
+    report = skills_run(args.run, args.prior, args.out, quiet=args.quiet)
+    for label, t in sorted(report["tasks"].items()):
+        print(f"  {label:16s} skill {t['skill']}  purity {t['purity']:.2f} ({t['episodes']} episodes, skills {t['skills']})")
+    print(f"purity {report['purity']:.2f}; {len(report['own_skill'])} of {len(report['tasks'])} labels on a skill of their own")
+    print(f"wrote {len(report['episodes'])} episodes to {args.out}")
+    return 0
+
+
 def _cmd_finetune(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import finetune_run
 
@@ -157,6 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--compressed", choices=["png", "jpeg"], help="kitchen: CompressedImage instead of Image")
     pr.add_argument("--camera", default="default", help="kitchen: 'default' or a camera of the model")
     pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: each task's own: 50, ldoor_open 60)")
+    pr.add_argument("--video-only", action="store_true", help="kitchen: only the camera topics and the markers (no joint_states, object_states)")
     pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
     pr.add_argument("--out", required=True)
@@ -186,6 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
     add_set_option(ev, "override one setting for these rollouts, e.g. act_by=actor")
     ev.set_defaults(func=_cmd_eval)
+
+    sk = sub.add_parser("skills", help="the skill of each episode of a bag, beside its marker's label, as JSON")
+    sk.add_argument("--run", required=True)
+    sk.add_argument("--prior", nargs="+", required=True, help="bags with episode markers (read for the report only)")
+    sk.add_argument("--out", required=True, help="JSON file to write")
+    sk.set_defaults(func=_cmd_skills)
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")
     ft.add_argument("--run", required=True)
@@ -219,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--out", default=None, help="write the report as JSON here too")
     be.set_defaults(func=_cmd_bench)
 
-    for sp in (pt, tr, ev, ft, t1):
+    for sp in (pt, tr, ev, sk, ft, t1):
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 

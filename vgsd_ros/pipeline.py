@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import json
 import time
+
+import numpy as np
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from vgsd_ros.data.bag_reader import PriorData, read_prior
+from vgsd_ros.data.bag_reader import PriorData, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.envs import make_env
@@ -43,8 +45,41 @@ def _bar(total: int, desc: str, quiet: bool):
     return tqdm(total=total, desc=desc, unit="step", disable=quiet, dynamic_ncols=True, mininterval=1.0)
 
 
-def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path]) -> PriorData:
-    return read_prior(priors, topic=cfg.observation_topic, joint_names=cfg.joint_names or None)
+def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path], quiet: bool = True) -> PriorData:
+    """The prior as the run's models read it: joint states as recorded; video (an image
+    ``observation_topic``) as the frozen encoder's features, each bag encoded once and cached."""
+    paths = [Path(p) for p in priors]
+    if not paths:
+        raise ValueError("prior: expected at least one bag path")
+    if observation_kind(paths[0], cfg.observation_topic) == "state":
+        return read_prior(paths, topic=cfg.observation_topic, joint_names=cfg.joint_names or None)
+    from tqdm import tqdm
+
+    from vgsd_ros.data.feature_cache import encoded_prior
+    from vgsd_ros.learning.encoders import encoder_for
+
+    encoder = encoder_for(cfg)
+
+    def encode(frames):
+        with tqdm(total=len(frames), desc=f"encode ({encoder.name})", unit="frame", disable=quiet, dynamic_ncols=True) as bar:
+            return encoder(frames, progress=bar.update)
+
+    return encoded_prior(
+        paths, lambda bag: read_prior(bag, topic=cfg.observation_topic), encode, encoder.identity,
+        reading=f"topic={cfg.observation_topic}", cache_dir=Path(cfg.feature_cache) if cfg.feature_cache else None,
+        log=None if quiet else print,
+    )
+
+
+def observed_prior(cfg: VGSDConfig, run: str | Path, priors: Sequence[str | Path], quiet: bool = True) -> PriorData:
+    """The prior as a trained run's models read it: video through the run's encoder and its
+    saved projection (``features.pt``), which must belong to that encoder."""
+    data = load_prior_for(cfg, priors, quiet)
+    if data.kind != "features":
+        return data
+    from vgsd_ros.learning.frame_features import FrameObserver
+
+    return data.mapped(FrameObserver.for_run(run, cfg).projection)
 
 
 def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False, force: bool = False) -> Path:
@@ -56,13 +91,19 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         raise FileExistsError(f"--out {out}: a run is there already (its {MODEL_FILE} would be replaced); "
                               "pass --force to pretrain over it, or choose another directory")
     out.mkdir(parents=True, exist_ok=True)
-    prior = load_prior_for(cfg, priors)
-    if prior.kind != "state":
-        raise ValueError(f"prior: {prior.kind} observations; this version learns from state (joint_states) priors")
+    prior = load_prior_for(cfg, priors, quiet)
     env = make_env(cfg.env)
-    if cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names:
-        raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
-    cfg = cfg.updated({"joint_names": list(env.joint_names)})
+    if prior.kind == "features":
+        from vgsd_ros.learning.encoders import encoder_for
+        from vgsd_ros.learning.frame_features import FeatureProjection
+
+        projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity)
+        projection.save(out)
+        prior = prior.mapped(projection)
+    if prior.kind == "state":
+        if cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names:
+            raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
+        cfg = cfg.updated({"joint_names": list(env.joint_names)})
     log = RunLog(out)
     t0 = time.perf_counter()
     with _bar(2 * cfg.pretrain_steps, "pretrain", quiet) as bar:
@@ -72,8 +113,10 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         "env": cfg.env, "phase": "pretrain", "env_steps": 0,
         "prior": [str(p) for p in priors],  # as given, so a run in the repo stays portable
         "joint_names": list(env.joint_names), "pretrain_seconds": round(time.perf_counter() - t0, 1),
-        "prior_episodes": len(prior),
+        "prior_episodes": len(prior), "observation": prior.kind,
     }
+    if prior.kind == "features":
+        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim}
     save_checkpoint(out, agent, meta)
     return out
 
@@ -185,3 +228,21 @@ def finetune_run(
     atomic_write_text(out / "finetune.json", json.dumps(result, indent=1))
     plot_finetune(out / "finetune.png", {"task": reach.name, "dist": Path(_prior_paths(meta, None)[0]).name, "runs": {"vgsd": [result]}})
     return result
+
+
+def skills_run(run: str | Path, priors: Sequence[str | Path], out: str | Path | None = None, quiet: bool = True) -> dict:
+    """Which skill q_enc gives each episode of ``priors`` (the one most of its frames read) and
+    with what share of its frames; with the episode markers' labels beside them, read for this
+    report only. Written to ``out`` as JSON where given."""
+    from vgsd_ros.evaluation.metrics import skill_task_report
+
+    agent, _ = load_checkpoint(run)
+    data = observed_prior(agent.cfg, run, priors, quiet)
+    episodes = [agent.episode_skill_share(frames) for frames in data.episodes]
+    report = {"run": str(run), "prior": [str(p) for p in priors],
+              "episodes": [{"label": label, "skill": skill, "share": round(share, 4)}
+                           for label, (skill, share) in zip(data.labels, episodes)]}
+    report |= skill_task_report(report["episodes"])
+    if out is not None:
+        atomic_write_text(Path(out), json.dumps(report, indent=1))
+    return report

@@ -21,6 +21,10 @@ BAD_SETTINGS = [
     ({"joint_names": "root_x"}, "joint_names must be a list of names, got 'root_x'"),
     ({"act_by": "planner"}, "act_by must be one of actor, lookahead"),
     ({"seed_frames": -1}, "seed_frames must be >= 0, got -1"),
+    ({"encoder": "resnet18"}, "encoder must be efficientnet-lite0 or r3m:PATH, got 'resnet18'"),
+    ({"encoder": "r3m:"}, "encoder must be efficientnet-lite0 or r3m:PATH, got 'r3m:'"),
+    ({"feature_dim": -1}, "feature_dim must be >= 0, got -1"),
+    ({"obs_scaling": "global"}, "obs_scaling must be one of per_dimension, shared"),
 ]
 
 
@@ -28,6 +32,12 @@ BAD_SETTINGS = [
 def test_bad_settings_name_the_key(override, message):
     with pytest.raises(ValueError, match="--set: config: " + re.escape(message)):
         load_config(None, override)
+
+
+def test_kitchen_file_holds_the_video_settings():
+    cfg = load_config("config/kitchen.yaml")
+    assert (cfg.env, cfg.observation_topic, cfg.encoder) == ("kitchen", "camera/image_raw", "efficientnet-lite0")
+    assert cfg.obs_scaling == "shared" and cfg.feature_dim == 64
 
 
 def test_whole_floats_are_integers_and_the_file_is_named(tmp_path):

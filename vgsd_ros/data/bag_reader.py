@@ -8,8 +8,8 @@ is split on time gaps, or is one episode.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +31,7 @@ class PriorData:
 
     episodes: list[np.ndarray]
     labels: list[str | None]
-    kind: str  # "state" or "image"
+    kind: str  # "state", "image", or "features" (video through an encoder: data/feature_cache.py)
     joint_names: tuple[str, ...] = ()
     stamps_ns: list[np.ndarray] = field(default_factory=list)
 
@@ -41,6 +41,10 @@ class PriorData:
     @property
     def num_frames(self) -> int:
         return sum(len(e) for e in self.episodes)
+
+    def mapped(self, fn: Callable[[np.ndarray], np.ndarray]) -> "PriorData":
+        """The same episodes, each passed through ``fn`` (frames → observations)."""
+        return replace(self, episodes=[fn(e) for e in self.episodes])
 
 
 def _match_topic(wanted: str, topics: Sequence[str], what: str, path_desc: str) -> str | None:
@@ -102,6 +106,43 @@ def split_episodes(
     ]
 
 
+def _open_bag(path: Path):
+    from rosbags.highlevel import AnyReader
+
+    if not path.exists():
+        raise ValueError(f"bag {path}: no such file or directory")
+    try:
+        reader = AnyReader([path], default_typestore=default_typestore())
+        reader.open()
+    except Exception as exc:  # rosbags raises several types for unreadable bags
+        raise ValueError(f"bag {path}: not a readable rosbag2 bag ({exc})") from exc
+    return reader
+
+
+def _observation_topic(topics: dict[str, str], topic: str, path: Path) -> tuple[str, str]:
+    """The bag's topic for ``topic`` and its kind of observation, "state" or "image"."""
+    obs_topic = _match_topic(topic, list(topics), "observation", f"bag {path}")
+    if obs_topic is None:
+        raise ValueError(f"bag {path}: no observation topic {topic!r}; topics are {sorted(topics)}")
+    msgtype = topics[obs_topic]
+    if msgtype == JOINT_STATE:
+        return obs_topic, "state"
+    if msgtype in IMAGE_TYPES:
+        return obs_topic, "image"
+    raise ValueError(f"bag {path}: topic {obs_topic} holds {msgtype}; expected {JOINT_STATE} or one of {IMAGE_TYPES}")
+
+
+def observation_kind(path: str | Path, topic: str) -> str:
+    """Whether ``topic`` of the bag at ``path`` holds "state" or "image" observations (its
+    metadata only: no message is read)."""
+    path = Path(path)
+    reader = _open_bag(path)
+    try:
+        return _observation_topic({c.topic: c.msgtype for c in reader.connections}, topic, path)[1]
+    finally:
+        reader.close()
+
+
 def read_prior(
     paths: str | Path | Sequence[str | Path],
     *,
@@ -118,8 +159,6 @@ def read_prior(
     ``gap_s`` splits marker-less bags where consecutive stamps are further apart (default: five
     times the median period). Episodes shorter than ``min_length`` are dropped.
     """
-    from rosbags.highlevel import AnyReader
-
     if isinstance(paths, (str, Path)):
         paths = [paths]
     paths = [Path(p) for p in paths]
@@ -131,27 +170,10 @@ def read_prior(
     kind = None
     names: tuple[str, ...] = tuple(joint_names) if joint_names else ()
     for path in paths:
-        if not path.exists():
-            raise ValueError(f"bag {path}: no such file or directory")
-        try:
-            reader = AnyReader([path], default_typestore=default_typestore())
-            reader.open()
-        except Exception as exc:  # rosbags raises several types for unreadable bags
-            raise ValueError(f"bag {path}: not a readable rosbag2 bag ({exc})") from exc
+        reader = _open_bag(path)
         try:
             topics = {c.topic: c.msgtype for c in reader.connections}
-            obs_topic = _match_topic(topic, list(topics), "observation", f"bag {path}")
-            if obs_topic is None:
-                raise ValueError(f"bag {path}: no observation topic {topic!r}; topics are {sorted(topics)}")
-            msgtype = topics[obs_topic]
-            if msgtype == JOINT_STATE:
-                this_kind = "state"
-            elif msgtype in IMAGE_TYPES:
-                this_kind = "image"
-            else:
-                raise ValueError(
-                    f"bag {path}: topic {obs_topic} holds {msgtype}; expected {JOINT_STATE} or one of {IMAGE_TYPES}"
-                )
+            obs_topic, this_kind = _observation_topic(topics, topic, path)
             if kind is not None and this_kind != kind:
                 raise ValueError(f"bag {path}: holds {this_kind} observations, earlier bags {kind}")
             kind = this_kind

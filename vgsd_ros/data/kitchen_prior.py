@@ -44,12 +44,15 @@ def write_kitchen_prior(
     seed: int = 0,
     steps: int | None = None,
     camera: str = "default",
+    video_only: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> KitchenPriorReport:
     """``episodes`` expert episodes per task (seeds ``seed``, ``seed+1``, ...), images ``width``×``height``.
 
     ``compressed`` is None (sensor_msgs/Image rgb8) or ``png`` / ``jpeg`` (CompressedImage);
     ``steps`` control steps per episode, by default each task's own (``KitchenTask.episode_length``).
+    ``video_only`` records what a camera alone gives: the images, their CameraInfo and the
+    markers, no ``joint_states`` or ``object_states``.
     """
     from vgsd_ros.envs.kitchen import Kitchen, task_by_name
     from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
@@ -77,8 +80,9 @@ def write_kitchen_prior(
                         img = array_to_image(frame, ts, stamp_ns=t_ns)
                     bag.write(IMAGE_TOPIC, img, t_ns)
                     bag.write("/camera/camera_info", camera_info_from_intrinsics(k, width, height, ts, stamp_ns=t_ns), t_ns)
-                    bag.write("/joint_states", array_to_joint_state(env.joint_names, q, ts, stamp_ns=t_ns), t_ns)
-                    bag.write("/object_states", array_to_joint_state(env.object_joint_names, obj, ts, stamp_ns=t_ns), t_ns)
+                    if not video_only:
+                        bag.write("/joint_states", array_to_joint_state(env.joint_names, q, ts, stamp_ns=t_ns), t_ns)
+                        bag.write("/object_states", array_to_joint_state(env.object_joint_names, obj, ts, stamp_ns=t_ns), t_ns)
                     report.frames += 1
                 t_ns += EPISODE_GAP_NS
                 report.episodes[task] = report.episodes.get(task, 0) + 1

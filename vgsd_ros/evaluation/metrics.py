@@ -107,3 +107,28 @@ def evaluate_skills(
         "timed_threshold_m": TIMED_THRESHOLD,
         "timed_modes": [m for m, t in zip(names, timed) if t],
     }
+
+
+def skill_task_report(episodes: Sequence[dict]) -> dict:
+    """How the skills of labelled episodes (``{"label", "skill"}`` each) line up with the labels.
+
+    Per label: the skill most of its episodes fall on and the share that do (its purity). In all:
+    ``purity``, the share of labelled episodes on their label's skill, and ``own_skill``, the
+    labels whose skill is no other label's (one skill per task).
+    """
+    by_label: dict[str, list[int]] = {}
+    for e in episodes:
+        if e["label"] is not None:
+            by_label.setdefault(e["label"], []).append(int(e["skill"]))
+    tasks = {}
+    for label, skills in by_label.items():
+        counts = np.bincount(skills)
+        tasks[label] = {"skill": int(counts.argmax()), "purity": float(counts.max() / len(skills)),
+                        "episodes": len(skills), "skills": sorted(set(skills))}
+    owners: dict[int, list[str]] = {}
+    for label, t in tasks.items():
+        owners.setdefault(t["skill"], []).append(label)
+    own = sorted(label for label, t in tasks.items() if len(owners[t["skill"]]) == 1)
+    total = sum(t["episodes"] for t in tasks.values())
+    purity = sum(t["purity"] * t["episodes"] for t in tasks.values()) / total if total else float("nan")
+    return {"tasks": tasks, "purity": purity, "own_skill": own}

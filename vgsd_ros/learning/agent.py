@@ -34,9 +34,12 @@ class ObsNormalizer(nn.Module):
         self.register_buffer("mean", torch.zeros(obs_dim))
         self.register_buffer("std", torch.ones(obs_dim))
 
-    def fit(self, frames: np.ndarray) -> None:
+    def fit(self, frames: np.ndarray, shared: bool = False) -> None:
+        """Each dimension's mean; each one's std, or with ``shared`` one std for all (the root
+        mean variance), which keeps the dimensions' relative scales."""
         self.mean.copy_(torch.as_tensor(frames.mean(0), dtype=torch.float32))
-        self.std.copy_(torch.as_tensor(frames.std(0), dtype=torch.float32).clamp_min(1e-3))
+        std = np.full(frames.shape[1], np.sqrt(frames.var(0).mean())) if shared else frames.std(0)
+        self.std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-3))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.mean) / self.std
@@ -165,9 +168,15 @@ class VGSDAgent(nn.Module):
         return (self.ddpg.explore(command) if explore else command).numpy().astype(np.float64)
 
     @torch.no_grad()
+    def live_skill_of(self, x: torch.Tensor) -> torch.Tensor:
+        """The live skill q_enc finds most likely in each normalised state: a code no prior
+        episode expresses has no behaviour, so it is never the answer."""
+        return self.skills.encode(x).masked_fill(~self.live, -1.0).argmax(dim=-1)
+
+    @torch.no_grad()
     def skill_estimate(self, obs: np.ndarray) -> int:
-        """The skill q_enc reads in ``obs``."""
-        return int(self.skills.skill_of(self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None]))[0])
+        """The live skill q_enc reads in ``obs``."""
+        return int(self.live_skill_of(self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None]))[0])
 
     def compute_intr_reward(
         self, x: torch.Tensor, skill: torch.Tensor, x_future: torch.Tensor, x_next: torch.Tensor
@@ -228,7 +237,7 @@ class VGSDAgent(nn.Module):
     # ----- phase 1 -----
     def fit_normalizer(self, index: EpisodeIndex) -> None:
         frames = index.frames.reshape(len(index.frames), -1)
-        self.normalizer.fit(frames)
+        self.normalizer.fit(frames, shared=self.cfg.obs_scaling == "shared")
         z = self.normalizer(torch.as_tensor(frames))
         low, high = z.min(0).values, z.max(0).values
         margin = self.cfg.noise_margin * (high - low)
@@ -312,6 +321,13 @@ class VGSDAgent(nn.Module):
         codes = self.skills.skill_of(self._prior_frames(index)).numpy()
         return np.array([np.bincount(codes[s:s + n], minlength=self.num_skills).argmax()
                          for s, n in zip(index.starts, index.lengths)])
+
+    @torch.no_grad()
+    def episode_skill_share(self, frames: np.ndarray) -> tuple[int, float]:
+        """The live skill q_enc gives most of one episode's raw ``frames`` and the share of frames it gives it."""
+        codes = self.live_skill_of(self.normalizer(torch.as_tensor(np.asarray(frames, dtype=np.float32)).reshape(len(frames), -1)))
+        counts = torch.bincount(codes, minlength=self.num_skills)
+        return int(counts.argmax()), float(counts.max()) / len(frames)
 
     def cached_episode_skills(self, index: EpisodeIndex) -> np.ndarray:
         """``episode_skills`` of ``index``, computed once: the value model learns with the skills frozen."""

@@ -78,6 +78,7 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
 ARCHITECTURE_FIELDS = (
     "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
     "critic_history", "reward_horizon", "reward_timing", "dynamics_hidden", "actor_history", "policy_hidden",
+    "encoder", "encoder_size", "feature_dim",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
 LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "lookahead": "none", "act_by": "actor", "value_labels": "future", "plan_horizon": 1, "policy_hidden": 0, "plan_labels": 0, "teacher_every": 0}

@@ -22,6 +22,7 @@ CHOICES = {
     "skill_pairs": ("episode", "future"),
     "lookahead": ("none", "reward", "value"),
     "act_by": ("actor", "lookahead"),
+    "obs_scaling": ("per_dimension", "shared"),
 }
 
 
@@ -34,7 +35,7 @@ POSITIVE_INTS = (
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
     "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "teacher_every", "plan_labels",
-    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup",
+    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim",
 )
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
@@ -46,6 +47,11 @@ class VGSDConfig:
     env: str = "pointmass"
     observation_topic: str = "joint_states"
     joint_names: list[str] = dataclasses.field(default_factory=list)  # empty: the bag's own
+    encoder: str = "efficientnet-lite0"  # video priors (an image observation_topic): the frozen frame encoder | r3m:PATH (learning/encoders.py)
+    encoder_size: int = 0  # frames resized to this square size before the encoder; 0: as recorded (R3M: its own 256 → 224 crop)
+    feature_dim: int = 64  # video priors: the encoder's features projected onto the prior's top principal components; 0: all (learning/frame_features.py)
+    obs_scaling: str = "per_dimension"  # observations standardised per dimension | shared: one std for all, the dimensions' relative scales kept (video features: per dimension, the many small components weighed as much as the few that tell behaviours apart)
+    feature_cache: str = ""  # where encoded priors are kept (data/feature_cache.py); empty: $VGSD_CACHE_DIR or ~/.cache/vgsd_ros/features
     seed: int = 0
     # --- phase 1: skills and value model (anchors: contrastive_rl, ICVF) ---
     num_skills: int = 8
@@ -136,6 +142,8 @@ class VGSDConfig:
         for key, allowed in CHOICES.items():
             if getattr(self, key) not in allowed:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
+        if self.encoder != "efficientnet-lite0" and not (self.encoder.startswith("r3m:") and len(self.encoder) > 4):
+            raise ValueError(f"config: encoder must be efficientnet-lite0 or r3m:PATH, got {self.encoder!r}")
         if self.lookahead != "none" and self.reward_timing != "causal":
             raise ValueError(f"config: lookahead {self.lookahead!r} needs reward_timing causal (the one-step reward), got {self.reward_timing!r}")
         if self.act_by == "lookahead" and self.lookahead == "none":

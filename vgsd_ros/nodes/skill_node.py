@@ -11,8 +11,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32, String
 from std_srvs.srv import Trigger
 
-from msg_adapters import JointSelector
-from vgsd_ros.learning.checkpoint import load_checkpoint
+from msg_adapters import JointSelector, any_image_to_array
+from vgsd_ros.learning.checkpoint import load_checkpoint, resolve_model_path
 from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos
 from vgsd_ros.paths import resolve_shipped
 
@@ -43,15 +43,22 @@ class SkillNode(Node):
     def load(self) -> str:
         """Load the checkpoint; on failure keep the model already loaded and say why."""
         try:
-            agent, meta = load_checkpoint(resolve_shipped(self.checkpoint))
+            path = resolve_shipped(self.checkpoint)
+            agent, meta = load_checkpoint(path)
+            observer = None
+            if meta.get("observation") == "features":  # a video run: frames through its encoder
+                from vgsd_ros.learning.frame_features import FrameObserver
+
+                observer = FrameObserver.for_run(resolve_model_path(path).parent, agent.cfg)
         except (FileNotFoundError, ValueError) as exc:
             self.get_logger().error(str(exc))
             return str(exc)
-        self.agent = agent
+        self.agent, self.observer = agent, observer
         self.selector = JointSelector(agent.cfg.joint_names)
         if self.skill not in agent.live_skills:
             self.skill = agent.live_skills[0]
-        msg = (f"loaded {self.checkpoint}: skills {agent.live_skills} of {agent.num_skills}, joints {agent.cfg.joint_names}, "
+        reads = f"{agent.cfg.observation_topic} through {observer.encoder.name}" if observer else f"joints {agent.cfg.joint_names}"
+        msg = (f"loaded {self.checkpoint}: skills {agent.live_skills} of {agent.num_skills}, {reads}, "
                f"env steps {meta.get('env_steps', 0)}")
         self.get_logger().info(msg)
         return msg
@@ -62,6 +69,15 @@ class SkillNode(Node):
             return self.agent.check_observation(self.selector(msg))
         except ValueError as exc:
             self.bad.bad_input("joint_states", exc)
+            return None
+
+    def image_observation(self, msg) -> np.ndarray | None:
+        """A video run's observation of an Image or CompressedImage (its encoder's projected
+        features), or None (logged, throttled) if the image cannot be read."""
+        try:
+            return self.agent.check_observation(self.observer(np.asarray(any_image_to_array(msg))))
+        except ValueError as exc:
+            self.bad.bad_input(self.agent.cfg.observation_topic, exc)
             return None
 
     def keep_recent_states(self) -> None:

@@ -1,5 +1,7 @@
 """skill_reward_node: the intrinsic reward of the current skill, and the skill q_enc reads.
 
+It reads what the checkpoint's models read: ``joint_states``, or for a run pretrained on video
+the camera (``sensor_msgs/Image`` on the run's ``observation_topic``, through its frozen encoder).
 Online and causal: at state x_t it publishes r_t = w_v·phi(x_{t-k}, z)ᵀpsi(x_t) + sign·w_m·||z −
 q_enc(x_t)||², the reward the trainer computes for the transition into x_t, seen k steps later
 (x_0 stands in for x_{t-k} early in an episode).
@@ -7,10 +9,10 @@ q_enc(x_t)||², the reward the trainer computes for the transition into x_t, see
 
 from __future__ import annotations
 
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float32, Int32
 
-from vgsd_ros.nodes.common import reliable_qos, spin_node
+from vgsd_ros.nodes.common import reliable_qos, sensor_qos, spin_node
 from vgsd_ros.nodes.skill_node import SkillNode
 
 
@@ -20,10 +22,12 @@ class SkillRewardNode(SkillNode):
         self.keep_recent_states()
         self.reward_pub = self.create_publisher(Float32, "intrinsic_reward", reliable_qos())
         self.estimate_pub = self.create_publisher(Int32, "skill_estimate", reliable_qos())
-        self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
+        if self.observer is not None:
+            self.create_subscription(Image, self.agent.cfg.observation_topic, lambda m: self.on_observation(self.image_observation(m)), sensor_qos())
+        else:
+            self.create_subscription(JointState, "joint_states", lambda m: self.on_observation(self.observation(m)), reliable_qos())
 
-    def on_joint_state(self, msg: JointState) -> None:
-        obs = self.observation(msg)
+    def on_observation(self, obs) -> None:
         if obs is None:
             return
         past = self.remember(obs, self.agent.cfg.reward_horizon + 1)[0]  # x_{t−k}, or x_0 early on
