@@ -64,6 +64,26 @@ def compression_shift(bags: dict[str, Path], sizes: list[int]) -> dict[str, dict
     return out
 
 
+def gap_ratios(run: Path, prior: Path) -> dict[str, list[float]]:
+    """The skill-merge gap (``skill_gaps.gap_ratio``) on the run's observations of the prior:
+    between every two tasks, and between the two halves of each task's episodes (what a split
+    of one behaviour looks like), from which ``skill_gap`` is chosen."""
+    import numpy as np
+
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
+    from vgsd_ros.pipeline import observed_prior
+
+    agent, _ = load_checkpoint(run)
+    data = observed_prior(agent.cfg, run, [prior])
+    dist = episode_distances(data.episodes)
+    labels = np.array(data.labels)
+    tasks = {t: np.flatnonzero(labels == t) for t in sorted(set(labels))}
+    between = sorted(round(gap_ratio(dist, tasks[a], tasks[b]), 2) for a in tasks for b in tasks if a < b)
+    halves = sorted(round(gap_ratio(dist, g[: len(g) // 2], g[len(g) // 2:]), 2) for g in tasks.values())
+    return {"between_tasks": between, "halves_of_a_task": halves}
+
+
 def main() -> int:
     import torch
 
@@ -75,7 +95,11 @@ def main() -> int:
     ap.add_argument("--work", default=str(ROOT / "runs/kitchen_skills_bench"))
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--out", default=str(ROOT / "benchmarks/kitchen_skills.json"))
+    ap.add_argument("--gaps", help="print the gap ratios of this run on the prior, and do nothing else")
     args = ap.parse_args()
+    if args.gaps:
+        print(json.dumps(gap_ratios(Path(args.gaps), ROOT / "bags/kitchen_prior")))
+        return 0
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     bags = unseen_bags(work)
@@ -87,7 +111,7 @@ def main() -> int:
         t = time.perf_counter()
         run = pretrain_run(cfg, [prior], work / name, quiet=True, force=True)
         seconds = time.perf_counter() - t
-        result = {"settings": VARIANTS[name], "pretrain_seconds": round(seconds, 1)}
+        result = {"settings": VARIANTS[name], "pretrain_seconds": round(seconds, 1), "gap_ratios": gap_ratios(run, prior)}
         for label, bag in (("prior", prior), *bags.items()):
             r = skills_run(run, [bag])
             result[label] = {"purity": round(r["purity"], 3), "own_skill": len(r["own_skill"]),

@@ -29,7 +29,7 @@ def main() -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
-    from vgsd_ros.cli import default_config_path
+    from vgsd_ros.paths import default_config_path
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.envs import make_env

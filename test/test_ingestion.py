@@ -108,6 +108,34 @@ def test_bad_bags_give_clear_errors(tmp_path):
         read_prior(tmp_path / "ok", joint_names=["knee"])
 
 
+def test_damaged_bags_are_one_line_errors_naming_bag_and_topic(tmp_path):
+    from msg_adapters import array_to_joint_state
+
+    # a torn chunk in the middle of an MCAP file
+    write_state_episodes(tmp_path / "ok", [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1)
+    mcap = next((tmp_path / "ok").glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 2:len(data) // 2 + 200] = b"\xff" * 200
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"bag .*ok: damaged after \d+ messages"):
+        read_prior(tmp_path / "ok")
+    # a message whose bytes are not CDR of its type
+    with BagWriter(tmp_path / "garbage", storage="sqlite3") as bag:
+        bag.write("/episode", bag.types.String(data="a"), 1)
+        bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types, stamp_ns=2), 2)
+        bag.write_raw("/joint_states", "sensor_msgs/msg/JointState", b"\x00\x01\x00\x00garbage", 3)
+    with pytest.raises(ValueError, match="garbage: /joint_states at t=3 ns: a message that does not decode as sensor_msgs/msg/JointState"):
+        read_prior(tmp_path / "garbage")
+    # episode markers of the wrong type would have been skipped, every episode read as one
+    with BagWriter(tmp_path / "wrong_markers") as bag:
+        for i in range(3):
+            bag.write("/episode", array_to_joint_state(("x",), np.zeros(1), bag.types), 10 * i)
+            bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types), 10 * i + 1)
+            bag.write("/joint_states", array_to_joint_state(NAMES, np.ones(2), bag.types), 10 * i + 2)
+    with pytest.raises(ValueError, match="episode marker topic /episode holds sensor_msgs/msg/JointState; expected std_msgs/msg/String"):
+        read_prior(tmp_path / "wrong_markers")
+
+
 def test_writer_refuses_to_overwrite(tmp_path):
     write_state_episodes(tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1)
     with pytest.raises(FileExistsError):

@@ -73,7 +73,7 @@ def bench_pointmass() -> dict[str, float]:
 def bench_learning() -> dict[str, float]:
     import torch
 
-    from vgsd_ros.cli import default_config_path
+    from vgsd_ros.paths import default_config_path
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.data.prior import pointmass_prior_episodes
     from vgsd_ros.data.replay import EpisodeReplay

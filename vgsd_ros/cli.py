@@ -9,15 +9,7 @@ import sys
 from pathlib import Path
 
 from vgsd_ros.envs.experts import DISTRIBUTIONS, PRIORS
-
-def default_config_path() -> Path | None:
-    """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
-    from vgsd_ros.paths import shipped_path
-
-    try:
-        return shipped_path("config/pointmass.yaml")
-    except FileNotFoundError:
-        return None
+from vgsd_ros.paths import default_config_path
 
 
 def _cmd_prior(args: argparse.Namespace) -> int:

@@ -49,3 +49,11 @@ def resolve_shipped(path: str | Path) -> Path:
         return shipped_path(str(path))
     except FileNotFoundError:
         return p
+
+
+def default_config_path() -> Path | None:
+    """config/pointmass.yaml from a source checkout, or share/vgsd_ros/config once installed."""
+    try:
+        return shipped_path("config/pointmass.yaml")
+    except FileNotFoundError:
+        return None

@@ -205,7 +205,7 @@ def finetune_run(
     """Phase 3: finetune a trained run's best skill for ``task`` into ``out`` (default RUN/finetune),
     a run directory of its own (the pretrained run is left as it was); the learning curve goes to
     ``out/finetune.json`` and ``out/finetune.png``."""
-    from vgsd_ros.evaluation.table1 import plot_finetune
+    from vgsd_ros.evaluation.plots import plot_finetune
     from vgsd_ros.learning.finetune import SUCCESS_RATE, finetune, parse_task
 
     reach = parse_task(task)

@@ -132,6 +132,18 @@ def _observation_topic(topics: dict[str, str], topic: str, path: Path) -> tuple[
     raise ValueError(f"bag {path}: topic {obs_topic} holds {msgtype}; expected {JOINT_STATE} or one of {IMAGE_TYPES}")
 
 
+def _messages(reader, connections, path: Path):
+    """``reader.messages`` where a damaged file (a torn chunk, a bad index) is a ValueError
+    naming the bag and how far reading got."""
+    count = 0
+    try:
+        for item in reader.messages(connections=connections):
+            yield item
+            count += 1
+    except Exception as exc:  # rosbags and its storage plugins raise many types for damaged files
+        raise ValueError(f"bag {path}: damaged after {count} messages ({type(exc).__name__}: {exc})") from None
+
+
 def observation_kind(path: str | Path, topic: str) -> str:
     """Whether ``topic`` of the bag at ``path`` holds "state" or "image" observations (its
     metadata only: no message is read)."""
@@ -179,14 +191,21 @@ def read_prior(
             kind = this_kind
             marker = _match_topic(marker_topic, list(topics), "marker", f"bag {path}")
             if marker is not None and topics[marker] != MARKER_TYPE:
-                marker = None
+                # markers of another type would be skipped without a word, and every episode
+                # of the bag read as one
+                raise ValueError(f"bag {path}: episode marker topic {marker} holds {topics[marker]}; expected {MARKER_TYPE} "
+                                 "(the task name of each episode)")
             wanted = [c for c in reader.connections if c.topic in (obs_topic, marker)]
             selector = JointSelector(names) if names else None
             frames: list[np.ndarray] = []
             stamps: list[int] = []
             marks: list[tuple[int, str]] = []  # (index of the next frame, label)
-            for conn, t_ns, raw in reader.messages(connections=wanted):
-                msg = reader.deserialize(raw, conn.msgtype)
+            for conn, t_ns, raw in _messages(reader, wanted, path):
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as exc:  # rosbags raises its own error types for bad CDR
+                    raise ValueError(f"bag {path}: {conn.topic} at t={t_ns} ns: a message that does not decode as "
+                                     f"{conn.msgtype} ({type(exc).__name__}: {exc})") from None
                 if conn.topic == marker:
                     marks.append((len(frames), str(msg.data)))
                     continue

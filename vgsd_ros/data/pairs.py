@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 
 @dataclass
 class PairBatch:
@@ -28,7 +30,12 @@ class EpisodeIndex:
         lengths = np.array([len(e) for e in episodes])
         if np.any(lengths < 2):
             raise ValueError("episodes: every episode needs at least 2 frames to form a pair")
-        self.frames = np.concatenate([np.asarray(e, dtype=np.float32) for e in episodes])
+        raw = [np.asarray(e, dtype=np.float64) for e in episodes]
+        worst = max(float(np.abs(e).max()) if e.size else 0.0 for e in raw)
+        if not np.isfinite(worst) or worst > FLOAT32_MAX:
+            raise ValueError(f"prior: values that a model cannot hold (non-finite, or beyond float32's range: "
+                             f"|x| up to {worst:.3g}); expected the joint positions or features of a recording")
+        self.frames = np.concatenate(raw).astype(np.float32)
         self.lengths = lengths
         self.starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
 

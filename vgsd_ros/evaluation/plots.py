@@ -65,3 +65,27 @@ def contact_sheet(out: str | Path, videos: Sequence[np.ndarray], labels: Sequenc
     for r, (label, _) in enumerate(rows):
         cv2.putText(margin, label, (4, r * h + h // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.imwrite(str(out), np.concatenate([margin, image], axis=1)[:, :, ::-1])
+
+
+def plot_finetune(path: Path, finetune: dict) -> None:
+    """Finetuning curves, success rate by step, one line per seed and a colour per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for i, (m, runs) in enumerate(finetune["runs"].items()):
+        colour = plt.get_cmap("tab10")(i)
+        for j, r in enumerate(runs):
+            steps, rate = zip(*r["curve"])
+            ax.plot(steps, rate, color=colour, alpha=0.8, lw=1.4, label=m if j == 0 else None)
+    ax.axhline(0.8, color="0.5", ls=":", lw=1)
+    ax.set_xlabel("finetuning environment steps")
+    ax.set_ylabel("success rate")
+    ax.set_title(f"{finetune['task']} (prior {finetune['dist']}), one line per seed", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+

@@ -103,7 +103,7 @@ def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int
     import torch
 
     torch.set_num_threads(threads)
-    from vgsd_ros.cli import default_config_path
+    from vgsd_ros.paths import default_config_path
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.envs import make_env
@@ -303,6 +303,7 @@ def markdown(table: dict) -> str:
 
 
 def write_outputs(out: Path, table: dict, results: list[dict], cell_dir: Path) -> None:
+    from vgsd_ros.evaluation.plots import plot_finetune
     from vgsd_ros.learning.checkpoint import atomic_write_text
 
     atomic_write_text(out / "table1.json", json.dumps(table, indent=1))
@@ -344,26 +345,3 @@ def plot_table(path: Path, table: dict, cell_dir: Path, methods: Sequence[str], 
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / len(methods)))
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def plot_finetune(path: Path, finetune: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    for i, (m, runs) in enumerate(finetune["runs"].items()):
-        colour = plt.get_cmap("tab10")(i)
-        for j, r in enumerate(runs):
-            steps, rate = zip(*r["curve"])
-            ax.plot(steps, rate, color=colour, alpha=0.8, lw=1.4, label=m if j == 0 else None)
-    ax.axhline(0.8, color="0.5", ls=":", lw=1)
-    ax.set_xlabel("finetuning environment steps")
-    ax.set_ylabel("success rate")
-    ax.set_title(f"{finetune['task']} (prior {finetune['dist']}), one line per seed", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-

@@ -13,6 +13,7 @@ from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_futur
 from vgsd_ros.data.replay import CommandLabels, EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
+from vgsd_ros.learning.finite import NonFiniteError
 from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import adam, one_hot
@@ -237,6 +238,12 @@ class VGSDAgent(nn.Module):
     # ----- phase 1 -----
     def fit_normalizer(self, index: EpisodeIndex) -> None:
         frames = index.frames.reshape(len(index.frames), -1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            scale_ok = np.isfinite(frames).all() and np.isfinite(frames.std(0)).all()
+        if not scale_ok:
+            worst = np.nanmax(np.abs(frames)) if np.isfinite(frames).any() else float("nan")
+            raise NonFiniteError(f"prior: values that cannot be standardised (non-finite, or so large their spread "
+                                 f"overflows: |x| up to {worst:.3g}); expected the joint positions or features of a recording")
         self.normalizer.fit(frames, shared=self.cfg.obs_scaling == "shared")
         z = self.normalizer(torch.as_tensor(frames))
         low, high = z.min(0).values, z.max(0).values

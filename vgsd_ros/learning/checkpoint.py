@@ -12,6 +12,7 @@ import torch
 
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
+from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 
 MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.yaml"
@@ -40,6 +41,9 @@ def atomic_write_text(path: Path, text: str) -> None:
 def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any]) -> Path:
     """Save the agent's weights and the run's meta data; the config goes beside them."""
     run_dir = Path(run_dir)
+    bad = non_finite_tensors(agent.state_dict())
+    if bad:
+        raise NonFiniteError(f"{run_dir}: not saved: the model's {', '.join(bad[:5])} hold NaN or infinite values")
     payload = {
         "state_dict": agent.state_dict(),
         "config": agent.cfg.to_dict(),
@@ -115,6 +119,9 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
         agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    bad = non_finite_tensors(agent.state_dict())
+    if bad:
+        raise NonFiniteError(f"checkpoint {model}: {', '.join(bad[:5])} hold NaN or infinite values; not loaded")
     return agent, dict(payload.get("meta", {}))
 
 

@@ -10,6 +10,7 @@ import torch
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.finite import check_finite_metrics
 
 Logger = Callable[[str, dict[str, float], int], None]
 
@@ -29,6 +30,7 @@ def train_skills_on_prior(
             if log:
                 log("pretrain", {"skills_split": len(dead)}, step)
         m = agent.skill_step(index, rng)
+        check_finite_metrics(m, "pretrain (skills)", step)
         if log and step % 100 == 0:
             log("pretrain", m, step)
         if progress:
@@ -62,6 +64,7 @@ def pretrain(
         log("pretrain", {"live_skills": len(live)}, cfg.pretrain_steps)
     for step in range(cfg.pretrain_steps):
         m = agent.value_step(index, rng)
+        check_finite_metrics(m, "pretrain (value model)", step)
         if log and step % 100 == 0:
             log("pretrain", m, cfg.pretrain_steps + step)
         if progress:

@@ -21,6 +21,7 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG
+from vgsd_ros.learning.finite import check_finite_metrics
 
 Logger = Callable[[str, dict[str, float], int], None]
 
@@ -135,6 +136,7 @@ def train_skills(
         if start_step + step < cfg.seed_frames:
             continue
         m = agent.learn(replay, prior, rng)
+        check_finite_metrics(m, "train", start_step + step)
         if log:
             log("train", m, start_step + step)
     return replay
