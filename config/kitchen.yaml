@@ -27,3 +27,9 @@
     # skill merges, re-derived on these features: halves of one task 0.6-1.0 neighbour
     # spacings apart, two tasks at least 3.75 (docs/kitchen.md)
     skill_gap: 2.0
+    # phase 2 (`vgsd train --run RUN`): the arm acquires the skills from its own camera (through
+    # the same encoder) and its 9 joint positions, on the intrinsic reward of the rendered frames;
+    # the DDPG actor learns by its own critic (no planner: no dynamics model of camera features)
+    lookahead: none
+    teacher_every: 0
+    plan_labels: 0

@@ -89,6 +89,12 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import eval_run
 
     m = eval_run(args.run, args.out, args.episodes_per_skill, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set))
+    if "task_skill" in m:  # a kitchen run from pixels
+        for s in m["skills"]:
+            done = ", ".join(f"{t} {r:.0%}" for t, r in s["success_rate"].items() if r > 0) or "no task"
+            print(f"  skill {s['skill']}: {done} ({s['episodes']} episodes)")
+        print(f"{m['tasks_with_own_skill']} of 6 tasks achieved by a skill of their own: {m['task_skill']}")
+        return 0
     print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))
     for mode, info in m["modes"].items():
         print(f"  {mode:24s} skills {info['skills']}  best path distance {info['best_path_distance']:.3f} m")

@@ -13,11 +13,15 @@ from typing import Any
 from vgsd_ros.data.bag_reader import PriorData, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
-from vgsd_ros.learning.checkpoint import atomic_write_text, load_checkpoint, run_settings, save_checkpoint
+from vgsd_ros.data.atomic import atomic_write_text
+from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import train_skills
+
+REPLAY_FILE = "replay.npz"  # a run's phase-2 replay, saved at each checkpoint for `vgsd train` to continue
 
 
 class RunLog:
@@ -82,6 +86,19 @@ def observed_prior(cfg: VGSDConfig, run: str | Path, priors: Sequence[str | Path
     return data.mapped(FrameObserver.for_run(run, cfg).projection)
 
 
+def run_env(cfg: VGSDConfig, run: str | Path, meta: dict[str, Any]):
+    """The env a run's policy acts in; for a video run, seen through the camera as the prior
+    was (its frame size) and through the run's encoder (``CameraEnv``)."""
+    env = make_env(cfg.env)
+    if meta.get("observation") != "features":
+        return env
+    from vgsd_ros.learning.camera_env import CameraEnv
+    from vgsd_ros.learning.frame_features import FrameObserver
+
+    height, width = meta.get("frame_size", (84, 84))
+    return CameraEnv(env, FrameObserver.for_run(run, cfg), width=width, height=height)
+
+
 def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False, force: bool = False) -> Path:
     """Phase 1 from bags into a new run directory (an existing run only with ``force``)."""
     from vgsd_ros.learning.checkpoint import MODEL_FILE
@@ -100,14 +117,15 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity)
         projection.save(out)
         prior = prior.mapped(projection)
-    if prior.kind == "state":
-        if cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names:
-            raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
-        cfg = cfg.updated({"joint_names": list(env.joint_names)})
+    if prior.kind == "state" and (cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names):
+        raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
+    cfg = cfg.updated({"joint_names": list(env.joint_names)})  # a video run's policy reads them too
+    # a video run's policy also reads the robot's own joints, after what the camera shows
+    obs_dim = prior.episodes[0].shape[1] + len(env.joint_names) if prior.kind == "features" else None
     log = RunLog(out)
     t0 = time.perf_counter()
     with _bar(2 * cfg.pretrain_steps, "pretrain", quiet) as bar:
-        agent = pretrain(cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update)
+        agent = pretrain(cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update, obs_dim=obs_dim)
     log.close()
     meta = {
         "env": cfg.env, "phase": "pretrain", "env_steps": 0,
@@ -116,7 +134,7 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         "prior_episodes": len(prior), "observation": prior.kind,
     }
     if prior.kind == "features":
-        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim}
+        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim, "frame_size": list(prior.frame_size)}
     save_checkpoint(out, agent, meta)
     return out
 
@@ -142,17 +160,38 @@ def train_run(
     agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
     cfg = agent.cfg
     steps = cfg.train_steps if steps is None else steps
-    data = load_prior_for(cfg, _prior_paths(meta, prior))
-    env = make_env(cfg.env)
+    data = observed_prior(cfg, run, _prior_paths(meta, prior))
+    env = run_env(cfg, run, meta)
     log = RunLog(run)
     t0 = time.perf_counter()
     start = int(meta.get("env_steps", 0))
+    seconds = float(meta.get("train_seconds", 0.0))
+    replay = _saved_replay(run, agent, env, start, steps)
+
+    def checkpoint(replay: EpisodeReplay, step: int) -> None:
+        meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
+        save_checkpoint(run, agent, meta)  # the model first: a replay newer than its model is never read
+        replay.save(run / REPLAY_FILE)
+
     with _bar(steps, "train", quiet) as bar:
-        train_skills(agent, env, EpisodeIndex(data.episodes), steps, log=log, progress=bar.update, start_step=start)
+        replay = train_skills(agent, env, EpisodeIndex(data.episodes), steps, log=log, progress=bar.update, start_step=start,
+                              replay=replay, checkpoint=checkpoint, checkpoint_every=cfg.checkpoint_every)
     log.close()
-    meta.update(phase="train", env_steps=start + steps, train_seconds=round(time.perf_counter() - t0, 1))
-    save_checkpoint(run, agent, meta)
+    checkpoint(replay, start + steps)
     return run
+
+
+def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeReplay | None:
+    """The replay a stopped run saved at its last checkpoint, with room for ``steps`` more; None
+    for a run that has not trained yet or whose replay does not fit its model."""
+    path = run / REPLAY_FILE
+    if start == 0 or not path.is_file():
+        return None
+    saved = EpisodeReplay.load(path, capacity_steps=agent.cfg.replay_size)
+    if saved.obs.shape[2] != agent.obs_dim or saved.T != env.episode_length:
+        print(f"{path}: episodes of {saved.T} steps of {saved.obs.shape[2]} values do not fit this run; starting a new replay")
+        return None
+    return EpisodeReplay.load(path, capacity_steps=min(agent.cfg.replay_size, saved.num_steps + steps + env.episode_length))
 
 
 def eval_run(
@@ -175,20 +214,15 @@ def eval_run(
         raise ValueError(f"--episodes-per-skill: expected at least 1, got {n}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    bag = _clear_rollouts(out)
+    if meta.get("observation") == "features":
+        return _eval_video_run(run, agent, meta, n, out, bag)
     data = load_prior_for(agent.cfg, _prior_paths(meta, prior))
     env = make_env(agent.cfg.env)
     paths, rewards = rollout_skills(agent, env, n)
     metrics = evaluate_skills(paths, mode_mean_paths(data.episodes, data.labels), rewards)
     metrics["run"] = str(run)
     metrics["env_steps"] = meta.get("env_steps", 0)
-    bag = out / "rollouts"
-    if bag.exists():
-        import shutil
-
-        # replace only what an earlier eval wrote here: its bag beside its metrics.json
-        if not (out / "metrics.json").is_file() or not (bag / "metadata.yaml").is_file():
-            raise FileExistsError(f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory")
-        shutil.rmtree(bag)
     episodes = [p for z in sorted(paths) for p in paths[z]]
     labels = [f"skill:{z}" for z in sorted(paths) for _ in paths[z]]
     write_state_episodes(bag, episodes, labels, env.joint_names, env.control_period)
@@ -196,6 +230,39 @@ def eval_run(
     skill_modes = {s["skill"]: s["mode"] for s in metrics["skills"]}
     plot_trajectories(out / "trajectories.png", data.episodes, paths, skill_modes,
                       title=f"{Path(run).name}: coverage {metrics['coverage']:.2f}")
+    return metrics
+
+
+def _clear_rollouts(out: Path) -> Path:
+    """``OUT/rollouts``, made free: an earlier eval's bag there (beside its metrics.json) is
+    removed, anything else is an error."""
+    bag = out / "rollouts"
+    if bag.exists():
+        import shutil
+
+        if not (out / "metrics.json").is_file() or not (bag / "metadata.yaml").is_file():
+            raise FileExistsError(f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory")
+        shutil.rmtree(bag)
+    return bag
+
+
+def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, bag: Path) -> dict:
+    """A kitchen run from pixels: each skill's success rate at each task, the rollouts as a bag
+    (camera, joints and objects each step), a contact sheet with a row per skill."""
+    from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills, tasks_achieved, write_rollouts_bag
+    from vgsd_ros.evaluation.plots import contact_sheet
+
+    env = run_env(agent.cfg, run, meta)
+    rollouts = rollout_kitchen_skills(agent, env, n)
+    metrics = kitchen_metrics(rollouts) | {"run": str(run), "env_steps": meta.get("env_steps", 0)}
+    write_rollouts_bag(bag, rollouts, env)
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
+    first = {}
+    for r in rollouts:
+        first.setdefault(r.skill, r)
+    labels = [f"skill {z}: {', '.join(tasks_achieved(np.stack(r.objects))) or '-'}" for z, r in first.items()]
+    contact_sheet(out / "contact_sheet.png", [np.stack(r.frames) for r in first.values()], labels)
+    env.close()
     return metrics
 
 

@@ -34,6 +34,7 @@ class PriorData:
     kind: str  # "state", "image", or "features" (video through an encoder: data/feature_cache.py)
     joint_names: tuple[str, ...] = ()
     stamps_ns: list[np.ndarray] = field(default_factory=list)
+    frame_size: tuple[int, int] | None = None  # (height, width) of a video's frames
 
     def __len__(self) -> int:
         return len(self.episodes)
@@ -235,4 +236,5 @@ def read_prior(
             stamps_out.append(stamps_ep)
     if not episodes:
         raise ValueError(f"prior {', '.join(map(str, paths))}: no episode of at least {min_length} frames")
-    return PriorData(episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out)
+    frame_size = tuple(int(v) for v in episodes[0].shape[1:3]) if kind == "image" else None
+    return PriorData(episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out, frame_size=frame_size)

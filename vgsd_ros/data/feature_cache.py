@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from vgsd_ros.data.atomic import atomic_write_bytes
 from vgsd_ros.data.bag_reader import PriorData
 
 #: N × H × W × 3 uint8 frames → N × D float32 features
@@ -49,22 +49,15 @@ def cache_key(bag: str | Path, encoder_identity: str, reading: str) -> str:
 
 def save_features(path: Path, prior: PriorData, encoder_identity: str) -> None:
     """Write the encoded ``prior`` (its episodes already features) atomically to ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     lengths = np.array([len(e) for e in prior.episodes])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(
-                f, features=np.concatenate(prior.episodes).astype(np.float32), lengths=lengths,
-                labels=np.array(["" if lb is None else lb for lb in prior.labels], dtype=object).astype(str),
-                has_label=np.array([lb is not None for lb in prior.labels]),
-                stamps=np.concatenate(prior.stamps_ns) if prior.stamps_ns else np.zeros(0, np.int64),
-                encoder=np.array(encoder_identity),
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, lambda f: np.savez(
+        f, features=np.concatenate(prior.episodes).astype(np.float32), lengths=lengths,
+        labels=np.array(["" if lb is None else lb for lb in prior.labels], dtype=object).astype(str),
+        has_label=np.array([lb is not None for lb in prior.labels]),
+        stamps=np.concatenate(prior.stamps_ns) if prior.stamps_ns else np.zeros(0, np.int64),
+        encoder=np.array(encoder_identity),
+        frame_size=np.array(prior.frame_size or (0, 0)),
+    ))
 
 
 def load_features(path: Path, encoder_identity: str) -> PriorData | None:
@@ -77,9 +70,10 @@ def load_features(path: Path, encoder_identity: str) -> PriorData | None:
             episodes = np.split(z["features"], cuts)
             labels = [str(lb) if has else None for lb, has in zip(z["labels"], z["has_label"])]
             stamps = np.split(z["stamps"], cuts) if len(z["stamps"]) else []
+            frame_size = tuple(int(v) for v in z["frame_size"])
     except (OSError, ValueError, KeyError):
         return None
-    return PriorData(episodes=list(episodes), labels=labels, kind="features", stamps_ns=list(stamps))
+    return PriorData(episodes=list(episodes), labels=labels, kind="features", stamps_ns=list(stamps), frame_size=frame_size)
 
 
 def encoded_prior(
@@ -107,14 +101,17 @@ def encoded_prior(
             features = encode(np.concatenate(video.episodes))
             cuts = np.cumsum([len(e) for e in video.episodes])[:-1]
             hit = PriorData(episodes=list(np.split(features, cuts)), labels=video.labels, kind="features",
-                            stamps_ns=video.stamps_ns)
+                            stamps_ns=video.stamps_ns, frame_size=video.frame_size)
             save_features(path, hit, encoder_identity)
             if log:
                 log(f"encoded {hit.num_frames} frames of {bag} → {path}")
         elif log:
             log(f"features of {bag} from {path}")
         parts.append(hit)
+    sizes = {p.frame_size for p in parts}
+    if len(sizes) > 1:
+        raise ValueError(f"prior: the bags' frames differ in size ({sorted(sizes)}); record them with the same camera settings")
     return PriorData(
         episodes=[e for p in parts for e in p.episodes], labels=[lb for p in parts for lb in p.labels],
-        kind="features", stamps_ns=[s for p in parts for s in p.stamps_ns],
+        kind="features", stamps_ns=[s for p in parts for s in p.stamps_ns], frame_size=sizes.pop(),
     )

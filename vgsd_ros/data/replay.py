@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from vgsd_ros.data.atomic import atomic_write_bytes
 
 
 class EpisodeReplay:
@@ -62,6 +66,27 @@ class EpisodeReplay:
             "future_t": fut,
             "past_t": past,
         }
+
+    def save(self, path: str | Path) -> None:
+        """The episodes, oldest first, to ``path`` (written atomically), for a run to continue."""
+        order = self.recent_episodes(self.size)[::-1]
+        atomic_write_bytes(Path(path), lambda f: np.savez(
+            f, obs=self.obs[order], action=self.action[order], skill=self.skill[order], added=self.added))
+
+    @classmethod
+    def load(cls, path: str | Path, capacity_steps: int) -> "EpisodeReplay":
+        """A replay of ``capacity_steps`` holding the episodes saved in ``path`` (the newest, if
+        they do not all fit); a ValueError naming the file if it is not one."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                obs, action, skill, added = z["obs"], z["action"], z["skill"], int(z["added"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"replay {path}: not a saved replay ({type(exc).__name__}: {exc})") from None
+        replay = cls(capacity_steps, action.shape[1], obs.shape[2], action.shape[2])
+        for o, a, k in zip(obs[-replay.capacity:], action[-replay.capacity:], skill[-replay.capacity:]):
+            replay.add_episode(o, a, int(k))
+        replay.added = max(added, replay.added)
+        return replay
 
     def recent_episodes(self, count: int) -> np.ndarray:
         """Indices of the ``count`` newest episodes (all of them when ``count`` ≤ 0)."""

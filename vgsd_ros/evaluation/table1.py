@@ -141,7 +141,7 @@ def run_cell(cell: Cell, budget: Budget, finetune: bool, out: Path, threads: int
             eval_every=budget.finetune_eval_every, eval_episodes=budget.finetune_eval_episodes, seed=cell.seed)
         result["finetune_seconds"] = round(time.perf_counter() - t1, 1)
     result["seconds"] = round(time.perf_counter() - t0, 1)
-    from vgsd_ros.learning.checkpoint import atomic_write_text
+    from vgsd_ros.data.atomic import atomic_write_text
 
     atomic_write_text(out / f"{cell.name}.json", json.dumps(result, indent=1))
     return result
@@ -304,7 +304,7 @@ def markdown(table: dict) -> str:
 
 def write_outputs(out: Path, table: dict, results: list[dict], cell_dir: Path) -> None:
     from vgsd_ros.evaluation.plots import plot_finetune
-    from vgsd_ros.learning.checkpoint import atomic_write_text
+    from vgsd_ros.data.atomic import atomic_write_text
 
     atomic_write_text(out / "table1.json", json.dumps(table, indent=1))
     atomic_write_text(out / "table1.md", markdown(table))

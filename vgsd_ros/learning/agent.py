@@ -37,13 +37,17 @@ class ObsNormalizer(nn.Module):
 
     def fit(self, frames: np.ndarray, shared: bool = False) -> None:
         """Each dimension's mean; each one's std, or with ``shared`` one std for all (the root
-        mean variance), which keeps the dimensions' relative scales."""
-        self.mean.copy_(torch.as_tensor(frames.mean(0), dtype=torch.float32))
-        std = np.full(frames.shape[1], np.sqrt(frames.var(0).mean())) if shared else frames.std(0)
-        self.std.copy_(torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-3))
+        mean variance), which keeps the dimensions' relative scales. ``frames`` may hold fewer
+        dimensions than the observation (a video prior has no joints): the rest keep mean 0, std 1."""
+        d = frames.shape[1]
+        self.mean[:d] = torch.as_tensor(frames.mean(0), dtype=torch.float32)
+        std = np.full(d, np.sqrt(frames.var(0).mean())) if shared else frames.std(0)
+        self.std[:d] = torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-3)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / self.std
+        """Standardised ``x``: whole observations, or their first values (prior frames)."""
+        d = x.shape[-1]
+        return (x - self.mean[:d]) / self.std[:d]
 
 
 def _same(ids: torch.Tensor) -> torch.Tensor:
@@ -51,16 +55,23 @@ def _same(ids: torch.Tensor) -> torch.Tensor:
 
 
 class VGSDAgent(nn.Module):
-    def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int) -> None:
+    """``obs_dim``: the policy's observation; its first ``reward_dim`` values (all by default)
+    are what the prior shows and the skill and value models read, the rest the robot's own
+    joints, which a video prior cannot show (learning/camera_env.py)."""
+
+    def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int, reward_dim: int | None = None) -> None:
         super().__init__()
         self.cfg = cfg
         self.obs_dim, self.action_dim, self.num_skills = obs_dim, action_dim, cfg.num_skills
+        self.reward_dim = obs_dim if reward_dim is None else reward_dim
+        if not 0 < self.reward_dim <= obs_dim:
+            raise ValueError(f"reward_dim: expected 1..{obs_dim} (the observation's width), got {self.reward_dim}")
         self.normalizer = ObsNormalizer(obs_dim)
-        self.register_buffer("noise_low", -3 * torch.ones(obs_dim))
-        self.register_buffer("noise_high", 3 * torch.ones(obs_dim))
+        self.register_buffer("noise_low", -3 * torch.ones(self.reward_dim))
+        self.register_buffer("noise_high", 3 * torch.ones(self.reward_dim))
         self.register_buffer("live", torch.ones(cfg.num_skills, dtype=torch.bool))  # find_live_skills
-        self.skills = SkillModel(obs_dim, cfg.num_skills, cfg.hidden)
-        self.value = ValueModel(obs_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
+        self.skills = SkillModel(self.reward_dim, cfg.num_skills, cfg.hidden)
+        self.value = ValueModel(self.reward_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
@@ -258,13 +269,13 @@ class VGSDAgent(nn.Module):
         The value model has no data on states the prior never visits; left alone there, it
         extrapolated a mode's direction past the mode's end, and skills ran on into the walls.
         """
-        z = self.normalizer(torch.as_tensor(states, dtype=torch.float32).reshape(-1, self.obs_dim))
+        z = self.normalizer(torch.as_tensor(states, dtype=torch.float32).reshape(-1, self.obs_dim))[:, :self.reward_dim]
         self.noise_low.copy_(torch.minimum(self.noise_low, z.min(0).values))
         self.noise_high.copy_(torch.maximum(self.noise_high, z.max(0).values))
 
     def noise_states(self, n: int) -> torch.Tensor:
         """Uniform states over the prior's box (normalised) widened by ``noise_margin``."""
-        return self.noise_low + (self.noise_high - self.noise_low) * torch.rand(n, self.obs_dim)
+        return self.noise_low + (self.noise_high - self.noise_low) * torch.rand(n, self.reward_dim)
 
     def _prior_batch(self, index: EpisodeIndex, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
         """Normalised x_t, x_{t+Δ} (Δ uniform in 1..horizon), episode ids, a past state, whether

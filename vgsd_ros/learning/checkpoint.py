@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from vgsd_ros.data.atomic import atomic_write_bytes, atomic_write_text
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
 from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
@@ -17,25 +16,6 @@ from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.yaml"
 META_FILE = "run.json"
-
-
-def atomic_write_bytes(path: Path, write: Any) -> None:
-    """Call ``write(file)`` on a temp file beside ``path``, then rename it into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(Path(path), lambda f: f.write(text.encode()))
 
 
 def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any]) -> Path:
@@ -48,6 +28,7 @@ def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any])
         "state_dict": agent.state_dict(),
         "config": agent.cfg.to_dict(),
         "obs_dim": agent.obs_dim,
+        "reward_dim": agent.reward_dim,
         "action_dim": agent.action_dim,
         "meta": meta,
     }
@@ -109,7 +90,7 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
             f"checkpoint {model}: {', '.join(f'{f} is {getattr(saved, f)!r} there, {getattr(cfg, f)!r} in the config' for f in changed)}; "
             "these fix the models' shapes, so change them before 'vgsd pretrain'")
     try:
-        agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"])
+        agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"], payload.get("reward_dim"))
         state = dict(payload["state_dict"])
         state.setdefault("live", agent.live)  # written before live skills: every skill offered
         state.setdefault("skills.merged_into", agent.skills.merged_into)  # before merges: none

@@ -35,7 +35,7 @@ POSITIVE_INTS = (
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
     "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "teacher_every", "plan_labels",
-    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim",
+    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
 )
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
@@ -91,6 +91,7 @@ class VGSDConfig:
     stddev_clip: float = 0.3
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
+    checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
     seed_frames: int = 4000
     seed_hold_max: int = 50  # each seed-phase random action is held 1..this many steps (train.held_uniform_actions)
     replay_size: int = 1_000_000

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from vgsd_ros.learning.checkpoint import atomic_write_bytes
+from vgsd_ros.data.atomic import atomic_write_bytes
 
 if TYPE_CHECKING:
     from vgsd_ros.learning.config import VGSDConfig

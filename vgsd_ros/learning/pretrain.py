@@ -48,6 +48,7 @@ def pretrain(
     action_dim: int,
     log: Logger | None = None,
     progress: Callable[[int], None] | None = None,
+    obs_dim: int | None = None,
 ) -> VGSDAgent:
     """The skills (``train_skills_on_prior``), then V with the skills frozen for as many steps.
 
@@ -57,7 +58,8 @@ def pretrain(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     index = EpisodeIndex(episodes)
-    agent = VGSDAgent(cfg, index.obs_dim, action_dim)
+    # the policy may observe more than the prior shows (its joints after a video's features)
+    agent = VGSDAgent(cfg, obs_dim or index.obs_dim, action_dim, reward_dim=index.obs_dim)
     agent.fit_normalizer(index)
     live = train_skills_on_prior(agent, index, rng, log, progress)
     if log:

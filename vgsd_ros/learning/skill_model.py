@@ -14,6 +14,9 @@ from vgsd_ros.learning.nets import mlp
 class SkillModel(nn.Module):
     def __init__(self, obs_dim: int, num_skills: int, hidden: int) -> None:
         super().__init__()
+        # reads the first obs_dim values of a state: a robot's observation may carry its own
+        # joints after what the prior video shows (learning/camera_env.py)
+        self.in_dim = obs_dim
         self.num_skills = num_skills
         self.encoder = mlp(obs_dim, hidden, num_skills)
         self.decoder = mlp(obs_dim, hidden, num_skills)
@@ -26,11 +29,11 @@ class SkillModel(nn.Module):
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """q_enc(z | x): skill probabilities of the current state."""
-        return self._probabilities(self.encoder(x))
+        return self._probabilities(self.encoder(x[..., :self.in_dim]))
 
     def decode(self, x_future: torch.Tensor) -> torch.Tensor:
         """q_dec(z | x_{t+k}): skill probabilities of a future state."""
-        return self._probabilities(self.decoder(x_future))
+        return self._probabilities(self.decoder(x_future[..., :self.in_dim]))
 
     @torch.no_grad()
     def merge_skills(self, sources: Sequence[int], target: int) -> None:

@@ -84,11 +84,16 @@ def episode_distances(obs: np.ndarray, skill: int) -> dict[str, float]:
 def collect_episode(
     env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False,
     policy: Callable[[np.ndarray, int, bool], np.ndarray] | None = None,
+    observe: Callable[[Env], None] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
-    seed phase's held random actions instead of the policy's; ``policy``: another than ``agent.act``)."""
+    seed phase's held random actions instead of the policy's; ``policy``: another than
+    ``agent.act``; ``observe(env)`` is called after the reset and after every step, to record
+    more than the observations)."""
     policy = policy or agent.act
     obs = [env.reset(seed=int(rng.integers(2**31)))]
+    if observe:
+        observe(env)
     actions = []
     history = getattr(agent, "act_history", 1)  # a policy that reads recent states gets them
     seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
@@ -99,6 +104,8 @@ def collect_episode(
             a = policy(np.stack(obs[-history:]) if history > 1 else obs[-1], skill, explore)
         actions.append(a)
         obs.append(env.step(a))
+        if observe:
+            observe(env)
     return np.stack(obs), np.stack(actions)
 
 
@@ -110,14 +117,22 @@ def train_skills(
     log: Logger | None = None,
     progress: Callable[[int], None] | None = None,
     start_step: int = 0,
+    replay: EpisodeReplay | None = None,
+    checkpoint: Callable[[EpisodeReplay, int], None] | None = None,
+    checkpoint_every: int = 0,
 ) -> EpisodeReplay:
     """Collect episodes under skills from ``init_meta`` (held random actions for the first
     ``seed_frames`` steps), and after each one run the learner's updates. A learner with a
-    teacher (``teaches(episode)``) has some episodes acted by it (``teach``) instead of ``act``."""
+    teacher (``teaches(episode)``) has some episodes acted by it (``teach``) instead of ``act``.
+
+    ``replay`` continues an earlier call's (a run resumed from its run directory); ``checkpoint
+    (replay, step)`` is called every ``checkpoint_every`` env steps, so a long run that stops
+    loses at most that much."""
     cfg = agent.cfg
-    torch.manual_seed(cfg.seed + 1)
-    rng = np.random.default_rng(cfg.seed + 1)
-    replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
+    torch.manual_seed(cfg.seed + 1 + start_step)
+    rng = np.random.default_rng(cfg.seed + 1 + start_step)  # a resumed run draws afresh, not its first episodes' draws again
+    if replay is None:
+        replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
     teaches = getattr(agent, "teaches", None)
     step = learning_episodes = 0
     while step < steps:
@@ -139,4 +154,6 @@ def train_skills(
         check_finite_metrics(m, "train", start_step + step)
         if log:
             log("train", m, start_step + step)
+        if checkpoint and checkpoint_every and step < steps and step // checkpoint_every != (step - env.episode_length) // checkpoint_every:
+            checkpoint(replay, start_step + step)
     return replay

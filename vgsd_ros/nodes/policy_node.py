@@ -1,6 +1,9 @@
 """policy_node: commands the robot with the skill policy, for the skill last received on ``skill``.
 
-The policy is one forward pass of the skill-conditioned actor. Each state is answered with a
+The policy is one forward pass of the skill-conditioned actor. It reads ``joint_states``; for a
+run pretrained on video, also the camera (``sensor_msgs/Image`` on the run's
+``observation_topic``): a state is the image's features (the run's encoder) and the joints that
+carry the same stamp, answered once both have come, in either order. Each state is answered with a
 command; a command published later than ``control_period_s`` after its state was (the DDS source
 timestamp) is counted late, and late answers are logged, throttled, with the counts.
 """
@@ -9,12 +12,13 @@ from __future__ import annotations
 
 import time
 
-from sensor_msgs.msg import JointState
+import numpy as np
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
-from msg_adapters import array_to_float64_multiarray, rclpy_types
+from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns
 from vgsd_ros.envs import control_period_of
-from vgsd_ros.nodes.common import reliable_qos, spin_node
+from vgsd_ros.nodes.common import reliable_qos, sensor_qos, spin_node
 from vgsd_ros.nodes.skill_node import SkillNode
 
 LATE_LOG_PERIOD_S = 5.0
@@ -34,13 +38,53 @@ class PolicyNode(SkillNode):
         self.command_pub = self.create_publisher(Float64MultiArray, "commands", reliable_qos())
         self.keep_recent_states()  # for an actor that reads the last k states (actor_history)
         self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
+        # a video run: camera features and joints of one stamp, waiting for each other
+        self.pending: dict[int, dict] = {}
+        if self.observer is not None:
+            self.create_subscription(Image, self.agent.cfg.observation_topic, self.on_image, sensor_qos())
 
     def on_joint_state(self, msg: JointState, info: dict) -> None:
-        obs = self.observation(msg)
-        if obs is None:
+        if self.observer is None:
+            obs = self.observation(msg)
+            if obs is not None:
+                self.answer(obs, info)
             return
+        try:
+            joints = self.selector(msg)
+        except ValueError as exc:
+            self.bad.bad_input("joint_states", exc)
+            return
+        self.meet(stamp_to_ns(msg.header.stamp), "joints", joints, info)
+
+    def on_image(self, msg: Image, info: dict) -> None:
+        features = self.image_features(msg)
+        if features is not None:
+            self.meet(stamp_to_ns(msg.header.stamp), "features", features, info)
+
+    def meet(self, stamp: int, part: str, value: np.ndarray, info: dict) -> None:
+        """Keep one half of a video run's state; answer when both halves of ``stamp`` are here."""
+        entry = self.pending.setdefault(stamp, {})
+        entry[part] = value
+        entry["info"] = max(entry.get("info", info), info, key=lambda i: i["source_timestamp"])
+        if "joints" in entry and "features" in entry:
+            for old in [s for s in self.pending if s <= stamp]:  # this state and any never completed
+                del self.pending[old]
+            try:
+                obs = self.agent.check_observation(np.concatenate([entry["features"], entry["joints"]]))
+            except ValueError as exc:
+                self.bad.bad_input("joint_states", exc)
+                return
+            self.answer(obs, entry["info"])
+        while len(self.pending) > 8:  # halves whose partner never came
+            del self.pending[min(self.pending)]
+
+    def answer(self, obs: np.ndarray, info: dict) -> None:
         recent = self.remember(obs, self.agent.act_history)
-        action = self.agent.act(recent, self.skill, explore=self.explore)
+        try:
+            action = self.agent.act(recent, self.skill, explore=self.explore)
+        except ValueError as exc:  # an observation the model cannot read: say so, keep running
+            self.bad.bad_input("joint_states", exc)
+            return
         self.command_pub.publish(array_to_float64_multiarray(action, self.types))
         self.answered += 1
         delay_ns = time.time_ns() - info["source_timestamp"]

@@ -54,7 +54,8 @@ class SkillNode(Node):
             self.get_logger().error(str(exc))
             return str(exc)
         self.agent, self.observer = agent, observer
-        self.selector = JointSelector(agent.cfg.joint_names)
+        # the run's meta names the robot's joints where a video run's settings did not (before they did)
+        self.selector = JointSelector(agent.cfg.joint_names or meta.get("joint_names", []))
         if self.skill not in agent.live_skills:
             self.skill = agent.live_skills[0]
         reads = f"{agent.cfg.observation_topic} through {observer.encoder.name}" if observer else f"joints {agent.cfg.joint_names}"
@@ -71,11 +72,12 @@ class SkillNode(Node):
             self.bad.bad_input("joint_states", exc)
             return None
 
-    def image_observation(self, msg) -> np.ndarray | None:
-        """A video run's observation of an Image or CompressedImage (its encoder's projected
-        features), or None (logged, throttled) if the image cannot be read."""
+    def image_features(self, msg) -> np.ndarray | None:
+        """A video run's reading of an Image or CompressedImage (its encoder's projected
+        features, what the skill and value models read), or None (logged, throttled) if the
+        image cannot be read."""
         try:
-            return self.agent.check_observation(self.observer(np.asarray(any_image_to_array(msg))))
+            return self.observer(np.asarray(any_image_to_array(msg)))
         except ValueError as exc:
             self.bad.bad_input(self.agent.cfg.observation_topic, exc)
             return None

@@ -31,7 +31,8 @@ from vgsd_ros.data.bag_reader import place_markers, split_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
-from vgsd_ros.learning.checkpoint import atomic_write_bytes, load_checkpoint, save_checkpoint
+from vgsd_ros.data.atomic import atomic_write_bytes
+from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import episode_distances

@@ -1,0 +1,70 @@
+"""Kitchen skills from pixels: the task rule on hand-made object paths, and train → eval end to end."""
+
+import json
+
+import numpy as np
+
+from vgsd_ros.data.bag_reader import read_prior
+from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS
+from vgsd_ros.evaluation.kitchen_eval import Rollout, kitchen_metrics, tasks_achieved
+
+
+def objects_path(task: str | None, solved_steps: int, T: int = 20) -> np.ndarray:
+    """Object joints at rest, with ``task``'s joint at its goal on the last ``solved_steps`` steps."""
+    path = np.zeros((T, len(OBJECT_JOINTS)))
+    if task:
+        path[T - solved_steps:, OBJECT_JOINTS.index(TASKS[task].joint)] = TASKS[task].goal
+    return path
+
+
+def test_a_task_is_achieved_when_solved_on_more_than_five_steps():
+    assert tasks_achieved(objects_path("light_on", 6)) == ["light_on"]
+    assert tasks_achieved(objects_path("light_on", 5)) == []  # R3M: more than five
+    near = objects_path("micro_open", 8)
+    near[:, OBJECT_JOINTS.index("microwave")] *= 0.8  # -1.0: within 0.314 of -1.25
+    assert tasks_achieved(near) == ["micro_open"]
+    assert tasks_achieved(objects_path(None, 0)) == []
+
+
+def rollout(skill, task):
+    r = Rollout(skill)
+    r.objects = list(objects_path(task, 10))
+    return r
+
+
+def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
+    rollouts = [rollout(0, "light_on"), rollout(0, "light_on"), rollout(1, "sdoor_open"), rollout(1, None),
+                rollout(2, "knob1_on"), rollout(2, None), rollout(2, None)]
+    m = kitchen_metrics(rollouts)
+    rates = {s["skill"]: s["success_rate"] for s in m["skills"]}
+    assert rates[0]["light_on"] == 1.0 and rates[1]["sdoor_open"] == 0.5 and rates[2]["knob1_on"] == 1 / 3
+    assert m["task_skill"] == {"light_on": 0, "sdoor_open": 1}  # knob1_on: under half of its skill's rollouts
+    assert m["tasks_with_own_skill"] == 2
+    # one skill that does two tasks equally is no task's own
+    both = [rollout(0, "light_on"), rollout(0, "sdoor_open")]
+    assert kitchen_metrics(both)["task_skill"] == {}
+
+
+def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path):
+    from test_video_skills import write_video_bag
+    from vgsd_ros.cli import main
+
+    prior = write_video_bag(tmp_path / "prior", range(3), compressed=False)
+    run = tmp_path / "run"
+    tiny = ["--set", "num_skills=2", "--set", f"feature_cache={tmp_path / 'cache'}", "--set", "feature_dim=8"]
+    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
+                 "--set", "pretrain_steps=50", *tiny]) == 0
+    assert main(["train", "--run", str(run), "--steps", "150", "--set", "seed_frames=100", "--quiet"]) == 0
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["env_steps"] == 150 and meta["phase"] == "train"
+    out = tmp_path / "eval"
+    assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert [set(s["success_rate"]) for s in metrics["skills"]] == [set(TASKS)] * len(metrics["skills"])
+    assert (out / "contact_sheet.png").stat().st_size > 1000
+    video = read_prior(out / "rollouts", topic="camera/image_raw")
+    skills = [s["skill"] for s in metrics["skills"]]
+    assert video.labels == [f"skill:{z}" for z in skills] and all(e.shape == (51, 48, 48, 3) for e in video.episodes)
+    objects = read_prior(out / "rollouts", topic="object_states")
+    assert objects.joint_names == OBJECT_JOINTS and all(len(e) == 51 for e in objects.episodes)
+    assert read_prior(out / "rollouts").joint_names[0] == "robot:panda0_joint1"
