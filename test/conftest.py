@@ -27,3 +27,20 @@ def repo() -> Path:
 @pytest.fixture(scope="session")
 def shipped_checkpoint() -> Path:
     return REPO / "checkpoints" / "pointmass_cardinal"
+
+
+@pytest.fixture(scope="session")
+def video_run(tmp_path_factory) -> Path:
+    """A kitchen run pretrained, briefly, on a small video-only bag (``test_video_skills``'s
+    two behaviours, raw Image): a video run for the tests that need one, not trained skills.
+    Copy it before changing it."""
+    from test_video_skills import write_video_bag
+    from vgsd_ros.cli import main
+
+    base = tmp_path_factory.mktemp("video_run")
+    prior = write_video_bag(base / "prior", range(3), compressed=False)
+    run = base / "run"
+    assert main(["pretrain", "--config", str(REPO / "config/kitchen.yaml"), "--prior", str(prior), "--out", str(run), "--quiet",
+                 "--set", "pretrain_steps=20", "--set", "num_skills=2", "--set", "feature_dim=8",
+                 "--set", f"feature_cache={base / 'cache'}"]) == 0
+    return run

@@ -23,3 +23,27 @@ def test_demo_reproduces_every_mode_in_real_time_beside_a_busy_core(tmp_path):
     answered = re.search(r"commands answered per state: (\d+)/(\d+)", done.stdout)
     assert answered and int(answered[1]) >= 0.95 * int(answered[2]), done.stdout[-2000:]
     assert (tmp_path / "demo" / "demo_bag" / "metadata.yaml").is_file() and (tmp_path / "demo" / "trajectories.png").is_file()
+
+
+def test_kitchen_demo_runs_the_graph_to_the_end(tmp_path, video_run):
+    """A run pretrained on video: sim_node env:=kitchen in real time with the camera at the
+    prior's size, policy and reward nodes reading it; the demo records the bag, the contact
+    sheet and the tasks each skill achieved, and exits 0."""
+    import json
+
+    from vgsd_ros.data.bag_reader import read_prior
+
+    run = video_run
+    done = subprocess.run([sys.executable, "-m", "vgsd_ros.cli", "demo", "--checkpoint", str(run), "--out", str(tmp_path / "demo")],
+                          capture_output=True, text=True, timeout=200)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "| tasks achieved |" in done.stdout
+    # the policy acts on camera features and joints of one stamp, nearly every state answered
+    answered = re.search(r"commands answered per state: (\d+)/(\d+)", done.stdout)
+    assert answered and int(answered[1]) >= 0.9 * int(answered[2]), done.stdout[-2000:]
+    metrics = json.loads((tmp_path / "demo" / "demo_metrics.json").read_text())
+    assert [s["steps"] for s in metrics["skills"]] == [50] * len(metrics["skills"])
+    assert (tmp_path / "demo" / "contact_sheet.png").stat().st_size > 1000
+    bag = tmp_path / "demo" / "demo_bag"
+    assert len(read_prior(bag, topic="camera/image_raw").episodes) >= 1
+    assert read_prior(bag, topic="object_states").num_frames >= 50 * len(metrics["skills"])

@@ -317,33 +317,3 @@ def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path):
         assert node.alive()
     finally:
         assert node.stop() == 0
-
-
-def test_policy_acts_from_the_camera_and_joints_in_the_kitchen(graph, tmp_path):
-    """sim_node env:=kitchen in real time with a policy_node of a video run: every state is the
-    camera's features and the joints of one stamp, and the policy answers nearly all of them."""
-    from test_video_skills import write_video_bag
-    from vgsd_ros.cli import main
-
-    run = tmp_path / "run"
-    prior = write_video_bag(tmp_path / "prior", range(3), compressed=False)
-    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=20", "--set", "num_skills=2", "--set", "feature_dim=8",
-                 "--set", f"feature_cache={tmp_path / 'cache'}"]) == 0
-    sim = NodeProcess("sim_node", {"env": "kitchen", "rate_hz": 12.5, "image_width": 48, "image_height": 48}, tmp_path)
-    policy = NodeProcess("policy_node", {"checkpoint": run}, tmp_path)
-    states, commands = [], []
-    graph.node.create_subscription(JointState, "joint_states", states.append, reliable_qos(100))
-    graph.node.create_subscription(Float64MultiArray, "commands", commands.append, reliable_qos(100))
-    try:
-        graph.wait_for(lambda: len(commands) >= 5, 60, "the policy's first commands")
-        n_states, n_commands = len(states), len(commands)
-        time.sleep(4.0)
-        new_states, new_commands = len(states) - n_states, len(commands) - n_commands
-        assert new_states >= 30  # 12.5 Hz
-        assert new_commands >= 0.9 * new_states, (new_states, new_commands)
-        assert all(len(c.data) == 9 and np.isfinite(c.data).all() for c in commands)
-        assert "dropped" not in policy.log() and policy.alive()
-    finally:
-        assert policy.stop() == 0
-        assert sim.stop() == 0

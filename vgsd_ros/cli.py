@@ -229,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--checkpoint", help="run directory (default: the shipped one)")
     dm.add_argument("--prior", help="prior bag to match against (default: the run's)")
     dm.add_argument("--out", default="demo_out")
-    dm.add_argument("--rate-hz", type=float, default=10.0, help="sim rate (10 Hz is real time)")
+    dm.add_argument("--rate-hz", type=float, help="sim rate (default: real time, 10 Hz PointMass, 12.5 Hz kitchen)")
     dm.set_defaults(func=_cmd_demo)
 
     be = sub.add_parser("bench", help="the performance report")

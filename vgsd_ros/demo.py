@@ -2,7 +2,9 @@
 
 Starts sim_node, policy_node and skill_reward_node as separate processes; publishes each skill on
 ``skill`` for one episode; records every topic to ``OUT/demo_bag`` (MCAP, opens in Foxglove);
-prints a table per skill and writes ``OUT/trajectories.png`` over the prior data.
+prints a table per skill. PointMass: ``OUT/trajectories.png`` over the prior data, and the modes
+each skill reproduced. Kitchen (a run pretrained on video): ``OUT/contact_sheet.png``, a row of
+camera frames per skill, and the tasks each skill achieved.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ RECORDED = {
     "intrinsic_reward": "std_msgs/msg/Float32",
     "skill_estimate": "std_msgs/msg/Int32",
     "episode": "std_msgs/msg/String",
+    "object_states": "sensor_msgs/msg/JointState",
     "camera/image_raw": "sensor_msgs/msg/Image",
     "camera/camera_info": "sensor_msgs/msg/CameraInfo",
 }
@@ -65,7 +68,7 @@ class DemoDriver:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.serialization import deserialize_message
-        from sensor_msgs.msg import JointState
+        from sensor_msgs.msg import Image, JointState
         from std_msgs.msg import Float32, Int32, String
         from std_srvs.srv import Trigger
 
@@ -74,13 +77,15 @@ class DemoDriver:
         from vgsd_ros.nodes.common import reliable_qos, sensor_qos, service_qos
 
         self._deserialize = deserialize_message
-        self._types = {"joint_states": JointState, "intrinsic_reward": Float32, "skill_estimate": Int32, "episode": String}
+        self._types = {"joint_states": JointState, "object_states": JointState, "intrinsic_reward": Float32,
+                       "skill_estimate": Int32, "episode": String, "camera/image_raw": Image}
         self.Trigger, self.Int32 = Trigger, Int32
         self.node = rclpy.create_node("vgsd_demo")
         self.period_ns = int(period_s * 1e9)
         self.bag = BagWriter(bag_path).__enter__()
         self.lock = threading.Lock()
         self.states: list[tuple[int, int, np.ndarray]] = []  # (stamp, received, position)
+        self.stamped: dict[str, dict[int, np.ndarray]] = {"object_states": {}, "camera/image_raw": {}}  # by stamp
         self.scalars: dict[str, list] = {"intrinsic_reward": [], "skill_estimate": []}
         self.command_times: list[int] = []  # when each command arrived
         self.episodes: list[dict] = []
@@ -104,6 +109,14 @@ class DemoDriver:
                     self.states.append((stamp_to_ns(msg.header.stamp), t, np.frombuffer(msg.position, np.float64).copy()))
                 elif topic == "commands":
                     self.command_times.append(t)
+                elif topic == "object_states":
+                    msg = self._deserialize(raw, self._types[topic])
+                    self.stamped[topic][stamp_to_ns(msg.header.stamp)] = np.frombuffer(msg.position, np.float64).copy()
+                elif topic == "camera/image_raw":
+                    from msg_adapters import image_to_array
+
+                    msg = self._deserialize(raw, self._types[topic])
+                    self.stamped[topic][stamp_to_ns(msg.header.stamp)] = np.array(image_to_array(msg))
                 elif topic in ("intrinsic_reward", "skill_estimate"):
                     self.scalars[topic].append((t, self._deserialize(raw, self._types[topic]).data))
         return cb
@@ -163,8 +176,13 @@ class DemoDriver:
             # the commands that answered this episode's states: after its first one arrived,
             # up to the last state's answer (one control period after it at most)
             commands = sum(t_first <= t <= t_last + self.period_ns for t in self.command_times)
+            stamps = [s[0] for s in states]
+            stamped = {k: [v[t] for t in stamps if t in v] for k, v in self.stamped.items()}
+            for v in self.stamped.values():
+                v.clear()
         ep = {"skill": skill, "positions": [s[2] for s in states], "rewards": window["intrinsic_reward"],
-              "estimates": window["skill_estimate"], "commands": min(commands, len(states))}
+              "estimates": window["skill_estimate"], "commands": min(commands, len(states)),
+              "objects": stamped["object_states"], "frames": stamped["camera/image_raw"]}
         self.episodes.append(ep)
         return ep
 
@@ -187,7 +205,7 @@ def run_demo(args) -> int:
     import rclpy
 
     from vgsd_ros.data.bag_reader import read_prior
-    from vgsd_ros.envs.pointmass import PointMass
+    from vgsd_ros.envs import control_period_of, env_class
     from vgsd_ros.evaluation.metrics import evaluate_skills, mode_mean_paths
     from vgsd_ros.evaluation.plots import plot_trajectories
     from vgsd_ros.learning.checkpoint import load_checkpoint
@@ -195,32 +213,39 @@ def run_demo(args) -> int:
     t0 = time.perf_counter()
     checkpoint = Path(args.checkpoint) if args.checkpoint else shipped_path(SHIPPED_CHECKPOINT)
     agent, meta = load_checkpoint(checkpoint)
+    video = meta.get("observation") == "features"
     prior_path = Path(args.prior) if args.prior else resolve_shipped(meta["prior"][0])
-    prior = read_prior(prior_path, joint_names=agent.cfg.joint_names)
+    prior = None if video else read_prior(prior_path, joint_names=agent.cfg.joint_names)
+    env_name = agent.cfg.env
+    rate_hz = args.rate_hz or 1.0 / control_period_of(env_name)  # real time by default
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bag_path = out / "demo_bag"
     if bag_path.exists():
         shutil.rmtree(bag_path)
-    T = PointMass.episode_length
+    T = env_class(env_name).episode_length
     skills = agent.live_skills
-    print(f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at {args.rate_hz} Hz")
+    print(f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at {rate_hz:g} Hz")
+    sim = {"env": env_name, "rate_hz": rate_hz, "auto_reset": "false", "publish_images": "true"}
+    if video:  # the camera as the prior was recorded
+        height, width = meta.get("frame_size", (84, 84))
+        sim |= {"image_width": width, "image_height": height}
 
     procs = [
-        start_node("sim_node", {"env": "pointmass", "rate_hz": args.rate_hz, "auto_reset": "false", "publish_images": "true"}, out),
+        start_node("sim_node", sim, out),
         start_node("policy_node", {"checkpoint": str(checkpoint)}, out),
         start_node("skill_reward_node", {"checkpoint": str(checkpoint)}, out),
     ]
     rclpy.init()
     driver = None
     try:
-        driver = DemoDriver(bag_path, 1.0 / args.rate_hz)
+        driver = DemoDriver(bag_path, 1.0 / rate_hz)
         print("starting sim_node, policy_node, skill_reward_node ...")
         driver.wait_for_graph()
         with tqdm(total=len(skills) * (T + 1), desc="skills", unit="step", dynamic_ncols=True) as bar:
             for z in skills:
                 bar.set_postfix_str(f"skill {z}")
-                driver.run_skill(z, T, bar.update, timeout_s=10 + 3 * T / args.rate_hz)
+                driver.run_skill(z, T, bar.update, timeout_s=10 + 3 * T / rate_hz)
     except KeyboardInterrupt:
         print("\ninterrupted: stopping the graph; the bag so far is kept")
         return 130
@@ -232,6 +257,8 @@ def run_demo(args) -> int:
             rclpy.shutdown()
 
     episodes = driver.episodes
+    if video:
+        return _kitchen_report(episodes, out, bag_path, checkpoint, t0)
     paths = {e["skill"]: [np.array(e["positions"])] for e in episodes if len(e["positions"]) > 1}
     rewards = {e["skill"]: [float(np.mean(e["rewards"]))] for e in episodes if e["rewards"]}
     metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels), rewards)
@@ -265,4 +292,30 @@ def run_demo(args) -> int:
               f"over {len(metrics['modes'])} modes); {'; '.join(missed) or 'skills share modes'}. "
               f"Commands answered {answered} of {states} states (see {out}/policy_node.log).", file=sys.stderr)
         return 1
+    return 0
+
+
+def _kitchen_report(episodes: list[dict], out: Path, bag_path: Path, checkpoint: Path, t0: float) -> int:
+    """Which tasks each skill achieved in its episode, and a contact sheet of the camera."""
+    from vgsd_ros.evaluation.kitchen_eval import tasks_achieved
+    from vgsd_ros.evaluation.plots import contact_sheet
+
+    print()
+    print("| skill | steps | commands answered | tasks achieved | mean intrinsic reward | q_enc reads |")
+    print("|---|---|---|---|---|---|")
+    rows = []
+    for e in episodes:
+        done = tasks_achieved(np.stack(e["objects"])) if e["objects"] else []
+        est = max(set(e["estimates"]), key=e["estimates"].count) if e["estimates"] else "-"
+        reward = f"{np.mean(e['rewards']):+.3f}" if e["rewards"] else "-"
+        print(f"| {e['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | {', '.join(done) or 'none'} | {reward} | {est} |")
+        rows.append({"skill": e["skill"], "steps": len(e["positions"]) - 1, "commands": e["commands"], "tasks": done})
+    answered, states = sum(e["commands"] for e in episodes), sum(len(e["positions"]) for e in episodes)
+    print(f"\ncommands answered per state: {answered}/{states} ({answered / max(states, 1):.0%})")
+    with_frames = [e for e in episodes if e["frames"]]
+    if with_frames:
+        contact_sheet(out / "contact_sheet.png", [np.stack(e["frames"]) for e in with_frames],
+                      [f"skill {e['skill']}" for e in with_frames])
+    (out / "demo_metrics.json").write_text(json.dumps({"skills": rows, "commands_answered": {"commands": answered, "states": states}}, indent=2))
+    print(f"bag: {bag_path}  contact sheet: {out / 'contact_sheet.png'}  ({time.perf_counter() - t0:.0f} s)")
     return 0

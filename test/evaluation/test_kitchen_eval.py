@@ -45,18 +45,16 @@ def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
     assert kitchen_metrics(both)["task_skill"] == {}
 
 
-def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path):
-    from test_video_skills import write_video_bag
+def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run):
+    import shutil
+
     from vgsd_ros.cli import main
 
-    prior = write_video_bag(tmp_path / "prior", range(3), compressed=False)
     run = tmp_path / "run"
-    tiny = ["--set", "num_skills=2", "--set", f"feature_cache={tmp_path / 'cache'}", "--set", "feature_dim=8"]
-    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=50", *tiny]) == 0
-    assert main(["train", "--run", str(run), "--steps", "150", "--set", "seed_frames=100", "--quiet"]) == 0
+    shutil.copytree(video_run, run)
+    assert main(["train", "--run", str(run), "--steps", "100", "--set", "seed_frames=50", "--quiet"]) == 0
     meta = json.loads((run / "run.json").read_text())
-    assert meta["env_steps"] == 150 and meta["phase"] == "train"
+    assert meta["env_steps"] == 100 and meta["phase"] == "train"
     out = tmp_path / "eval"
     assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())

@@ -2,20 +2,14 @@
 
 import numpy as np
 
-from test_video_skills import write_video_bag
-from vgsd_ros.cli import main
 from vgsd_ros.envs.kitchen import Kitchen
 from vgsd_ros.learning.camera_env import CameraEnv
 from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.learning.frame_features import FrameObserver
 
 
-def test_observation_is_the_frames_features_then_the_joints(tmp_path):
-    prior = write_video_bag(tmp_path / "prior", range(3), compressed=False)
-    run = tmp_path / "run"
-    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=5", "--set", "num_skills=2", "--set", "feature_dim=8",
-                 "--set", f"feature_cache={tmp_path / 'cache'}"]) == 0
+def test_observation_is_the_frames_features_then_the_joints(video_run):
+    run = video_run
     agent, _ = load_checkpoint(run)
     observer = FrameObserver.for_run(run, agent.cfg)
     env = CameraEnv(Kitchen(), observer, width=48, height=48)
