@@ -147,3 +147,24 @@ def test_pointmass_prior_bag(tmp_path):
     prior = read_prior(tmp_path / "bif")
     assert len(prior) == 16 and len(set(prior.labels)) == 8
     assert all(len(e) == 51 for e in prior.episodes)
+
+
+@pytest.mark.parametrize("case", ["missing", "damaged"])
+def test_bag_player_exits_nonzero_on_a_bad_bag(tmp_path, case):
+    import os
+    import subprocess
+    import sys
+
+    bag = tmp_path / "bag"
+    if case == "damaged":
+        write_state_episodes(bag, [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1)
+        mcap = next(bag.glob("*.mcap"))
+        data = bytearray(mcap.read_bytes())
+        data[len(data) // 2:len(data) // 2 + 200] = b"\xff" * 200
+        mcap.write_bytes(bytes(data))
+    done = subprocess.run([sys.executable, "-m", "vgsd_ros.nodes.bag_player", "--ros-args", "-p", f"bag:={bag}",
+                           "-p", "wait_for_subscribers:=0", "-p", "rate:=1000.0", "-p", "linger_s:=0.0"],
+                          capture_output=True, text=True, timeout=60, env=os.environ.copy())
+    assert done.returncode == 1, done.stdout + done.stderr
+    said = done.stdout + done.stderr
+    assert ("no such file" in said) if case == "missing" else ("damaged after" in said), said

@@ -113,9 +113,55 @@ def bench_learning() -> dict[str, float]:
     }
 
 
+def bench_kitchen() -> dict[str, float]:
+    """A video run's phase-2 step in the kitchen, split: physics, rendering, encoding, the actor,
+    a DDPG update; and the env steps a second they allow (one update every ``update_every`` steps)."""
+    import torch
+
+    from vgsd_ros.data.replay import EpisodeReplay
+    from vgsd_ros.envs.kitchen import Kitchen
+    from vgsd_ros.learning.agent import VGSDAgent
+    from vgsd_ros.learning.config import load_config
+    from vgsd_ros.learning.encoders import encoder_for
+    from vgsd_ros.learning.frame_features import FeatureProjection, FrameObserver
+    from vgsd_ros.paths import shipped_path
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    cfg = load_config(shipped_path("config/kitchen.yaml"))
+    env = Kitchen()
+    env.reset(seed=0)
+    frames = []
+    for _ in range(cfg.feature_dim + 8):  # a projection of the right size, fitted on frames of this kitchen
+        env.step(rng.uniform(-1, 1, 9))
+        frames.append(env.render(84, 84))
+    encoder = encoder_for(cfg)
+    observer = FrameObserver(encoder, FeatureProjection.fit(encoder(np.stack(frames)), cfg.feature_dim, encoder.identity))
+    obs_dim = cfg.feature_dim + len(env.joint_names)
+    agent = VGSDAgent(cfg, obs_dim, 9, reward_dim=cfg.feature_dim)
+    replay = EpisodeReplay(5000, env.episode_length, obs_dim, 9)
+    for _ in range(20):
+        replay.add_episode(rng.normal(size=(env.episode_length + 1, obs_dim)).astype(np.float32),
+                           rng.uniform(-1, 1, (env.episode_length, 9)), int(rng.integers(cfg.num_skills)))
+    a, frame = np.zeros(9), frames[-1]
+    recent = np.zeros((agent.act_history, obs_dim))
+    out = {
+        "kitchen physics step ms": timeit(lambda: env.step(a)) * 1e3,
+        "kitchen render 84x84 ms": timeit(lambda: env.render(84, 84)) * 1e3,
+        f"kitchen encode + project ms ({encoder.name}, {cfg.encoder_size or 84} px)": timeit(lambda: observer(frame)) * 1e3,
+        f"kitchen act ms (actor, {obs_dim} x {agent.act_history} inputs)": timeit(lambda: agent.act(recent, 0)) * 1e3,
+        "kitchen ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
+    }
+    env.close()
+    step = sum(out.values()) - out["kitchen ddpg update ms"] + out["kitchen ddpg update ms"] / cfg.update_every
+    out["kitchen phase-2 env steps/s"] = 1e3 / step
+    return out
+
+
 def run_bench(args) -> int:
     report = {}
-    for name, fn in (("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning)):
+    for name, fn in (("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning),
+                     ("kitchen", bench_kitchen)):
         report[name] = {k: round(v, 4) for k, v in fn().items()}
         print(f"## {name}")
         for k, v in report[name].items():

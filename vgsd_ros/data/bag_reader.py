@@ -107,7 +107,8 @@ def split_episodes(
     ]
 
 
-def _open_bag(path: Path):
+def open_bag(path: Path):
+    """An open rosbags AnyReader of the bag at ``path``, or a ValueError naming it."""
     from rosbags.highlevel import AnyReader
 
     if not path.exists():
@@ -133,7 +134,7 @@ def _observation_topic(topics: dict[str, str], topic: str, path: Path) -> tuple[
     raise ValueError(f"bag {path}: topic {obs_topic} holds {msgtype}; expected {JOINT_STATE} or one of {IMAGE_TYPES}")
 
 
-def _messages(reader, connections, path: Path):
+def bag_messages(reader, connections, path: Path):
     """``reader.messages`` where a damaged file (a torn chunk, a bad index) is a ValueError
     naming the bag and how far reading got."""
     count = 0
@@ -149,7 +150,7 @@ def observation_kind(path: str | Path, topic: str) -> str:
     """Whether ``topic`` of the bag at ``path`` holds "state" or "image" observations (its
     metadata only: no message is read)."""
     path = Path(path)
-    reader = _open_bag(path)
+    reader = open_bag(path)
     try:
         return _observation_topic({c.topic: c.msgtype for c in reader.connections}, topic, path)[1]
     finally:
@@ -183,7 +184,7 @@ def read_prior(
     kind = None
     names: tuple[str, ...] = tuple(joint_names) if joint_names else ()
     for path in paths:
-        reader = _open_bag(path)
+        reader = open_bag(path)
         try:
             topics = {c.topic: c.msgtype for c in reader.connections}
             obs_topic, this_kind = _observation_topic(topics, topic, path)
@@ -201,7 +202,7 @@ def read_prior(
             frames: list[np.ndarray] = []
             stamps: list[int] = []
             marks: list[tuple[int, str]] = []  # (index of the next frame, label)
-            for conn, t_ns, raw in _messages(reader, wanted, path):
+            for conn, t_ns, raw in bag_messages(reader, wanted, path):
                 try:
                     msg = reader.deserialize(raw, conn.msgtype)
                 except Exception as exc:  # rosbags raises its own error types for bad CDR

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from msg_adapters.types import default_typestore
+from vgsd_ros.data.bag_reader import bag_messages, open_bag
 from vgsd_ros.nodes.common import check_discovery_range, reliable_qos, sensor_qos
 
 
@@ -45,14 +45,7 @@ class BagPlayer(Node):
 
     def play(self) -> int:
         """Publish the whole bag; returns the number of messages sent."""
-        from rosbags.highlevel import AnyReader
-
-        try:
-            reader = AnyReader([Path(self.bag)], default_typestore=default_typestore())
-            reader.open()
-        except Exception as exc:
-            self.get_logger().error(f"bag {self.bag}: not a readable rosbag2 bag ({exc})")
-            return 0
+        reader = open_bag(Path(self.bag))  # a ValueError naming the bag: main() exits 1
         sent = 0
         try:
             conns = [c for c in reader.connections if not self.topics or c.topic in self.topics or c.topic.lstrip("/") in self.topics]
@@ -65,7 +58,8 @@ class BagPlayer(Node):
             self._wait_for_subscribers(list(pubs.values()))
             t0_bag = None
             t0_wall = time.monotonic()
-            for conn, t_ns, raw in reader.messages(connections=conns):
+            # a damaged file stops the playback with how far it got (bag_messages)
+            for conn, t_ns, raw in bag_messages(reader, conns, Path(self.bag)):
                 if t0_bag is None:
                     t0_bag = t_ns
                 delay = (t_ns - t0_bag) / 1e9 / self.rate - (time.monotonic() - t0_wall)
@@ -97,10 +91,16 @@ def main(args: list[str] | None = None) -> None:
 
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    code = 0
     try:
         node = BagPlayer()
-        node.play()
+        if node.play() == 0:
+            node.get_logger().error(f"bag {node.bag}: no message on the topics to play")
+            code = 1
         time.sleep(node.linger_s)  # let reliable messages drain before the publishers go
+    except ValueError as exc:  # from play(): a missing, unreadable or damaged bag
+        node.get_logger().error(str(exc))
+        code = 1
     except KeyboardInterrupt:
         pass
     finally:
@@ -108,6 +108,7 @@ def main(args: list[str] | None = None) -> None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+    sys.exit(code)
 
 
 if __name__ == "__main__":
