@@ -15,7 +15,7 @@ from pathlib import Path
 from rclpy.node import Node
 
 from vgsd_ros.data.bag_reader import bag_messages, open_bag
-from vgsd_ros.nodes.common import check_discovery_range, reliable_qos, sensor_qos
+from vgsd_ros.nodes.common import check_discovery_range, declare_ranged, reliable_qos, sensor_qos
 
 
 def message_class(msgtype: str) -> type:
@@ -32,7 +32,7 @@ class BagPlayer(Node):
     def __init__(self) -> None:
         super().__init__("bag_player")
         self.bag = self.declare_parameter("bag", "").value
-        self.rate = float(self.declare_parameter("rate", 1.0).value)
+        self.rate = declare_ranged(self, "rate", 1.0, 1e-3, 1e6, "playback speed, 1 = as recorded")
         self.topics = list(self.declare_parameter("topics", [""]).value or [])
         self.wait_for_subscribers = int(self.declare_parameter("wait_for_subscribers", 0).value)
         self.wait_timeout_s = float(self.declare_parameter("wait_timeout_s", 10.0).value)
@@ -40,8 +40,6 @@ class BagPlayer(Node):
         self.topics = [t for t in self.topics if t]
         if not self.bag:
             raise SystemExit("bag_player: parameter 'bag' (a rosbag2 directory) is required")
-        if self.rate <= 0:
-            raise SystemExit(f"bag_player: rate must be positive, got {self.rate}")
 
     def play(self) -> int:
         """Publish the whole bag; returns the number of messages sent."""

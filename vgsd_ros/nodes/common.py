@@ -71,6 +71,35 @@ class BadInputLog:
             self._logger.error(f"dropped a message on {topic}: {exc} ({n} like it so far; logged at most every {self.period_s:g} s)")
 
 
+def declare_ranged(node: Any, name: str, default: Any, low: float, high: float, description: str = "") -> Any:
+    """Declare a numeric parameter with its range in its descriptor (so ``ros2 param describe``
+    shows it and later sets are checked too); a value out of range, or of the wrong type, ends
+    the node with one line naming the parameter and the range."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    if isinstance(default, int):
+        rng = {"integer_range": [IntegerRange(from_value=int(low), to_value=int(high), step=1)]}
+    else:
+        rng = {"floating_point_range": [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]}
+    try:
+        return node.declare_parameter(name, default, ParameterDescriptor(description=description, **rng)).value
+    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        raise SystemExit(f"{node.get_name()}: parameter {name} must be a {type(default).__name__} in [{low:g}, {high:g}] "
+                         f"({exc.__class__.__name__.replace('InvalidParameter', '').replace('Exception', '').lower()}: {exc})") from None
+
+
+def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...], description: str = "") -> str:
+    """Declare a string parameter that must be one of ``choices``; any other value ends the node
+    with one line naming them."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    value = node.declare_parameter(name, default, ParameterDescriptor(description=f"{description} (one of {', '.join(choices)})")).value
+    if value not in choices:
+        raise SystemExit(f"{node.get_name()}: parameter {name} must be one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
 def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> None:
     """Create the node, spin it on a SingleThreadedExecutor, shut down cleanly on Ctrl-C."""
     import rclpy

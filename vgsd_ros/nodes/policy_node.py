@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray
 
 from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns
 from vgsd_ros.envs import control_period_of
-from vgsd_ros.nodes.common import reliable_qos, sensor_qos, spin_node
+from vgsd_ros.nodes.common import declare_ranged, reliable_qos, sensor_qos, spin_node
 from vgsd_ros.nodes.skill_node import SkillNode
 
 LATE_LOG_PERIOD_S = 5.0
@@ -28,9 +28,8 @@ class PolicyNode(SkillNode):
     def __init__(self) -> None:
         super().__init__("policy_node")
         self.explore = bool(self.declare_parameter("explore", False).value)
-        period = float(self.declare_parameter("control_period_s", control_period_of(self.agent.cfg.env)).value)
-        if not period > 0:
-            raise SystemExit(f"policy_node: control_period_s must be > 0, got {period}")
+        period = declare_ranged(self, "control_period_s", control_period_of(self.agent.cfg.env), 1e-4, 60.0,
+                                "an answer later than this after its state counts late")
         self.period_ns = int(period * 1e9)
         self.answered = 0
         self.late = 0

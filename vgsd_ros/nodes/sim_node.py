@@ -20,15 +20,15 @@ from msg_adapters import (
     ns_to_stamp,
     rclpy_types,
 )
-from vgsd_ros.envs import make_env
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, sensor_qos, service_qos, spin_node
+from vgsd_ros.envs import ENV_NAMES, make_env
+from vgsd_ros.nodes.common import BadInputLog, declare_choice, declare_ranged, reliable_qos, sensor_qos, service_qos, spin_node
 
 
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
         p = self.declare_parameter
-        self.env_name = p("env", "pointmass").value
+        self.env_name = declare_choice(self, "env", "pointmass", ENV_NAMES, "the simulated robot")
         env_kwargs = {}
         if self.env_name == "kitchen":
             # camera: "default" (a free view of the whole workspace) or a camera of the model;
@@ -36,19 +36,18 @@ class SimNode(Node):
             env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value)}
         self.env = make_env(self.env_name, **env_kwargs)
         self.lockstep = bool(p("lockstep", False).value)
-        self.rate_hz = float(p("rate_hz", 1.0 / self.env.control_period).value)
+        self.rate_hz = declare_ranged(self, "rate_hz", 1.0 / self.env.control_period, 1e-3, 1e4, "steps a second in real time")
         self.publish_images = bool(p("publish_images", True).value)
-        self.width = int(p("image_width", 64).value)
-        self.height = int(p("image_height", 64).value)
+        self.width = declare_ranged(self, "image_width", 64, 1, 4096, "camera image width, pixels")
+        self.height = declare_ranged(self, "image_height", 64, 1, 4096, "camera image height, pixels")
         self.frame_id = p("frame_id", "camera").value
         self.auto_reset = bool(p("auto_reset", True).value)
         self.seed = int(p("seed", 0).value)
-        self.episode_length = int(p("episode_length", self.env.episode_length).value)
+        self.episode_length = declare_ranged(self, "episode_length", self.env.episode_length, 1, 10**7, "control steps an episode")
         # Real time: a command older than this is not applied (the robot holds still), as robot
         # drivers do when their commander stops: a policy that died must not steer the robot.
-        self.command_timeout_s = float(p("command_timeout_s", 3 * self.env.control_period).value)
-        if not self.command_timeout_s > 0:
-            raise SystemExit(f"sim_node: command_timeout_s must be > 0, got {self.command_timeout_s}")
+        self.command_timeout_s = declare_ranged(self, "command_timeout_s", 3 * self.env.control_period, 1e-3, 3600.0,
+                                                "seconds a command is applied for")
         self.types = rclpy_types()
         self.bad = BadInputLog(self.get_logger())
 

@@ -13,7 +13,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector, any_image_to_array
 from vgsd_ros.learning.checkpoint import load_checkpoint, resolve_model_path
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos
+from vgsd_ros.nodes.common import BadInputLog, declare_ranged, reliable_qos, service_qos
 from vgsd_ros.paths import resolve_shipped
 
 
@@ -24,9 +24,7 @@ class SkillNode(Node):
         super().__init__(name)
         # One torch thread by default: the robot's other processes share the cores, and two
         # threads competing for one busy core made a command take 1.1 s instead of milliseconds.
-        self.torch_threads = int(self.declare_parameter("torch_threads", 1).value)
-        if self.torch_threads < 1:
-            raise SystemExit(f"{name}: torch_threads must be >= 1, got {self.torch_threads}")
+        self.torch_threads = declare_ranged(self, "torch_threads", 1, 1, 256, "torch's threads in this node")
         import torch
 
         torch.set_num_threads(self.torch_threads)
