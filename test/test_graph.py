@@ -248,10 +248,15 @@ def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, r
         node = graph.node
         got = []
         node.create_subscription(Float64MultiArray, "/robot1/commands", lambda m: got.append(list(m.data)), reliable_qos())
+        from rosgraph_msgs.msg import Clock
+
+        clock = []  # at the root under any namespace, where use_sim_time reads it
+        node.create_subscription(Clock, "/clock", clock.append, reliable_qos())
         skill = node.create_publisher(Int32, "/robot1/skill", reliable_qos())
         graph.wait_for(lambda: skill.get_subscription_count() >= 1, 30, "policy_node under /robot1")
         assert "loaded checkpoints/pointmass_cardinal" in policy.log()
         graph.wait_for(lambda: len(got) >= 3, 30, "commands from the namespaced policy")  # the lockstep sim and policy drive each other
+        graph.wait_for(lambda: len(clock) >= 1, 10, "the sim's /clock")
         assert sim.alive() and policy.alive()
     finally:
         for p in (sim, policy):

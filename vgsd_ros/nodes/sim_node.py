@@ -58,7 +58,8 @@ class SimNode(Node):
         self.image_pub = self.create_publisher(Image, "camera/image_raw", sensor_qos())
         self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", sensor_qos())
         self.episode_pub = self.create_publisher(String, "episode", reliable_qos())
-        self.clock_pub = self.create_publisher(Clock, "clock", reliable_qos())
+        # /clock at the root, under any namespace: nodes with use_sim_time read the clock there
+        self.clock_pub = self.create_publisher(Clock, "/clock", reliable_qos())
         self.create_subscription(Float64MultiArray, "commands", self.on_command, reliable_qos())
         self.create_service(Trigger, "reset", self.on_reset, qos_profile=service_qos())
         self._k = intrinsics_from_fovy(self.width, self.height, self.env.camera_fovy)
