@@ -365,12 +365,19 @@ class VGSDAgent(nn.Module):
         there neighbours across the cut are as close as neighbours on either side. Two
         behaviours, such as the branches of a fork, leave a gap between them.
         """
+        # At most skill_gap_sample episodes of each skill are compared, so the cost stays flat
+        # as the prior grows (all E² pairs of 10 000 episodes would take hours).
+        owner = self.episode_skills(index)
+        rng = np.random.default_rng(self.cfg.seed)
+        cap = self.cfg.skill_gap_sample
+        sample = np.sort(np.concatenate([rng.choice(g, min(len(g), cap), replace=False)
+                                         for g in (np.flatnonzero(owner == z) for z in np.unique(owner))]))
         # raw frames: per-dimension standardising would blow up a dimension that varies only
         # within a behaviour (a fan of lines along one axis), and every spread with it
-        dist = episode_distances([index.frames[s:s + n] for s, n in zip(index.starts, index.lengths)])
+        dist = episode_distances([index.frames[index.starts[i]:index.starts[i] + index.lengths[i]] for i in sample])
         merges = []
         while True:
-            owner = self.episode_skills(index)
+            owner = self.episode_skills(index)[sample]
             groups = {int(z): np.flatnonzero(owner == z) for z in np.unique(owner)}
             ratios = [(r, a, b) for a in groups for b in groups if a < b
                       and (r := gap_ratio(dist, groups[a], groups[b])) is not None]

@@ -31,6 +31,7 @@ POSITIVE_INTS = (
     "num_skills", "hidden", "repr_dim", "horizon", "pretrain_steps", "pretrain_batch", "train_steps", "batch_size",
     "nstep", "update_every", "seed_hold_max", "replay_size", "lookahead_levels", "lookahead_batch", "dynamics_hidden",
     "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity", "plan_first_candidates",
+    "skill_gap_sample",
 )
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
@@ -61,6 +62,7 @@ class VGSDConfig:
     skill_pairs: str = "episode"  # q_enc(x_t) and q_dec(x_s) agree for any two frames of an episode | future: s = t+Δ
     skill_splits: int = 2  # times q_enc's live codes are copied into its dead ones during pretraining (agent.split_into_dead_skills)
     skill_gap: float = 7.0  # skills no gap this many neighbour spacings wide parts are merged after skill training; 0: never (agent.merge_inseparable_skills)
+    skill_gap_sample: int = 200  # at most this many episodes of each skill are compared for the merge (the cost stays flat as the prior grows)
     live_skills: bool = True  # train and offer only the skills some prior episode expresses (agent.find_live_skills)
     horizon: int = 50  # future offsets are drawn uniformly from 1..horizon steps (a whole episode)
     pretrain_steps: int = 3000

@@ -12,6 +12,11 @@ def episode_distances(episodes: Sequence[np.ndarray]) -> np.ndarray:
     flat = [np.asarray(e).reshape(len(e), -1) for e in episodes]
     E = len(flat)
     dist = np.zeros((E, E))
+    if E and len({len(f) for f in flat}) == 1:  # one length: each row against all later ones at once
+        stacked = np.stack(flat)
+        for i in range(E - 1):
+            dist[i, i + 1:] = dist[i + 1:, i] = np.linalg.norm(stacked[i + 1:] - stacked[i], axis=2).mean(1)
+        return dist
     for i in range(E):
         for j in range(i + 1, E):
             n = min(len(flat[i]), len(flat[j]))

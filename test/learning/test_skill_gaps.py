@@ -1,0 +1,24 @@
+"""The merge's distances between episodes, on hand-made paths with exact numbers."""
+
+import numpy as np
+
+from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
+
+
+def test_time_aligned_distance_of_equal_and_unequal_lengths():
+    a = np.zeros((3, 2))
+    b = np.array([[3.0, 4.0]] * 3)  # 5 away at every step
+    c = np.array([[0.0, 1.0], [0.0, 2.0]])  # shorter: compared over its 2 frames, 1 and 2 away from a
+    equal = episode_distances([a, b, b + [3.0, 4.0]])
+    np.testing.assert_allclose(equal, [[0, 5, 10], [5, 0, 5], [10, 5, 0]])
+    mixed = episode_distances([a, b, c])
+    np.testing.assert_allclose(mixed[0], [0, 5, 1.5])
+    np.testing.assert_allclose(mixed[1, 2], (np.hypot(3, 3) + np.hypot(3, 2)) / 2)
+
+
+def test_gap_ratio_of_two_lines_of_paths():
+    # two fans of paths 1 apart within a fan, the fans 10 apart: ratio 10 / 1
+    eps = [np.full((4, 1), float(x)) for x in (0, 1, 2, 12, 13, 14)]
+    dist = episode_distances(eps)
+    assert gap_ratio(dist, np.arange(3), np.arange(3, 6)) == 10.0
+    assert gap_ratio(dist, np.array([0]), np.array([3])) is None  # no spacing to measure
