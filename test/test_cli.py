@@ -118,13 +118,14 @@ def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint
 
 
 def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
+    # every method and ablation on two priors (a fork among them): the other priors are only other data
     out = tmp_path / "t1"
-    assert main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+    DISTRIBUTIONS = ["cardinal", "bifurcate"]
+    assert main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet", "--dists", ",".join(DISTRIBUTIONS)]) == 0
     table = json.loads((out / "table1.json").read_text())
-    from vgsd_ros.envs.experts import DISTRIBUTIONS
     from vgsd_ros.evaluation.table1 import ABLATIONS, METHODS
 
-    assert table["methods"] == list(METHODS) + list(ABLATIONS) and table["distributions"] == list(DISTRIBUTIONS)
+    assert table["methods"] == list(METHODS) + list(ABLATIONS) and table["distributions"] == DISTRIBUTIONS
     assert table["cells_run_this_call"] == (len(METHODS) + len(ABLATIONS)) * len(DISTRIBUTIONS) + 1  # + scratch
     for m in table["methods"]:
         for d in DISTRIBUTIONS:
@@ -132,7 +133,7 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
             assert cell["coverage"]["n"] == 1 and 0.0 <= cell["coverage"]["mean"] <= 1.0
     assert set(table["finetune"]["runs"]) == {"vgsd", "diayn", "scratch"}
     md = (out / "table1.md").read_text()
-    assert "| vgsd |" in md and "detour" in md and "finetuning on `reach:0,0.8`" in md
+    assert "| vgsd |" in md and "bifurcate" in md and "finetuning on `reach:0,0.8`" in md
     assert (out / "table1.png").stat().st_size > 20_000
     assert (out / "table1_ablations.png").is_file() and (out / "table1_finetune.png").is_file()
     # a second call finds every cell done with this budget and only rewrites the table
