@@ -26,3 +26,14 @@ def test_observation_is_the_frames_features_then_the_joints(video_run):
         assert all(v > 0 for v in env.seconds.values())
     finally:
         env.close()
+
+
+def test_the_shipped_kitchen_checkpoint_loads_with_its_projection(repo):
+    run = repo / "checkpoints" / "kitchen"
+    agent, meta = load_checkpoint(run)
+    observer = FrameObserver.for_run(run, agent.cfg)
+    assert meta["observation"] == "features" and meta["frame_size"] == [84, 84]
+    assert (observer.dim, agent.reward_dim, agent.obs_dim) == (64, 64, 73)
+    frame = np.zeros((84, 84, 3), np.uint8)
+    action = agent.act(np.concatenate([observer(frame), np.zeros(9)]), agent.live_skills[0])
+    assert action.shape == (9,) and np.all(np.abs(action) <= 1)
