@@ -44,3 +44,20 @@ def video_run(tmp_path_factory) -> Path:
                  "--set", "pretrain_steps=20", "--set", "num_skills=2", "--set", "feature_dim=8",
                  "--set", f"feature_cache={base / 'cache'}"]) == 0
     return run
+
+
+@pytest.fixture(scope="session")
+def video_skills_run(tmp_path_factory) -> tuple[Path, Path]:
+    """A kitchen run pretrained enough (300 steps, K = 2) on ``test_video_skills``' two
+    behaviours (JPEG, video topics only) that each has its skill; (run, prior bag). Copy the
+    run before changing it."""
+    from test_video_skills import write_video_bag
+    from vgsd_ros.cli import main
+
+    base = tmp_path_factory.mktemp("video_skills_run")
+    prior = write_video_bag(base / "prior", range(6), compressed=True)
+    run = base / "run"
+    assert main(["pretrain", "--config", str(REPO / "config/kitchen.yaml"), "--prior", str(prior), "--out", str(run), "--quiet",
+                 "--set", "pretrain_steps=300", "--set", "num_skills=2", "--set", f"feature_cache={base / 'cache'}",
+                 "--set", "noise_negatives=16"]) == 0
+    return run, prior

@@ -278,22 +278,18 @@ def test_a_burst_of_reset_calls_is_answered_every_one(graph, tmp_path):
         assert sim.stop() == 0
 
 
-def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path):
+def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path, video_skills_run):
     """A run pretrained on a video-only bag: the reward node encodes each camera image with the
     run's encoder and projection, and its skill estimates are the skills of `vgsd skills`."""
     from sensor_msgs.msg import Image
 
     from msg_adapters import array_to_image
     from msg_adapters.types import rclpy_types
-    from test_video_skills import behaviour, write_video_bag
-    from vgsd_ros.cli import main
+    from test_video_skills import behaviour
     from vgsd_ros.nodes.common import sensor_qos
     from vgsd_ros.pipeline import skills_run
 
-    run = tmp_path / "run"
-    prior = write_video_bag(tmp_path / "prior", range(6), compressed=True)
-    assert main(["pretrain", "--config", "config/kitchen.yaml", "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=300", "--set", "num_skills=2", "--set", f"feature_cache={tmp_path / 'cache'}"]) == 0
+    run, prior = video_skills_run
     skill_of = {t: v["skill"] for t, v in skills_run(run, [prior])["tasks"].items()}
     assert skill_of["right"] != skill_of["down"]
 
