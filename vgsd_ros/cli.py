@@ -93,7 +93,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         for s in m["skills"]:
             done = ", ".join(f"{t} {r:.0%}" for t, r in s["success_rate"].items() if r > 0) or "no task"
             print(f"  skill {s['skill']}: {done} ({s['episodes']} episodes)")
-        print(f"{m['tasks_with_own_skill']} of 6 tasks achieved by a skill of their own: {m['task_skill']}")
+        print(f"{m['tasks_with_own_skill']} of {len(m['skills'][0]['success_rate'])} tasks achieved by a skill of their own: {m['task_skill']}")
         return 0
     print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))
     for mode, info in m["modes"].items():

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from msg_adapters import stamp_to_ns
+from msg_adapters import image_to_array, stamp_to_ns
 from vgsd_ros.nodes.common import DISCOVERY_VAR
 from vgsd_ros.paths import resolve_shipped, shipped_path
 
@@ -113,8 +113,6 @@ class DemoDriver:
                     msg = self._deserialize(raw, self._types[topic])
                     self.stamped[topic][stamp_to_ns(msg.header.stamp)] = np.frombuffer(msg.position, np.float64).copy()
                 elif topic == "camera/image_raw":
-                    from msg_adapters import image_to_array
-
                     msg = self._deserialize(raw, self._types[topic])
                     self.stamped[topic][stamp_to_ns(msg.header.stamp)] = np.array(image_to_array(msg))
                 elif topic in ("intrinsic_reward", "skill_estimate"):
@@ -228,7 +226,7 @@ def run_demo(args) -> int:
     print(f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at {rate_hz:g} Hz")
     sim = {"env": env_name, "rate_hz": rate_hz, "auto_reset": "false", "publish_images": "true"}
     if video:  # the camera as the prior was recorded
-        height, width = meta.get("frame_size", (84, 84))
+        height, width = meta["frame_size"]
         sim |= {"image_width": width, "image_height": height}
 
     procs = [

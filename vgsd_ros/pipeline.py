@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import json
 import time
-
-import numpy as np
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from vgsd_ros.data.atomic import atomic_write_text
 from vgsd_ros.data.bag_reader import PriorData, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
-from vgsd_ros.data.atomic import atomic_write_text
 from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
@@ -95,7 +95,7 @@ def run_env(cfg: VGSDConfig, run: str | Path, meta: dict[str, Any]):
     from vgsd_ros.learning.camera_env import CameraEnv
     from vgsd_ros.learning.frame_features import FrameObserver
 
-    height, width = meta.get("frame_size", (84, 84))
+    height, width = meta["frame_size"]  # written by pretrain_run for every video run
     return CameraEnv(env, FrameObserver.for_run(run, cfg), width=width, height=height)
 
 
@@ -119,7 +119,7 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         prior = prior.mapped(projection)
     if prior.kind == "state" and (cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names):
         raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
-    cfg = cfg.updated({"joint_names": list(env.joint_names)})  # a video run's policy reads them too
+    cfg = cfg.updated({"joint_names": list(env.joint_names)})
     # a video run's policy also reads the robot's own joints, after what the camera shows
     obs_dim = prior.episodes[0].shape[1] + len(env.joint_names) if prior.kind == "features" else None
     log = RunLog(out)
@@ -187,11 +187,11 @@ def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeRepla
     path = run / REPLAY_FILE
     if start == 0 or not path.is_file():
         return None
-    saved = EpisodeReplay.load(path, capacity_steps=agent.cfg.replay_size)
+    saved = EpisodeReplay.load(path, room_steps=steps + env.episode_length, max_steps=agent.cfg.replay_size)
     if saved.obs.shape[2] != agent.obs_dim or saved.T != env.episode_length:
         print(f"{path}: episodes of {saved.T} steps of {saved.obs.shape[2]} values do not fit this run; starting a new replay")
         return None
-    return EpisodeReplay.load(path, capacity_steps=min(agent.cfg.replay_size, saved.num_steps + steps + env.episode_length))
+    return saved
 
 
 def eval_run(

@@ -25,11 +25,11 @@ def pretrained(tmp_path):
 def test_train_continues_with_its_replay(pretrained):
     run = pretrained
     assert main(["train", "--run", str(run), "--steps", "200", "--quiet"]) == 0
-    saved = EpisodeReplay.load(run / REPLAY_FILE, 10_000)
+    saved = EpisodeReplay.load(run / REPLAY_FILE, room_steps=0, max_steps=10_000)
     assert saved.size == 4 and json.loads((run / "run.json").read_text())["env_steps"] == 200
     first = saved.obs[:4].copy()
     assert main(["train", "--run", str(run), "--steps", "100", "--quiet"]) == 0
-    again = EpisodeReplay.load(run / REPLAY_FILE, 10_000)
+    again = EpisodeReplay.load(run / REPLAY_FILE, room_steps=0, max_steps=10_000)
     assert again.size == 6 and again.added == 6
     np.testing.assert_array_equal(again.obs[:4], first)  # the earlier episodes kept, oldest first
     assert json.loads((run / "run.json").read_text())["env_steps"] == 300
@@ -50,10 +50,10 @@ def test_a_stopped_run_keeps_its_last_checkpoint(pretrained, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         train_run(run, steps=500, quiet=True)
     assert json.loads((run / "run.json").read_text())["env_steps"] == 200  # the checkpoint at 200 steps
-    assert EpisodeReplay.load(run / REPLAY_FILE, 10_000).size == 4
+    assert EpisodeReplay.load(run / REPLAY_FILE, room_steps=0, max_steps=10_000).size == 4
 
 
 def test_a_replay_file_that_is_not_one_is_named(tmp_path):
     (tmp_path / "replay.npz").write_bytes(b"junk")
     with pytest.raises(ValueError, match="not a saved replay"):
-        EpisodeReplay.load(tmp_path / "replay.npz", 100)
+        EpisodeReplay.load(tmp_path / "replay.npz", room_steps=0, max_steps=100)

@@ -11,6 +11,7 @@ import hashlib
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +29,13 @@ def default_cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "vgsd_ros" / "features"
 
 
+def hash_file(h: Any, path: Path) -> None:
+    """Feed the bytes of ``path`` to ``h`` (a hashlib hash), a megabyte at a time."""
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+
+
 def bag_digest(path: str | Path) -> str:
     """A hash of a bag's files (a bag directory's, or one file's), names and bytes."""
     path = Path(path)
@@ -35,9 +43,7 @@ def bag_digest(path: str | Path) -> str:
     h = hashlib.sha256()
     for f in files:
         h.update(f.name.encode())
-        with open(f, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
+        hash_file(h, f)
     return h.hexdigest()
 
 

@@ -74,15 +74,17 @@ class EpisodeReplay:
             f, obs=self.obs[order], action=self.action[order], skill=self.skill[order], added=self.added))
 
     @classmethod
-    def load(cls, path: str | Path, capacity_steps: int) -> "EpisodeReplay":
-        """A replay of ``capacity_steps`` holding the episodes saved in ``path`` (the newest, if
-        they do not all fit); a ValueError naming the file if it is not one."""
+    def load(cls, path: str | Path, room_steps: int, max_steps: int) -> "EpisodeReplay":
+        """The episodes saved in ``path``, in a replay with room for ``room_steps`` more and at
+        most ``max_steps`` in all (the newest kept, if they do not fit); a ValueError naming the
+        file if it is not one."""
         try:
             with np.load(path, allow_pickle=False) as z:
                 obs, action, skill, added = z["obs"], z["action"], z["skill"], int(z["added"])
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"replay {path}: not a saved replay ({type(exc).__name__}: {exc})") from None
-        replay = cls(capacity_steps, action.shape[1], obs.shape[2], action.shape[2])
+        saved_steps = action.shape[0] * action.shape[1]
+        replay = cls(min(max_steps, saved_steps + room_steps), action.shape[1], obs.shape[2], action.shape[2])
         for o, a, k in zip(obs[-replay.capacity:], action[-replay.capacity:], skill[-replay.capacity:]):
             replay.add_episode(o, a, int(k))
         replay.added = max(added, replay.added)

@@ -71,7 +71,7 @@ def kitchen_metrics(rollouts: list[Rollout]) -> dict:
         z = max(rates, key=lambda k: rates[k][task], default=None)
         if z is not None and rates[z][task] >= 0.5 and max(rates[z].values()) == rates[z][task]:
             best[task] = z
-    owners = [z for z in best.values()]
+    owners = list(best.values())
     own = {task: z for task, z in best.items() if owners.count(z) == 1}
     return {
         "skills": [{"skill": z, "episodes": skills[z]["episodes"], "success_rate": rates[z]} for z in sorted(skills)],

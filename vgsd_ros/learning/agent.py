@@ -13,7 +13,6 @@ from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_futur
 from vgsd_ros.data.replay import CommandLabels, EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, relabel_skills
-from vgsd_ros.learning.finite import NonFiniteError
 from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import adam, one_hot
@@ -40,6 +39,7 @@ class ObsNormalizer(nn.Module):
         mean variance), which keeps the dimensions' relative scales. ``frames`` may hold fewer
         dimensions than the observation (a video prior has no joints): the rest keep mean 0, std 1."""
         d = frames.shape[1]
+        frames = np.asarray(frames, dtype=np.float64)  # the spread of values near float32's limit overflows in float32
         self.mean[:d] = torch.as_tensor(frames.mean(0), dtype=torch.float32)
         std = np.full(d, np.sqrt(frames.var(0).mean())) if shared else frames.std(0)
         self.std[:d] = torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-3)
@@ -248,13 +248,7 @@ class VGSDAgent(nn.Module):
 
     # ----- phase 1 -----
     def fit_normalizer(self, index: EpisodeIndex) -> None:
-        frames = index.frames.reshape(len(index.frames), -1)
-        with np.errstate(over="ignore", invalid="ignore"):
-            scale_ok = np.isfinite(frames).all() and np.isfinite(frames.std(0)).all()
-        if not scale_ok:
-            worst = np.nanmax(np.abs(frames)) if np.isfinite(frames).any() else float("nan")
-            raise NonFiniteError(f"prior: values that cannot be standardised (non-finite, or so large their spread "
-                                 f"overflows: |x| up to {worst:.3g}); expected the joint positions or features of a recording")
+        frames = index.frames.reshape(len(index.frames), -1)  # finite and within float32 (EpisodeIndex)
         self.normalizer.fit(frames, shared=self.cfg.obs_scaling == "shared")
         z = self.normalizer(torch.as_tensor(frames))
         low, high = z.min(0).values, z.max(0).values
@@ -377,8 +371,7 @@ class VGSDAgent(nn.Module):
         dist = episode_distances([index.frames[index.starts[i]:index.starts[i] + index.lengths[i]] for i in sample])
         merges = []
         while True:
-            owner = self.episode_skills(index)[sample]
-            groups = {int(z): np.flatnonzero(owner == z) for z in np.unique(owner)}
+            groups = {int(z): np.flatnonzero(owner[sample] == z) for z in np.unique(owner[sample])}
             ratios = [(r, a, b) for a in groups for b in groups if a < b
                       and (r := gap_ratio(dist, groups[a], groups[b])) is not None]
             if not ratios or min(ratios)[0] >= self.cfg.skill_gap:
@@ -388,6 +381,7 @@ class VGSDAgent(nn.Module):
             self.skills.merge_skills([small], big)
             self._phase1_models_changed()
             merges.append((small, big, float(ratio)))
+            owner = self.episode_skills(index)  # merged probabilities can move a third skill's episodes too
         return merges
 
     def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:

@@ -51,7 +51,7 @@ class VGSDConfig:
     encoder: str = "efficientnet-lite0"  # video priors (an image observation_topic): the frozen frame encoder | r3m:PATH (learning/encoders.py)
     encoder_size: int = 0  # frames resized to this square size before the encoder; 0: as recorded (R3M: its own 256 → 224 crop)
     feature_dim: int = 64  # video priors: the encoder's features projected onto the prior's top principal components; 0: all (learning/frame_features.py)
-    obs_scaling: str = "per_dimension"  # observations standardised per dimension | shared: one std for all, the dimensions' relative scales kept (video features: per dimension, the many small components weighed as much as the few that tell behaviours apart)
+    obs_scaling: str = "per_dimension"  # observations standardised per dimension | shared: one std for all, the dimensions' relative scales kept (video features: per dimension weighs the many small components as much as the few that tell behaviours apart)
     feature_cache: str = ""  # where encoded priors are kept (data/feature_cache.py); empty: $VGSD_CACHE_DIR or ~/.cache/vgsd_ros/features
     seed: int = 0
     # --- phase 1: skills and value model (anchors: contrastive_rl, ICVF) ---

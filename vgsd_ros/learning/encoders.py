@@ -28,6 +28,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from vgsd_ros.data.feature_cache import hash_file
+
 if TYPE_CHECKING:
     from vgsd_ros.learning.config import VGSDConfig
 
@@ -247,9 +249,7 @@ class FrameEncoder:
 
 def _digest(path: Path) -> str:
     h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
+    hash_file(h, path)
     return h.hexdigest()[:16]
 
 
