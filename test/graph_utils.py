@@ -17,13 +17,17 @@ from rclpy.executors import SingleThreadedExecutor
 class NodeProcess:
     """A vgsd_ros node in its own process (inherits the test's discovery range and domain)."""
 
-    def __init__(self, module: str, params: dict, log_dir: Path, ros_args: list[str] = ()) -> None:
-        cmd = [sys.executable, "-m", f"vgsd_ros.nodes.{module}", "--ros-args", *ros_args]
+    def __init__(self, module: str, params: dict, log_dir: Path, ros_args: list[str] = (),
+                 executable: str | None = None, env: dict | None = None, cwd: Path | None = None) -> None:
+        """``executable``: an installed script to run instead of the checkout's module; ``env`` and
+        ``cwd``: the process's environment and working directory (default: the test's)."""
+        start = [executable] if executable else [sys.executable, "-m", f"vgsd_ros.nodes.{module}"]
+        cmd = [*start, "--ros-args", *ros_args]
         for k, v in params.items():
             cmd += ["-p", f"{k}:={v}"]
         self.log_path = log_dir / f"{module}.log"
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd)
 
     def alive(self) -> bool:
         return self.proc.poll() is None

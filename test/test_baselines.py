@@ -138,6 +138,50 @@ def test_reach_task_parsing_and_reward():
     assert steps_to([(0, 0.0)], 0.8) is None
 
 
+def test_a_task_with_regions_to_avoid_asks_for_a_path():
+    task = parse_task("reach:0,0.8; avoid:0,0.4,r=0.2")
+    assert task.name == "reach:0,0.8;avoid:0,0.4,r=0.2" and parse_task(task.name) == task
+    # a step inside the disc to avoid costs 1; inside the target earns 1
+    assert task.reward(torch.tensor([[[0.0, 0.45], [0.0, 0.8], [0.5, 0.5]]])).tolist() == [[-1.0, 1.0, 0.0]]
+    straight = np.stack([np.zeros(9), np.linspace(0, 0.8, 9)], 1)  # through the disc
+    around = np.array([[0, 0], [0.3, 0.2], [0.3, 0.6], [0, 0.8]])
+    assert not task.success(straight) and task.success(around)
+    for bad in ("reach:0,0.8;avoid:0,0.4", "reach:0,0.8;avoid:0,0.4,r=0", "reach:0,0.8;avoid:1,r=0.1", "reach:0,0.8;stay:1,1"):
+        with pytest.raises(ValueError, match="task"):
+            parse_task(bad)
+
+
+def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
+    from vgsd_ros.learning.finetune import best_skill
+
+    class Straight:
+        """Skill z runs at full speed along its own direction; no noise to explore with."""
+
+        cfg = small_cfg()
+        act_history = 1
+        directions = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+
+        def eval_skills(self):
+            return [0, 1, 2, 3]
+
+        def act(self, obs, skill, explore=False):
+            return self.directions[skill]
+
+    env = make_env("pointmass")
+    assert best_skill(Straight(), env, parse_task("reach:0,0.95,r=0.1")) == 1  # north ends at the wall by the target
+    assert best_skill(Straight(), env, parse_task("reach:-0.3,-0.2,r=0.05")) == 2  # none reaches it: west ends nearest
+
+
+def test_gcrl_given_a_goal_commands_it():
+    prior = line_prior()
+    gcrl = GCRL(small_cfg(), prior, 2)
+    z = gcrl.add_goal(np.array([0.4, 0.6]))
+    assert z == len(prior.frames) and gcrl.meta_condition(torch.tensor([z])).tolist() == [[0.4000000059604645, 0.6000000238418579]]
+    assert gcrl.act(np.zeros(2), z).shape == (2,)
+    with pytest.raises(ValueError, match="goal: expected 2 values"):
+        gcrl.add_goal(np.zeros(3))
+
+
 def test_finetune_learns_a_reach_task_from_scratch():
     torch.manual_seed(0)
     env = make_env("pointmass")

@@ -118,9 +118,10 @@ def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint
 
 
 def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
-    # every method and ablation on two priors (a fork among them): the other priors are only other data
+    # every method and ablation on the finetuning's prior: the other priors are only other data for
+    # the same code (the report's columns are tested on hand-made cells, test/evaluation/test_table1_report.py)
     out = tmp_path / "t1"
-    DISTRIBUTIONS = ["cardinal", "bifurcate"]
+    DISTRIBUTIONS = ["cardinal"]
     assert main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet", "--dists", ",".join(DISTRIBUTIONS)]) == 0
     table = json.loads((out / "table1.json").read_text())
     from vgsd_ros.evaluation.table1 import ABLATIONS, METHODS
@@ -133,7 +134,7 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
             assert cell["coverage"]["n"] == 1 and 0.0 <= cell["coverage"]["mean"] <= 1.0
     assert set(table["finetune"]["runs"]) == {"vgsd", "diayn", "scratch"}
     md = (out / "table1.md").read_text()
-    assert "| vgsd |" in md and "bifurcate" in md and "finetuning on `reach:0,0.8`" in md
+    assert "| vgsd |" in md and "cardinal" in md and "finetuning on `reach:0,0.8`" in md
     assert (out / "table1.png").stat().st_size > 20_000
     assert (out / "table1_ablations.png").is_file() and (out / "table1_finetune.png").is_file()
     # a second call finds every cell done with this budget and only rewrites the table

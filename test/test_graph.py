@@ -165,13 +165,13 @@ def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint
     sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
     policy = NodeProcess("policy_node", {"checkpoint": run, "explore": "true"}, tmp_path)
     reward = NodeProcess("skill_reward_node", {"checkpoint": run}, tmp_path)
-    trainer = NodeProcess("trainer_node", {"mode": "online", "checkpoint": run, "train_steps": 200,
+    trainer = NodeProcess("trainer_node", {"mode": "online", "checkpoint": run, "train_steps": 150,
                                            "seed_frames": 100, "save_every_episodes": 2}, tmp_path)
     try:
         graph.wait_for(lambda: status and status[-1]["phase"] == "done", 120, "online training to finish")
         _, meta = load_checkpoint(run)
         _, before = load_checkpoint(shipped_checkpoint)
-        assert meta["env_steps"] == before["env_steps"] + 200
+        assert meta["env_steps"] == before["env_steps"] + 150  # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
         assert "critic_loss" in status[-1]["losses"]
         assert "loaded" in policy.log().split("loaded", 1)[1]  # reloaded at least once after the start
     finally:

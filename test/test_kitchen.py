@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
-from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
+from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from vgsd_ros.envs import make_env
-from vgsd_ros.envs.experts import modes, rollout_expert
+from vgsd_ros.data.pointmass_experts import modes, rollout_expert
 from vgsd_ros.envs.pointmass import discretize
 
 

@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from vgsd_ros.envs.experts import DISTRIBUTIONS, PRIORS
+from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, PRIORS
 from vgsd_ros.paths import default_config_path
 
 
@@ -142,6 +142,27 @@ def _cmd_table1(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_finetune_bench(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench
+
+    methods = args.methods.split(",") if args.methods else list(METHODS)
+    names = args.tasks.split(",") if args.tasks else list(TASKS)
+    if unknown := [n for n in names if n not in TASKS]:
+        raise ValueError(f"--tasks: unknown {unknown}; expected from {list(TASKS)}")
+    tasks = {n: TASKS[n] for n in names}
+    seeds = list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3))
+    budget = QUICK if args.quick else FULL
+    if args.steps:
+        budget = replace(budget, steps=args.steps)
+    out = args.out or ("runs/finetune_quick" if args.quick else "results")
+    bench = run_bench(out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet)
+    print((Path(out) / "finetune.md").read_text())
+    print(f"wrote {out}/finetune.md, finetune.json, finetune.png in {bench['wall_seconds_this_call']:.0f} s")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from vgsd_ros.demo import run_demo
 
@@ -206,7 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")
     ft.add_argument("--run", required=True)
-    ft.add_argument("--task", required=True, help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y)")
+    ft.add_argument("--task", required=True, help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y); "
+                    "then ;avoid:X,Y,r=R (any number): never enter those discs")
     ft.add_argument("--steps", type=int, default=10000)
     ft.add_argument("--out", help="run directory for the finetuned model (default RUN/finetune)")
     ft.set_defaults(func=_cmd_finetune)
@@ -225,6 +247,17 @@ def build_parser() -> argparse.ArgumentParser:
     t1.add_argument("--out", help="results directory (default results/, or runs/table1_quick with --quick)")
     t1.set_defaults(func=_cmd_table1)
 
+    fb = sub.add_parser("finetune-bench", help="PointMass: finetuning on tasks off the prior's modes, every method, several seeds")
+    fb.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
+    fb.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
+    fb.add_argument("--methods", help="comma-separated (default: vgsd,diayn,gcrl,scratch)")
+    fb.add_argument("--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS)")
+    fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000)")
+    fb.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
+    fb.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
+    fb.add_argument("--out", help="results directory (default results/, or runs/finetune_quick with --quick)")
+    fb.set_defaults(func=_cmd_finetune_bench)
+
     dm = sub.add_parser("demo", help="the main job: the node graph switching skills")
     dm.add_argument("--checkpoint", help="run directory (default: the shipped one)")
     dm.add_argument("--prior", help="prior bag to match against (default: the run's)")
@@ -236,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--out", default=None, help="write the report as JSON here too")
     be.set_defaults(func=_cmd_bench)
 
-    for sp in (pt, tr, ev, sk, ft, t1):
+    for sp in (pt, tr, ev, sk, ft, t1, fb):
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
 

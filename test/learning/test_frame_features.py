@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from vgsd_ros.learning.agent import ObsNormalizer
+from vgsd_ros.learning.normalizer import ObsNormalizer
 from vgsd_ros.learning.frame_features import FEATURES_FILE, FeatureProjection
 
 

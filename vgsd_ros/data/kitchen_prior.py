@@ -55,7 +55,7 @@ def write_kitchen_prior(
     markers, no ``joint_states`` or ``object_states``.
     """
     from vgsd_ros.envs.kitchen import Kitchen, task_by_name
-    from vgsd_ros.envs.kitchen_experts import rollout_kitchen_expert
+    from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
 
     for t in tasks:
         task_by_name(t)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from vgsd_ros.data.episodes_bag import write_state_episodes
-from vgsd_ros.envs.experts import modes, rollout_expert
+from vgsd_ros.data.pointmass_experts import modes, rollout_expert
 from vgsd_ros.envs.pointmass import PointMass
 
 

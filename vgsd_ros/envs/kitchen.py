@@ -62,7 +62,7 @@ TASKS: dict[str, KitchenTask] = {
     t.name: t
     for t in (
         # the left door's handle is at the edge of this arm's reach: its expert needs two moves
-        # (kitchen_experts._ldoor_open) and opens the door by step 47-53, so its episodes are longer
+        # (data/kitchen_experts._ldoor_open) and opens the door by step 47-53, so its episodes are longer
         KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0), episode_length=60),
         KitchenTask("rdoor_open", "right_hinge_cabinet", 1.25, (0.0, 1.57)),
         KitchenTask("sdoor_open", "slide_cabinet", 0.44, (0.0, 0.44)),

@@ -15,11 +15,11 @@ def rollout_skills(agent: SkillLearner, env: Env, episodes_per_skill: int, seed:
     rng = np.random.default_rng(seed)
     paths: dict[int, list[np.ndarray]] = {}
     rewards: dict[int, list[float]] = {}
-    episode_rewards = getattr(agent, "episode_rewards", None)
     for z in agent.eval_skills():
         for _ in range(episodes_per_skill):
             obs, _ = collect_episode(env, agent, z, explore=False, rng=rng)
             paths.setdefault(z, []).append(obs)
-            if episode_rewards is not None:
-                rewards.setdefault(z, []).append(float(episode_rewards(obs, z).mean()))
+            along = agent.episode_rewards(obs, z)
+            if along is not None:
+                rewards.setdefault(z, []).append(float(along.mean()))
     return paths, rewards

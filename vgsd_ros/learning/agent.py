@@ -3,8 +3,6 @@ and the intrinsic reward that ties them together (URLB's "meta" interface)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import torch
 from torch import nn
@@ -12,42 +10,15 @@ from torch import nn
 from vgsd_ros.data.pairs import EpisodeIndex, sample_episode_pairs, sample_future_pairs
 from vgsd_ros.data.replay import CommandLabels, EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.ddpg import DDPG, relabel_skills
+from vgsd_ros.learning.ddpg import DDPG, TaskReward, relabel_skills
 from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.losses import negatives_only_loss, skill_infonce_loss, value_infonce_loss
 from vgsd_ros.learning.nets import adam, one_hot
+from vgsd_ros.learning.normalizer import ObsNormalizer
 from vgsd_ros.learning.reward_cache import FrozenRewardCache
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
-
-
-#: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
-TaskReward = Callable[[torch.Tensor], torch.Tensor]
-
-
-class ObsNormalizer(nn.Module):
-    """Per-dimension standardisation with the prior data's statistics (saved with the model)."""
-
-    def __init__(self, obs_dim: int) -> None:
-        super().__init__()
-        self.register_buffer("mean", torch.zeros(obs_dim))
-        self.register_buffer("std", torch.ones(obs_dim))
-
-    def fit(self, frames: np.ndarray, shared: bool = False) -> None:
-        """Each dimension's mean; each one's std, or with ``shared`` one std for all (the root
-        mean variance), which keeps the dimensions' relative scales. ``frames`` may hold fewer
-        dimensions than the observation (a video prior has no joints): the rest keep mean 0, std 1."""
-        d = frames.shape[1]
-        frames = np.asarray(frames, dtype=np.float64)  # the spread of values near float32's limit overflows in float32
-        self.mean[:d] = torch.as_tensor(frames.mean(0), dtype=torch.float32)
-        std = np.full(d, np.sqrt(frames.var(0).mean())) if shared else frames.std(0)
-        self.std[:d] = torch.as_tensor(std, dtype=torch.float32).clamp_min(1e-3)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Standardised ``x``: whole observations, or their first values (prior frames)."""
-        d = x.shape[-1]
-        return (x - self.mean[:d]) / self.std[:d]
 
 
 def _same(ids: torch.Tensor) -> torch.Tensor:

@@ -42,8 +42,11 @@ NON_NEGATIVE_INTS = (
 POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
 
 
-@dataclass
+@dataclass(frozen=True)
 class VGSDConfig:
+    """Frozen: a changed setting is a new config (``updated``), so a config shared by an agent,
+    its DDPG core and a node is never changed under them."""
+
     # --- data ---
     env: str = "pointmass"
     observation_topic: str = "joint_states"

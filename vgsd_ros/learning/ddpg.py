@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import torch
 from torch import nn
 
 from vgsd_ros.learning.nets import adam, mlp, one_hot, soft_update
+
+
+#: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
+TaskReward = Callable[[torch.Tensor], torch.Tensor]
 
 
 def _select(out: torch.Tensor, skill: torch.Tensor, width: int) -> torch.Tensor:

@@ -27,42 +27,78 @@ SUCCESS_RATE = 0.8  # the success rate "steps to success" is counted to
 
 
 @dataclass(frozen=True)
+class Region:
+    """A disc of ``radius`` around ``centre`` in the first observation dimensions."""
+
+    centre: tuple[float, ...]
+    radius: float
+
+    def inside(self, raw: torch.Tensor) -> torch.Tensor:
+        centre = torch.as_tensor(self.centre, dtype=raw.dtype)
+        return (raw[..., : len(self.centre)] - centre).norm(dim=-1) < self.radius
+
+
+@dataclass(frozen=True)
 class ReachTask:
     """Reach a disc of ``radius`` around ``target`` (the first observation dimensions) and stay:
-    reward 1 for each step that ends inside it, success when the episode ends inside it."""
+    reward 1 for each step that ends inside it, success when the episode ends inside it. With
+    ``avoid`` the task asks for a path too: each step that ends inside one of those discs costs
+    1, and an episode that enters one does not succeed."""
 
     target: tuple[float, ...]
     radius: float = REACH_RADIUS
+    avoid: tuple[Region, ...] = ()
 
     @property
     def name(self) -> str:
-        return "reach:" + ",".join(f"{v:g}" for v in self.target) + (f",r={self.radius:g}" if self.radius != REACH_RADIUS else "")
+        out = "reach:" + ",".join(f"{v:g}" for v in self.target) + (f",r={self.radius:g}" if self.radius != REACH_RADIUS else "")
+        return out + "".join(";avoid:" + ",".join(f"{v:g}" for v in a.centre) + f",r={a.radius:g}" for a in self.avoid)
 
     def inside(self, raw: torch.Tensor) -> torch.Tensor:
-        target = torch.as_tensor(self.target, dtype=raw.dtype)
-        return (raw[..., : len(self.target)] - target).norm(dim=-1) < self.radius
+        return Region(self.target, self.radius).inside(raw)
+
+    def entered(self, raw: torch.Tensor) -> torch.Tensor:
+        """Whether each state lies in a disc to avoid."""
+        out = torch.zeros(raw.shape[:-1], dtype=torch.bool)
+        for region in self.avoid:
+            out |= region.inside(raw)
+        return out
 
     def reward(self, raw_next: torch.Tensor) -> torch.Tensor:
         """B × n × D raw next states → B × n rewards."""
-        return self.inside(raw_next).to(raw_next.dtype)
+        return self.inside(raw_next).to(raw_next.dtype) - self.entered(raw_next).to(raw_next.dtype)
 
     def success(self, path: np.ndarray) -> bool:
-        return bool(self.inside(torch.as_tensor(path[-1]))[()])
+        path = torch.as_tensor(path)
+        return bool(self.inside(path[-1])[()]) and not bool(self.entered(path).any())
 
 
-_REACH = re.compile(r"^reach:\s*(?P<xy>[-+0-9.eE]+(?:\s*,\s*[-+0-9.eE]+)*?)(?:\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+))?\s*$")
+_NUMBERS = r"[-+0-9.eE]+(?:\s*,\s*[-+0-9.eE]+)*?"
+_REACH = re.compile(rf"^reach:\s*(?P<xy>{_NUMBERS})(?:\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+))?\s*$")
+_AVOID = re.compile(rf"^avoid:\s*(?P<xy>{_NUMBERS})\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+)\s*$")
+TASK_SYNTAX = "'reach:X,Y' or 'reach:X,Y,r=R' (metres), then any number of ';avoid:X,Y,r=R'"
 
 
 def parse_task(text: str) -> ReachTask:
-    """``reach:X,Y`` (optionally ``,r=R``): the task names ``vgsd finetune --task`` takes."""
-    m = _REACH.match(text)
+    """``reach:X,Y`` (optionally ``,r=R``), then optionally ``;avoid:X,Y,r=R`` (one or more):
+    the task names ``vgsd finetune --task`` takes."""
+    head, *avoids = [part.strip() for part in text.split(";")]
+    m = _REACH.match(head)
     if not m:
-        raise ValueError(f"task: expected 'reach:X,Y' or 'reach:X,Y,r=R' (metres), got {text!r}")
+        raise ValueError(f"task: expected {TASK_SYNTAX}, got {text!r}")
     target = tuple(float(v) for v in m["xy"].split(","))
     radius = float(m["r"]) if m["r"] else REACH_RADIUS
-    if radius <= 0:
-        raise ValueError(f"task {text!r}: the radius must be positive, got {radius}")
-    return ReachTask(target, radius)
+    regions = []
+    for part in avoids:
+        a = _AVOID.match(part)
+        if not a:
+            raise ValueError(f"task {text!r}: expected {TASK_SYNTAX}; {part!r} is not 'avoid:X,Y,r=R'")
+        regions.append(Region(tuple(float(v) for v in a["xy"].split(",")), float(a["r"])))
+    if radius <= 0 or any(r.radius <= 0 for r in regions):
+        raise ValueError(f"task {text!r}: every radius must be positive")
+    if any(len(r.centre) != len(target) for r in regions):
+        raise ValueError(f"task {text!r}: a region to avoid needs as many coordinates as the target ({len(target)})")
+    return ReachTask(target, radius, tuple(regions))
 
 
 def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
@@ -70,14 +106,18 @@ def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, e
     return float(np.mean([task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]))
 
 
-def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0) -> int:
-    """The skill whose noise-free rollout earns the most task reward."""
+def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
+    """The skill whose ``trials`` rollouts, with the exploration noise finetuning acts with, earn
+    the most task reward; where none earns any (a sparse task off every skill's path), the one
+    whose rollouts end nearest the target. No labels: only the task's own reward and target."""
     rng = np.random.default_rng(seed)
-    returns = []
+    scores = []
     for z in learner.eval_skills():
-        obs, _ = collect_episode(env, learner, z, explore=False, rng=rng)
-        returns.append(float(task.reward(torch.as_tensor(obs[1:])).sum()))
-    return learner.eval_skills()[int(np.argmax(returns))]
+        paths = [torch.as_tensor(collect_episode(env, learner, z, explore=True, rng=rng)[0]) for _ in range(trials)]
+        ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
+        end = float(np.mean([(p[-1, :len(task.target)] - torch.as_tensor(task.target, dtype=p.dtype)).norm().item() for p in paths]))
+        scores.append((ret, -end))
+    return learner.eval_skills()[max(range(len(scores)), key=scores.__getitem__)]
 
 
 def finetune(
@@ -91,9 +131,11 @@ def finetune(
     seed: int = 0,
     log: Logger | None = None,
     progress: Callable[[int], None] | None = None,
+    skill: int | None = None,
 ) -> dict:
     """Finetune ``learner`` in place; returns the skill used and the learning curve
-    (success rate of noise-free episodes every ``eval_every`` steps, from step 0)."""
+    (success rate of noise-free episodes every ``eval_every`` steps, from step 0). ``skill``: the
+    one to finetune (a goal-conditioned learner's goal); None: ``best_skill``'s choice."""
     if learner.cfg.act_by != "actor":
         # the lookahead plans for the intrinsic reward; the task is the actor's to learn, from
         # what phase 2 distilled into it (docs/method.md)
@@ -108,7 +150,8 @@ def finetune(
     warmup = cfg.finetune_critic_warmup if pretrained else 0
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
-    skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
+    if skill is None:
+        skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
     seed_frames = 0 if pretrained else cfg.seed_frames
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]

@@ -5,6 +5,10 @@ Every learner offers URLB's "meta" interface plus one call for its updates:
 - ``init_meta(rng)``: the skill (or goal) of a new episode;
 - ``act(obs, skill, explore)``: an action for a raw observation;
 - ``learn(replay, prior, rng)``: every update that is due after one more episode;
+- ``act_history``: how many recent observations ``act`` reads (1: the latest alone);
+- ``teaches(episode)`` / ``teach(obs, skill, explore)``: whether a training-time teacher acts
+  phase-2 episode ``episode``, and its command (a learner without one: never);
+- ``episode_rewards(obs, skill)``: the learner's own reward along an episode, or None;
 - ``cfg``: a VGSDConfig, for the shared DDPG core and the seed phase.
 """
 
@@ -40,6 +44,15 @@ class SkillLearner(Protocol):
     def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]: ...
 
     def eval_skills(self) -> list[int]: ...
+
+    @property
+    def act_history(self) -> int: ...
+
+    def teaches(self, episode: int) -> bool: ...
+
+    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray: ...
+
+    def episode_rewards(self, obs: np.ndarray, skill: int) -> np.ndarray | None: ...
 
 
 def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Generator) -> np.ndarray:
@@ -95,7 +108,7 @@ def collect_episode(
     if observe:
         observe(env)
     actions = []
-    history = getattr(agent, "act_history", 1)  # a policy that reads recent states gets them
+    history = agent.act_history  # a policy that reads recent states gets them
     seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
     for t in range(env.episode_length):
         if seed_actions is not None:
@@ -133,13 +146,12 @@ def train_skills(
     rng = np.random.default_rng(cfg.seed + 1 + start_step)  # a resumed run draws afresh, not its first episodes' draws again
     if replay is None:
         replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
-    teaches = getattr(agent, "teaches", None)
     step = learning_episodes = 0
     while step < steps:
         skill = agent.init_meta(rng)
         agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
         seeding = start_step + step < cfg.seed_frames
-        policy = agent.teach if not seeding and teaches is not None and teaches(learning_episodes) else None
+        policy = agent.teach if not seeding and agent.teaches(learning_episodes) else None
         learning_episodes += not seeding
         obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding, policy=policy)
         replay.add_episode(obs, act, skill)

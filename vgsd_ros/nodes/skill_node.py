@@ -57,7 +57,7 @@ class SkillNode(Node):
         if self.skill not in agent.live_skills:
             self.skill = agent.live_skills[0]
         reads = f"{agent.cfg.observation_topic} through {observer.encoder.name}" if observer else f"joints {agent.cfg.joint_names}"
-        msg = (f"loaded {self.checkpoint}: skills {agent.live_skills} of {agent.num_skills}, {reads}, "
+        msg = (f"loaded {self.checkpoint} from {resolve_model_path(path)}: skills {agent.live_skills} of {agent.num_skills}, {reads}, "
                f"env steps {meta.get('env_steps', 0)}")
         self.get_logger().info(msg)
         return msg

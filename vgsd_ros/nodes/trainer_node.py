@@ -26,16 +26,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32, Float64MultiArray, Int32, String
 from std_srvs.srv import Trigger
 
-from msg_adapters import JointSelector, float64_multiarray_to_array, stamp_to_ns
-from vgsd_ros.data.bag_reader import place_markers, split_episodes
+from msg_adapters import JointSelector, float64_multiarray_to_array
+from vgsd_ros.data.live_ingestion import LiveIngestion
 from vgsd_ros.data.pairs import EpisodeIndex
-from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
-from vgsd_ros.data.atomic import atomic_write_bytes
 from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
+from vgsd_ros.learning.online import OnlineEpisodes
 from vgsd_ros.learning.pretrain import pretrain
-from vgsd_ros.learning.train import episode_distances
 from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos, spin_node
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
@@ -116,16 +114,9 @@ class TrainerNode(Node):
 
     # ----- mode "live" -----
     def setup_live_ingestion(self) -> None:
-        self.frames: list[np.ndarray] = []
-        self.stamps: list[int] = []
-        self.frame_times: list[int] = []  # publication times (MessageInfo source_timestamp)
-        self.markers: list[tuple[int, str]] = []  # (publication time, label)
+        self.ingestion = LiveIngestion(self.cfg.joint_names)
         self.last_message = None
         self.ingesting = True
-        self.selector = JointSelector(self.cfg.joint_names) if self.cfg.joint_names else None
-        # Markers are placed among the frames by publication time, not by arrival: the executor
-        # takes one message per ready subscription in turn, so when it falls behind, a marker
-        # is taken ahead of the last frames of the episode before it (bag_reader.place_markers).
         self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
         self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
         self.create_service(Trigger, "~/finish", self.on_finish, qos_profile=service_qos())
@@ -136,20 +127,16 @@ class TrainerNode(Node):
         if not self.ingesting:
             return
         try:
-            if self.selector is None:
-                self.selector = JointSelector(list(msg.name))
-            self.frames.append(self.selector(msg))
+            self.ingestion.add_joint_state(msg, info["source_timestamp"])
         except ValueError as exc:
             self.bad.bad_input(self.cfg.observation_topic, exc)
             return
-        self.stamps.append(stamp_to_ns(msg.header.stamp))
-        self.frame_times.append(info["source_timestamp"])
         self.last_message = time.monotonic()
-        self.set_status("ingesting", len(self.frames))
+        self.set_status("ingesting", len(self.ingestion.frames))
 
     def on_live_marker(self, msg: String, info: dict) -> None:
         if self.ingesting:
-            self.markers.append((info["source_timestamp"], msg.data))
+            self.ingestion.add_marker(msg.data, info["source_timestamp"])
             self.last_message = time.monotonic()
 
     def check_idle(self) -> None:
@@ -163,13 +150,7 @@ class TrainerNode(Node):
 
     def finish_ingestion(self) -> str:
         self.ingesting = False
-        parts = split_episodes(self.frames, self.stamps, place_markers(self.frame_times, self.markers))
-        episodes = [e for e, _, _ in parts]
-        self.out.mkdir(parents=True, exist_ok=True)
-        # The dataset as ingested (labels beside it for inspection; training never reads them).
-        arrays = {f"episode_{i:04d}": e for i, e in enumerate(episodes)}
-        labels = json.dumps([lab for _, lab, _ in parts])
-        atomic_write_bytes(self.out / "dataset.npz", lambda f: np.savez(f, labels=np.array(labels), **arrays))
+        episodes = self.ingestion.save(self.out)
         msg = f"ingested {len(episodes)} episodes, {sum(map(len, episodes))} frames"
         self.get_logger().info(msg)
         if not episodes:
@@ -181,7 +162,7 @@ class TrainerNode(Node):
 
     def pretrain_episodes(self, episodes: list[np.ndarray]) -> None:
         env = make_env(self.cfg.env)
-        cfg = self.cfg.updated({"joint_names": list(self.selector.joint_names)})
+        cfg = self.cfg.updated({"joint_names": list(self.ingestion.joint_names)})
         agent = pretrain(cfg, episodes, env.action_spec.dim, log=self.log_metrics)
         save_checkpoint(self.out, agent, {"env": cfg.env, "phase": "pretrain", "env_steps": 0, "prior": [], "source": "live topics"})
         self.set_status("done", 2 * cfg.pretrain_steps)
@@ -193,90 +174,67 @@ class TrainerNode(Node):
         given = {k: self.get_parameter(k).value for k in VGSDConfig.field_names() if k in self._parameter_overrides}
         self.agent.cfg = self.agent.cfg.updated(given)
         self.cfg = self.agent.cfg
-        self.prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
+        prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
         env = make_env(self.cfg.env)
-        self.T = env.episode_length
         self.action_dim = env.action_spec.dim
-        self.replay = EpisodeReplay(self.cfg.replay_size, self.T, self.agent.obs_dim, self.action_dim)
-        self.rng = np.random.default_rng(self.cfg.seed + 2)
+        self.online = OnlineEpisodes(self.agent, prior, env.episode_length, self.action_dim,
+                                     int(self.meta.get("env_steps", 0)), self.save_every_episodes)
         self.selector = JointSelector(self.cfg.joint_names)
-        self.env_steps = int(self.meta.get("env_steps", 0))
-        self.target_steps = self.env_steps + self.cfg.train_steps
-        self.episodes_done = 0
-        self.obs_buf: list[np.ndarray] = []
-        self.act_buf: list[np.ndarray] = []
-        self.rewards: list[float] = []
         self.skill_pub = self.create_publisher(Int32, "skill", reliable_qos())
         self.create_subscription(JointState, "joint_states", self.on_online_state, reliable_qos(depth=100))
         self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
-        self.create_subscription(Float32, "intrinsic_reward", lambda m: self.rewards.append(m.data), reliable_qos(depth=100))
+        self.create_subscription(Float32, "intrinsic_reward", lambda m: self.online.add_reward(m.data), reliable_qos(depth=100))
         self.create_subscription(String, "episode", self.on_online_marker, reliable_qos())
         self.reset_client = self.create_client(Trigger, "reset", qos_profile=service_qos())
         self.reload_clients = [self.create_client(Trigger, n, qos_profile=service_qos()) for n in ("policy_node/reload", "skill_reward_node/reload")]
-        self.collecting = False
         self.awaiting_reset = False
         self.create_timer(0.5, self.maybe_start_episode)
-        self.set_status("online", self.env_steps)
+        self.set_status("online", self.online.env_steps)
 
     def maybe_start_episode(self) -> None:
         """Pick a skill, tell the policy, reset the sim; collecting starts at its episode marker."""
-        if self.collecting or self.awaiting_reset or self.done.is_set() or not self.reset_client.service_is_ready():
+        if self.online.collecting or self.awaiting_reset or self.done.is_set() or not self.reset_client.service_is_ready():
             return
-        self.skill = self.agent.init_meta(self.rng)
-        self.skill_pub.publish(Int32(data=self.skill))
-        # Commands are kept from the reset call on: the answer to the first state can overtake
-        # the episode marker, and a late answer to the last episode's final state can come first.
-        self.act_buf = []
+        self.skill_pub.publish(Int32(data=self.online.start_episode()))
         self.awaiting_reset = True
         self.reset_client.call_async(Trigger.Request())
 
     def on_online_marker(self, msg: String) -> None:
         if self.awaiting_reset:
             self.awaiting_reset = False
-            self.obs_buf, self.rewards = [], []
-            self.collecting = True
+            self.online.begin()
 
     def on_online_state(self, msg: JointState) -> None:
-        if not self.collecting:
+        if not self.online.collecting:
             return
         try:
             obs = self.selector(msg)
         except ValueError as exc:
             self.bad.bad_input("joint_states", exc)
             return
-        self.obs_buf.append(obs)
-        if len(self.obs_buf) == self.T + 1:
+        self.online.add_state(obs)
+        if self.online.complete:
             self.finish_episode()
 
     def on_online_command(self, msg: Float64MultiArray) -> None:
-        if not (self.collecting or self.awaiting_reset):
+        if not (self.online.collecting or self.awaiting_reset):
             return
         try:
-            self.act_buf.append(float64_multiarray_to_array(msg, self.action_dim, name="commands"))
+            self.online.add_command(float64_multiarray_to_array(msg, self.action_dim, name="commands"))
         except ValueError as exc:
             self.bad.bad_input("commands", exc)
 
     def finish_episode(self) -> None:
-        self.collecting = False
-        # a stale command from before the reset comes first, so the episode's are the last T
-        self.act_buf = self.act_buf[-self.T:]
-        if len(self.act_buf) != self.T:
-            self.get_logger().warning(f"episode dropped: {len(self.act_buf)} commands for {self.T} steps")
+        result = self.online.finish()
+        if not result.kept:
+            self.get_logger().warning(result.reason)
             self.maybe_start_episode()
             return
-        obs = np.stack(self.obs_buf)
-        self.replay.add_episode(obs, np.stack(self.act_buf), self.skill)
-        self.env_steps += self.T
-        self.episodes_done += 1
-        metrics = {"live_intrinsic_reward": float(np.mean(self.rewards)) if self.rewards else 0.0, **episode_distances(obs, self.skill)}
-        if self.replay.num_steps >= min(self.cfg.seed_frames, self.cfg.train_steps // 2):
-            metrics.update(self.agent.learn(self.replay, self.prior, self.rng))
-        self.log_metrics("online", metrics, self.env_steps)
-        finished = self.env_steps >= self.target_steps
-        if finished or self.episodes_done % self.save_every_episodes == 0:
+        self.log_metrics("online", result.metrics, self.online.env_steps)
+        if result.save:
             self.save_and_reload()
-        if finished:
-            self.set_status("done", self.env_steps, self.status["losses"])
+        if result.finished:
+            self.set_status("done", self.online.env_steps, self.status["losses"])
             self.done.set()
         else:
             self.maybe_start_episode()
@@ -284,7 +242,7 @@ class TrainerNode(Node):
     def save_and_reload(self) -> None:
         # online training continues the pretrained run unless another ``out`` is given
         out = self.out if str(self.out) != TRAINER_NODE_DEFAULTS["out"] else Path(self.checkpoint)
-        self.meta.update(phase="train", env_steps=self.env_steps)
+        self.meta.update(phase="train", env_steps=self.online.env_steps)
         save_checkpoint(out, self.agent, self.meta)
         for client in self.reload_clients:
             if client.service_is_ready():

@@ -10,9 +10,9 @@ from torch import nn
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
-from vgsd_ros.learning.agent import ObsNormalizer, TaskReward
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.ddpg import DDPG
+from vgsd_ros.learning.ddpg import DDPG, TaskReward
+from vgsd_ros.learning.normalizer import ObsNormalizer
 
 
 class DDPGLearner(nn.Module):
@@ -68,6 +68,22 @@ class DDPGLearner(nn.Module):
 
     def eval_skills(self) -> list[int]:
         return list(range(self.num_skills))
+
+    @property
+    def act_history(self) -> int:
+        return 1
+
+    def teaches(self, episode: int) -> bool:
+        """No baseline has a training-time teacher."""
+        return False
+
+    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray:
+        raise RuntimeError(f"{type(self).__name__} has no teacher (teaches() is always False)")
+
+    def episode_rewards(self, obs: np.ndarray, skill: int) -> None:
+        """None: a baseline's reward is its own (a discriminator's, a goal distance), not comparable
+        with VGSD's intrinsic reward, so evaluation reports none for it."""
+        return None
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:

@@ -64,6 +64,15 @@ class GCRL(DDPGLearner):
     def meta_condition(self, goal_ids: torch.Tensor) -> torch.Tensor:
         return self.goals[goal_ids.long()]
 
+    def add_goal(self, goal: np.ndarray) -> int:
+        """Put a raw state into the goal bank (a task's target, given to the learner); returns
+        the "skill" that commands it."""
+        goal = torch.as_tensor(np.asarray(goal, dtype=np.float32)).reshape(1, -1)
+        if goal.shape[1] != self.goals.shape[1]:
+            raise ValueError(f"goal: expected {self.goals.shape[1]} values (a state), got {goal.shape[1]}")
+        self.goals = torch.cat([self.goals, goal])
+        return len(self.goals) - 1
+
     def policy_input(self, x: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``[x, g]`` (the goal a raw state, normalised like x) and the one policy."""
         return torch.cat([x, self.normalizer(goal)], -1), torch.zeros(len(x), dtype=torch.long)

@@ -1,0 +1,39 @@
+"""vgsd finetune-bench: the summary and table on hand-made cells, and one cell end to end."""
+
+import json
+
+from vgsd_ros.cli import main
+from vgsd_ros.evaluation.finetune_bench import BenchBudget, lowest_after_success, markdown, mean_steps, summarise
+
+
+def cell(method: str, seed: int, curve: list) -> dict:
+    steps = next((s for s, r in curve if r >= 0.8), None)
+    return {"method": method, "seed": seed, "seconds": 1.0, "code": "x",
+            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3}}}
+
+
+def test_summary_counts_never_as_the_budget_and_finds_a_collapse():
+    budget = BenchBudget(steps=3000)
+    cells = [cell("vgsd", 1, [[0, 0.0], [1000, 0.9], [2000, 0.5], [3000, 0.9]]), cell("vgsd", 0, [[0, 0.9], [1000, 1.0], [2000, 1.0], [3000, 1.0]]),
+             cell("scratch", 0, [[0, 0.0], [1000, 0.1], [2000, 0.3], [3000, 0.4]])]
+    bench = summarise(cells, ["vgsd", "scratch"], {"off": "reach:-0.4,0.3"}, budget)
+    vgsd = bench["tasks"]["off"]["vgsd"]
+    assert vgsd["seeds"] == [0, 1] and vgsd["steps_to_success"] == [0, 1000]
+    assert vgsd["lowest_after_success"] == [0.9, 0.5]  # seed 1 fell to 0.5 after reaching 0.8
+    assert bench["tasks"]["off"]["scratch"]["final_success"] == [0.4]
+    assert mean_steps(vgsd["steps_to_success"], 3000) == 500 and mean_steps([None, 1000], 3000) == 2000
+    assert lowest_after_success([[0, 0.1]], 0.8) is None
+    text = markdown(bench)
+    assert "| vgsd | 0, 1000 | 500 | 1.0, 0.9 | 0.9, 0.5 |" in text
+    assert "| scratch | > 3000 | 3000 | 0.4 | – |" in text
+
+
+def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
+    out = tmp_path / "bench"
+    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out)]) == 0
+    bench = json.loads((out / "finetune.json").read_text())
+    run = bench["tasks"]["around"]["gcrl"]
+    assert run["seeds"] == [0] and len(run["curves"][0]) == 3  # steps 0, 50, 100
+    assert (out / "finetune.png").stat().st_size > 10_000 and "`around`" in (out / "finetune.md").read_text()
+    assert main(["finetune-bench", "--quick", "--tasks", "nowhere", "--out", str(out)]) == 2
+    assert "unknown ['nowhere']" in capsys.readouterr().err

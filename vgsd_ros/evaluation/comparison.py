@@ -1,0 +1,68 @@
+"""What the comparisons (``vgsd table1``, ``vgsd finetune-bench``) share: a method trained on a
+PointMass prior with its defaults and a common budget, and a pool of processes that runs cells."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any
+
+
+def threads_per_job(jobs: int) -> int:
+    """One torch thread per core in all: more threads than cores make every process crawl (their
+    OpenMP workers wait on each other); OMP_NUM_THREADS, where set, wins."""
+    return int(os.environ.get("OMP_NUM_THREADS") or max(1, (os.cpu_count() or 1) // jobs))
+
+
+def run_pool(fn: Callable[..., Any], calls: Sequence[tuple], jobs: int, desc: str, quiet: bool,
+             name: Callable[[tuple], str] = str) -> None:
+    """``fn(*args)`` for each of ``calls``, ``jobs`` at a time in spawned processes (in this one
+    for a single job), with a progress bar; the first failure stops the lot with its error."""
+    from tqdm import tqdm
+
+    with tqdm(total=len(calls), desc=desc, unit="cell", disable=quiet, dynamic_ncols=True) as bar:
+        if jobs <= 1:
+            for args in calls:
+                fn(*args)
+                bar.update(1)
+            return
+        import multiprocessing
+
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(fn, *args): args for args in calls}
+            for f in as_completed(futures):
+                f.result()
+                bar.set_postfix_str(name(futures[f]))
+                bar.update(1)
+
+
+def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str | os.PathLike, threads: int):
+    """``method`` ("vgsd" and its variants through ``overrides``, a baseline's name, or
+    "scratch": an untrained single DDPG policy) trained on the prior ``bag`` with the defaults of
+    config/pointmass.yaml; returns (learner, env, prior data)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(threads)
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.data.pairs import EpisodeIndex
+    from vgsd_ros.envs import make_env
+    from vgsd_ros.learning.baselines import ScratchDDPG, make_baseline
+    from vgsd_ros.learning.config import load_config
+    from vgsd_ros.learning.pretrain import pretrain
+    from vgsd_ros.learning.train import train_skills
+    from vgsd_ros.paths import default_config_path
+
+    cfg = load_config(default_config_path(), {"seed": seed, **overrides})
+    prior = read_prior(bag, topic=cfg.observation_topic)
+    index = EpisodeIndex(prior.episodes)
+    env = make_env(cfg.env)
+    if method == "scratch":
+        return ScratchDDPG(cfg, index.obs_dim, env.action_spec.dim), env, prior
+    if method.startswith("vgsd"):
+        learner = pretrain(cfg, prior.episodes, env.action_spec.dim)
+    else:
+        learner = make_baseline(method, cfg, index, env.action_spec.dim)
+    train_skills(learner, env, index, cfg.train_steps)
+    return learner, env, prior

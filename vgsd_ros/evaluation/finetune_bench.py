@@ -1,0 +1,208 @@
+"""``vgsd finetune-bench``: phase 3 on PointMass tasks that no prior mode solves.
+
+For each method and seed the skills are trained once on the cardinal prior (VGSD, DIAYN; GCRL
+learns to reach goals; "scratch" trains nothing), then a copy is finetuned on each task with the
+task reward alone. The skill to finetune is picked without labels (``finetune.best_skill``: the
+one whose trial rollouts earn the most task reward, else end nearest the target); GCRL is given
+the task's target as its goal, a reference with more information than the others. Cells (one a
+method and seed) are written as they finish, so an interrupted bench resumes.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vgsd_ros.data.atomic import atomic_write_text
+from vgsd_ros.evaluation.comparison import run_pool, threads_per_job, trained_learner
+from vgsd_ros.evaluation.table1.cells import code_version, prior_bag
+
+PRIOR = "cardinal"  # modes: straight runs to 0.8 m east, north, west and south
+#: tasks no mode's skill solves as it is; the names say how they lie to the modes
+TASKS: dict[str, str] = {
+    "between": "reach:0.57,0.57",  # half way round between the east and north modes' ends, as far out
+    "beyond": "reach:0,0.95",  # past the north mode's end (0.8), by the wall at 1
+    "off": "reach:-0.4,0.3",  # on no mode's path
+    "around": "reach:0,0.8;avoid:0,0.4,r=0.2",  # the north mode's end, round a disc on its path: a path, not an end
+}
+METHODS = ("vgsd", "diayn", "gcrl", "scratch")
+
+
+@dataclass(frozen=True)
+class BenchBudget:
+    steps: int = 15000  # finetuning env steps per task
+    eval_every: int = 1000
+    eval_episodes: int = 10
+    train_steps: int | None = None  # skill training (None: each method's default, train_steps)
+    pretrain_steps: int | None = None
+    seed_frames: int | None = None
+
+    def overrides(self) -> dict[str, Any]:
+        out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames}
+        return {k: v for k, v in out.items() if v is not None}
+
+
+FULL = BenchBudget()
+#: checks that every cell runs end to end (CI); its figures mean nothing
+QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, train_steps=150, pretrain_steps=10, seed_frames=100)
+
+
+def cell_name(method: str, seed: int) -> str:
+    return f"{method}_s{seed}"
+
+
+def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int) -> dict:
+    """Train ``method``'s skills once, finetune a copy on each task; writes ``out/<cell>.json``."""
+    from vgsd_ros.learning.finetune import finetune, parse_task
+
+    t0 = time.perf_counter()
+    trained = env = None
+    if method != "scratch":
+        trained, env, _ = trained_learner(method, seed, budget.overrides(), prior_bag(PRIOR), threads)
+    result: dict[str, Any] = {"method": method, "seed": seed, "budget": asdict(budget), "tasks": {}, "code": code_version(),
+                              "train_seconds": round(time.perf_counter() - t0, 1)}
+    for name, spec in tasks.items():
+        task = parse_task(spec)
+        t1 = time.perf_counter()
+        if method == "scratch":  # a fresh policy for each task
+            learner, env, _ = trained_learner("scratch", seed, budget.overrides(), prior_bag(PRIOR), threads)
+        else:
+            learner = copy.deepcopy(trained)
+        skill = learner.add_goal(np.asarray(task.target)) if method == "gcrl" else None
+        run = finetune(learner, env, task, budget.steps, pretrained=method != "scratch", eval_every=budget.eval_every,
+                       eval_episodes=budget.eval_episodes, seed=seed, skill=skill)
+        result["tasks"][name] = {**run, "spec": spec, "seconds": round(time.perf_counter() - t1, 1)}
+    result["seconds"] = round(time.perf_counter() - t0, 1)
+    atomic_write_text(out / f"{cell_name(method, seed)}.json", json.dumps(result, indent=1))
+    return result
+
+
+def _done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return result.get("budget") == asdict(budget) and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks
+
+
+def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float | None:
+    """The lowest success rate measured after the curve first reached ``rate`` (None if it never
+    did): a run that holds its success stays at or above ``rate``."""
+    reached = next((i for i, (_, r) in enumerate(curve) if r >= rate), None)
+    return None if reached is None else float(min(r for _, r in curve[reached:]))
+
+
+def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], budget: BenchBudget) -> dict:
+    """``{"tasks": {TASK: {METHOD: {steps_to_success, final_success, lowest_after_success, curves}}}}``,
+    lists over seeds (ordered by seed)."""
+    from vgsd_ros.learning.finetune import SUCCESS_RATE
+
+    out: dict[str, Any] = {"prior": PRIOR, "success_rate": SUCCESS_RATE, "budget": asdict(budget), "specs": dict(tasks),
+                           "seeds": sorted({c["seed"] for c in cells}), "tasks": {}}
+    for name in tasks:
+        out["tasks"][name] = {}
+        for m in methods:
+            runs = sorted((c for c in cells if c["method"] == m), key=lambda c: c["seed"])
+            curves = [c["tasks"][name]["curve"] for c in runs]
+            out["tasks"][name][m] = {
+                "seeds": [c["seed"] for c in runs],
+                "steps_to_success": [c["tasks"][name]["steps_to_success"] for c in runs],
+                "final_success": [float(curve[-1][1]) for curve in curves],
+                "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
+                "skill": [c["tasks"][name]["skill"] for c in runs],
+                "curves": curves,
+            }
+    return out
+
+
+def mean_steps(steps: Sequence[int | None], budget: int) -> float:
+    """Mean steps to success over seeds, "never" counted as the budget."""
+    return float(np.mean([budget if s is None else s for s in steps]))
+
+
+def markdown(bench: dict) -> str:
+    steps, rate = bench["budget"]["steps"], bench["success_rate"]
+    lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
+             f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "
+             f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
+             f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}).", ""]
+    for name, methods in bench["tasks"].items():
+        lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
+                      "| method | steps to success, per seed | mean | final success | lowest after success |", "|---|---|---|---|---|"])
+        for m, r in methods.items():
+            per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
+            final = ", ".join(f"{v:.1f}" for v in r["final_success"])
+            low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
+            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_bench(path: Path, bench: dict) -> None:
+    """A panel per task: each method's mean success rate over seeds, its range shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(bench["tasks"])
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.4 * len(tasks), 3.2), squeeze=False, sharey=True)
+    for ax, name in zip(axes[0], tasks):
+        for i, (m, r) in enumerate(bench["tasks"][name].items()):
+            if not r["curves"]:
+                continue
+            steps = np.array([s for s, _ in r["curves"][0]])
+            rates = np.array([[v for _, v in c] for c in r["curves"]])
+            colour = plt.get_cmap("tab10")(i)
+            ax.plot(steps, rates.mean(0), color=colour, lw=1.6, label=f"{m} ({len(rates)} seeds)")
+            ax.fill_between(steps, rates.min(0), rates.max(0), color=colour, alpha=0.15, lw=0)
+        ax.axhline(bench["success_rate"], color="0.5", ls=":", lw=1)
+        ax.set_title(f"{name}: {bench['specs'][name]}", fontsize=8)
+        ax.set_xlabel("finetuning env steps", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].set_ylabel("success rate (mean, range over seeds)", fontsize=8)
+    axes[0, -1].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"Finetuning off the prior's modes (prior {bench['prior']})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_bench(out: str | Path = "results", methods: Sequence[str] = METHODS, seeds: Sequence[int] = (0, 1, 2),
+              budget: BenchBudget = FULL, tasks: dict[str, str] | None = None, jobs: int = 2, force: bool = False,
+              quiet: bool = False) -> dict:
+    """Run the cells not already done with this budget, then write ``OUT/finetune.{json,md,png}``
+    from all of them."""
+    from vgsd_ros.learning.finetune import parse_task
+
+    tasks = dict(TASKS if tasks is None else tasks)
+    for spec in tasks.values():
+        parse_task(spec)  # a bad task fails here, not in a worker an hour in
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"finetune-bench: unknown methods {unknown}; expected from {list(METHODS)}")
+    out = Path(out)
+    cell_dir = out / "finetune" / "cells"
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    cells = [(m, s) for m in methods for s in seeds]
+    todo = [c for c in cells if force or not _done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
+    todo.sort(key=lambda c: c[0] != "vgsd")  # the longest first
+    jobs = max(1, min(jobs, len(todo) or 1))
+    t0 = time.perf_counter()
+    run_pool(run_bench_cell, [(m, s, budget, tasks, cell_dir, threads_per_job(jobs)) for m, s in todo], jobs,
+             "finetune-bench cells", quiet, name=lambda args: cell_name(args[0], args[1]))
+    results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
+    bench = summarise(results, methods, tasks, budget)
+    bench |= {"wall_seconds_this_call": round(time.perf_counter() - t0, 1), "cells_run_this_call": len(todo), "jobs": jobs,
+              "cell_seconds_total": round(sum(r["seconds"] for r in results), 1), "code": sorted({r["code"] for r in results})}
+    atomic_write_text(out / "finetune.json", json.dumps(bench, indent=1))
+    atomic_write_text(out / "finetune.md", markdown(bench))
+    plot_bench(out / "finetune.png", bench)
+    return bench
