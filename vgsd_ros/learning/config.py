@@ -63,10 +63,10 @@ class VGSDConfig:
     policy_hidden: int = 0  # the DDPG actor's and critic's width (every method's); 0: hidden (VGSDConfig.policy_width)
     repr_dim: int = 64
     skill_pairs: str = "episode"  # q_enc(x_t) and q_dec(x_s) agree for any two frames of an episode | future: s = t+Δ
-    skill_splits: int = 2  # times q_enc's live codes are copied into its dead ones during pretraining (agent.split_into_dead_skills)
-    skill_gap: float = 7.0  # skills no gap this many neighbour spacings wide parts are merged after skill training; 0: never (agent.merge_inseparable_skills)
+    skill_splits: int = 2  # times q_enc's live codes are copied into its dead ones during pretraining (skill_discovery.split_into_dead_skills)
+    skill_gap: float = 7.0  # skills no gap this many neighbour spacings wide parts are merged after skill training; 0: never (skill_discovery.merge_inseparable_skills)
     skill_gap_sample: int = 200  # at most this many episodes of each skill are compared for the merge (the cost stays flat as the prior grows)
-    live_skills: bool = True  # train and offer only the skills some prior episode expresses (agent.find_live_skills)
+    live_skills: bool = True  # train and offer only the skills some prior episode expresses (skill_discovery.find_live_skills)
     horizon: int = 50  # future offsets are drawn uniformly from 1..horizon steps (a whole episode)
     pretrain_steps: int = 3000
     pretrain_batch: int = 256
@@ -75,12 +75,12 @@ class VGSDConfig:
     value_temperature: float = 0.1
     noise_negatives: int = 256  # uniform states around the prior's box, negatives of every anchor
     noise_margin: float = 0.25  # how far (a fraction of the prior's range) that box reaches out
-    noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see agent.value_loss)
-    noise_self_negatives: bool = False  # those anchors also take the uniform states' psi as negatives (agent.value_loss)
-    noise_agent_negatives: bool = True  # in phase 2 those anchors also take the agent's futures as negatives (agent.value_loss)
-    noise_covers_replay: bool = True  # in phase 2 that box also covers every state the agent reached (agent.widen_noise_box)
+    noise_anchor_weight: float = 0.1  # negatives-only loss from uniform anchors (see value_training.value_loss)
+    noise_self_negatives: bool = False  # those anchors also take the uniform states' psi as negatives (value_training.value_loss)
+    noise_agent_negatives: bool = True  # in phase 2 those anchors also take the agent's futures as negatives (value_training.value_loss)
+    noise_covers_replay: bool = True  # in phase 2 that box also covers every state the agent reached (value_training.widen_noise_box)
     past_negatives: bool = True  # a state before x_t is a negative of its own anchor (direction)
-    value_labels: str = "episode"  # a prior pair's skill: the one its episode expresses | future: q_enc's in x_{t+Δ} (agent.value_loss)
+    value_labels: str = "episode"  # a prior pair's skill: the one its episode expresses | future: q_enc's in x_{t+Δ} (value_training.value_loss)
     value_future: str = "reward_horizon"  # the value's positive: x_{t+k} (k = reward_horizon) or x_{t+Δ}, Δ uniform
     # --- phase 2: DDPG (anchor: URLB ddpg.yaml, scaled to 2 CPU cores) ---
     train_steps: int = 30000

@@ -6,7 +6,7 @@ onto the one-step lookahead on replay rows). Acting by the planner itself (``act
 lookahead``) is an opt-in, at tens of milliseconds a command.
 
 Why a teacher: on PointMass the phase-1 reward, maximised through the simulator one step at a
-time, reproduces every mode of the shipped priors (``benchmarks/greedy_reward.py``), while
+time, reproduces every mode of the shipped priors (``probes/greedy_reward.py``), while
 DDPG's critic does not resolve a command's effect on it finely enough to pick the right one; the
 reward is known exactly as a function of the next state, so the actor is taught through a model
 of that state. Where modes share a start or turn a corner (detour), one step ahead is not

@@ -10,6 +10,11 @@ import torch.nn.functional as F
 EPS = 1e-6
 
 
+def same_ids(ids: torch.Tensor) -> torch.Tensor:
+    """B × B: whether rows i and j carry the same id (the same episode)."""
+    return ids[:, None] == ids[None, :]
+
+
 def skill_infonce_loss(p_now: torch.Tensor, q_future: torch.Tensor, same_episode: torch.Tensor) -> torch.Tensor:
     """InfoNCE between the skill of x_t and the skill of its partner x_s (a future x_{t+k}, or any
     other frame of the episode: ``skill_pairs``).

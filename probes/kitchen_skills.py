@@ -1,13 +1,13 @@
 """Skills from kitchen video: which encoder settings give one skill per task, on episodes never seen.
 
-    OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python benchmarks/kitchen_skills.py [--work runs/kitchen_skills_bench]
+    OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_skills.py [--work runs/kitchen_skills_bench]
 
 Records the unseen expert episodes (seeds 100-104 of each task, video topics only) twice, as raw
 sensor_msgs/Image in sqlite3 and as the JPEG CompressedImage of the shipped prior; measures how far
 JPEG compression moves the encoder's features at each frame size (against the spread of the
 features); then, for each variant of the settings, `vgsd pretrain --config config/kitchen.yaml`
 on bags/kitchen_prior and `vgsd skills` on the prior and on both unseen bags. Writes
-benchmarks/kitchen_skills.json.
+probes/kitchen_skills.json.
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", default=str(ROOT / "runs/kitchen_skills_bench"))
     ap.add_argument("--variants", default=",".join(VARIANTS))
-    ap.add_argument("--out", default=str(ROOT / "benchmarks/kitchen_skills.json"))
+    ap.add_argument("--out", default=str(ROOT / "probes/kitchen_skills.json"))
     ap.add_argument("--gaps", help="print the gap ratios of this run on the prior, and do nothing else")
     args = ap.parse_args()
     if args.gaps:

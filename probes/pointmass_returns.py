@@ -1,6 +1,6 @@
 """Does a run's intrinsic reward prefer each prior mode's path over the ways a skill can fail?
 
-    .venv/bin/python benchmarks/pointmass_returns.py RUN BAG
+    .venv/bin/python probes/pointmass_returns.py RUN BAG
 
 For each labelled mode of BAG, the skill q_enc reads at the mode's end, and the discounted
 intrinsic return (the run's gamma and reward reading) of: the mode's mean path; staying at the

@@ -1,6 +1,6 @@
 """Which skill code does each prior mode get? Phase 1's skill model alone, over seeds.
 
-    .venv/bin/python benchmarks/skill_codes.py BAG [--seeds 0,1,2] [--skill-splits N] [--skill-gap G] [--skill-pairs P]
+    .venv/bin/python probes/skill_codes.py BAG [--seeds 0,1,2] [--skill-splits N] [--skill-gap G] [--skill-pairs P]
 
 Trains q_enc/q_dec as `vgsd pretrain` does (default config, the given seed, `skill_splits` and
 `skill_gap`), prints each merge with its gap ratio (a large `--skill-gap` merges down to one

@@ -1,9 +1,9 @@
 """Success rate of each scripted Franka Kitchen expert over seeds 0..N-1 (default 50).
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/kitchen_experts.py [--seeds 50] [--tasks a,b]
+    MUJOCO_GL=egl .venv/bin/python probes/kitchen_experts.py [--seeds 50] [--tasks a,b]
 
 An episode succeeds when the task's object joint is within its tolerance of the goal on more
-than five steps (R3M's rule). Writes benchmarks/kitchen_experts.json.
+than five steps (R3M's rule). Writes probes/kitchen_experts.json.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--tasks", default=",".join(TASKS))
-    ap.add_argument("--out", default=str(ROOT / "benchmarks/kitchen_experts.json"))
+    ap.add_argument("--out", default=str(ROOT / "probes/kitchen_experts.json"))
     args = ap.parse_args()
     env = Kitchen()
     report = {}

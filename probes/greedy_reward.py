@@ -1,6 +1,6 @@
 """Does a run's intrinsic reward, maximised one step at a time, reproduce the prior's modes?
 
-    .venv/bin/python benchmarks/greedy_reward.py RUN BAG [--plan]
+    .venv/bin/python probes/greedy_reward.py RUN BAG [--plan]
 
 For each skill, one episode from PointMass's start in which every step takes the snapped
 command whose transition earns the highest intrinsic reward (each of the 25 commands is tried

@@ -1,6 +1,6 @@
 """Does a run's phase-2 critic know what its own policy earns?
 
-    .venv/bin/python benchmarks/critic_accuracy.py RUN [--every 5]
+    .venv/bin/python probes/critic_accuracy.py RUN [--every 5]
 
 For each skill, one noise-free rollout (as ``vgsd eval`` draws them); along it, the critic's
 min(Q1, Q2) of the policy's own action against the discounted return the policy actually
@@ -9,18 +9,18 @@ step's reward is taken to go on forever, as the critic's bootstrap assumes at th
 A critic that has converged tracks the return; one that lags or is biased shows here before it
 shows as a skill that stops short or runs on.
 
-    .venv/bin/python benchmarks/critic_accuracy.py RUN --evaluate 6000 [--set KEY=VALUE ...]
+    .venv/bin/python probes/critic_accuracy.py RUN --evaluate 6000 [--set KEY=VALUE ...]
 
 then trains the critic alone for that many updates (actor and reward frozen, on 200 fresh
 exploring episodes of the run's policy) and prints the error every 1000: how fast the critic,
 with the given phase-2 settings, catches up with a policy that holds still.
 
-    .venv/bin/python benchmarks/critic_accuracy.py RUN --actions-at 0.3
+    .venv/bin/python probes/critic_accuracy.py RUN --actions-at 0.3
 
 also compares, at the first step 0.3 m out, the critic's value of stopping, of the policy's
 action and of moving straight outward with the return each actually leads to (PointMass).
 
-    .venv/bin/python benchmarks/critic_accuracy.py RUN --commands-at-step 40
+    .venv/bin/python probes/critic_accuracy.py RUN --commands-at-step 40
 
 the same for every command PointMass executes (its snapped levels), at step 40 of each rollout:
 the one the critic ranks first against the one that earns most. With ``--evaluate`` both
