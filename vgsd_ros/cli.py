@@ -175,6 +175,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return run_bench(args)
 
 
+def add_comparison_options(parser: argparse.ArgumentParser, methods: str, quick_dir: str) -> None:
+    """The options ``table1`` and ``finetune-bench`` share: budget, seeds, methods, jobs, output."""
+    parser.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
+    parser.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
+    parser.add_argument("--methods", help=f"comma-separated (default: {methods})")
+    parser.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
+    parser.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
+    parser.add_argument("--out", help=f"results directory (default results/, or runs/{quick_dir} with --quick)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vgsd", description="Video-guided skill discovery for ROS 2 robots.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -234,28 +244,18 @@ def build_parser() -> argparse.ArgumentParser:
     ft.set_defaults(func=_cmd_finetune)
 
     t1 = sub.add_parser("table1", help="PointMass: all methods x prior distributions, several seeds")
-    t1.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
-    t1.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
-    t1.add_argument("--methods", help="comma-separated (default: all and the ablations)")
+    add_comparison_options(t1, "all and the ablations", "table1_quick")
     t1.add_argument("--dists", help="comma-separated prior distributions (default: all)")
     t1.add_argument("--steps", type=int, help="phase 2 environment steps for every method (default: VGSD's train_steps)")
-    t1.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
     t1.add_argument("--no-ablations", action="store_true")
     t1.add_argument("--no-finetune", action="store_true")
-    t1.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
     t1.add_argument("--report", action="store_true", help="run nothing: write the table from the cells already done")
-    t1.add_argument("--out", help="results directory (default results/, or runs/table1_quick with --quick)")
     t1.set_defaults(func=_cmd_table1)
 
     fb = sub.add_parser("finetune-bench", help="PointMass: finetuning on tasks off the prior's modes, every method, several seeds")
-    fb.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
-    fb.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
-    fb.add_argument("--methods", help="comma-separated (default: vgsd,diayn,gcrl,scratch)")
+    add_comparison_options(fb, "vgsd,diayn,gcrl,scratch", "finetune_quick")
     fb.add_argument("--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS)")
     fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000)")
-    fb.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
-    fb.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
-    fb.add_argument("--out", help="results directory (default results/, or runs/finetune_quick with --quick)")
     fb.set_defaults(func=_cmd_finetune_bench)
 
     dm = sub.add_parser("demo", help="the main job: the node graph switching skills")

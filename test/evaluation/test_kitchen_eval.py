@@ -6,7 +6,7 @@ import numpy as np
 
 from vgsd_ros.data.bag_reader import read_prior
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS
-from vgsd_ros.evaluation.kitchen_eval import Rollout, kitchen_metrics, tasks_achieved
+from vgsd_ros.evaluation.kitchen_eval import Rollout, kitchen_metrics, task_progress, tasks_achieved
 
 
 def objects_path(task: str | None, solved_steps: int, T: int = 20) -> np.ndarray:
@@ -24,6 +24,15 @@ def test_a_task_is_achieved_when_solved_on_more_than_five_steps():
     near[:, OBJECT_JOINTS.index("microwave")] *= 0.8  # -1.0: within 0.314 of -1.25
     assert tasks_achieved(near) == ["micro_open"]
     assert tasks_achieved(objects_path(None, 0)) == []
+
+
+def test_progress_is_how_far_each_object_went_towards_its_goal():
+    path = np.zeros((4, len(OBJECT_JOINTS)))
+    door = OBJECT_JOINTS.index("slide_cabinet")
+    path[:, door] = [0.0, 0.11, 0.22, 0.11]  # half way to 0.44 at best, then back
+    path[:, OBJECT_JOINTS.index("light_switch")] = [0.0, 0.1, 0.0, 0.0]  # the wrong way: none
+    progress = task_progress(path)
+    assert progress["sdoor_open"] == 0.5 and progress["light_on"] == 0.0 and progress["knob1_on"] == 0.0
 
 
 def rollout(skill, task):
@@ -60,6 +69,9 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run):
     metrics = json.loads((out / "metrics.json").read_text())
     assert [set(s["success_rate"]) for s in metrics["skills"]] == [set(TASKS)] * len(metrics["skills"])
     assert (out / "contact_sheet.png").stat().st_size > 1000
+    for s in metrics["skills"]:  # how near each skill came, in metres and in object progress
+        assert set(s["closest_m"]) == set(TASKS) and all(0.0 < d < 3.0 for d in s["closest_m"].values())
+        assert set(s["progress"]) == set(TASKS)
     video = read_prior(out / "rollouts", topic="camera/image_raw")
     skills = [s["skill"] for s in metrics["skills"]]
     assert video.labels == [f"skill:{z}" for z in skills] and all(e.shape == (51, 48, 48, 3) for e in video.episodes)

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, VELOCITY_SCALE, Kitchen, task_by_name
+from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, GRIPPER_SITE, VELOCITY_SCALE, Kitchen, task_by_name
 
-EE_SITE = "end_effector"
+EE_SITE = GRIPPER_SITE
 MAX_SPEED = 1.0  # m/s of the reference gripper
 MAX_TURN = 2.0  # rad/s
 POSITION_GAIN = 15.0  # 1/s
@@ -223,12 +223,6 @@ def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
 Script = Callable[[Kitchen, np.ndarray], list[Waypoint]]
 
 
-def _site(env: Kitchen, name: str) -> np.ndarray:
-    import mujoco
-
-    return env.data.site_xpos[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_SITE, name)].copy()
-
-
 def _joint_anchor(env: Kitchen, joint: str) -> np.ndarray:
     import mujoco
 
@@ -238,7 +232,7 @@ def _joint_anchor(env: Kitchen, joint: str) -> np.ndarray:
 def _light_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     # The hand turned a quarter about its axis is narrow in x, so it fits between the switch and
     # the oven knobs to its right; then it sweeps left and flicks the switch on.
-    s = _site(env, "light_site") + j
+    s = env.site_position("light_site") + j
     return [
         Waypoint(s + [0.05, -0.10, 0.0], roll=QUARTER, fingers=CLOSED, tolerance=0.05, joint_move=True),
         Waypoint(s + [0.05, -0.015, 0.0], roll=QUARTER, fingers=CLOSED, tolerance=0.03),
@@ -247,7 +241,7 @@ def _light_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
 
 
 def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
-    s = _site(env, "slide_site") + j
+    s = env.site_position("slide_site") + j
     return [
         Waypoint(s + [-0.08, -0.06, 0.0], fingers=CLOSED, tolerance=0.04, joint_move=True),
         Waypoint(s + [-0.08, 0.0, 0.0], fingers=CLOSED),
@@ -258,7 +252,7 @@ def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
 def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = None, pitch: float = 0.0, turn: float = 1.0, yaw: float = 0.0) -> Script:
     def script(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
         # The grasp must be exact (no jitter); the bar sits GRASP_DEPTH deep between the fingers.
-        s = _site(env, site)
+        s = env.site_position(site)
         c = _joint_anchor(env, joint)
         g = s + [0.0, GRASP_DEPTH, 0.0]
         return [
@@ -272,7 +266,7 @@ def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = 
 
 
 def _ldoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
-    s = _site(env, "hinge_site1")
+    s = env.site_position("hinge_site1")
     c = _joint_anchor(env, "left_hinge_cabinet")
     axis = _rz(LDOOR_YAW) @ np.array([0.0, 1.0, 0.0])
     bar = s + [0.0, 0.0, LDOOR_HOOK_HEIGHT]
@@ -300,7 +294,7 @@ def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     # knob's way (joint 7's limit), so the closed finger tips push the bar's upper end round
     # the knob's axis like a lever. The hand comes in KNOB_YAW off the axis (pointing straight
     # at the knob, joint 6 would pass its limit), at the bar's mid depth, in front of the dial.
-    s = _site(env, "knob1_site")
+    s = env.site_position("knob1_site")
     axis = _rz(KNOB_YAW) @ np.array([0.0, 1.0, 0.0])
 
     def gripper_at(angle: float, depth: float) -> np.ndarray:

@@ -48,6 +48,7 @@ class KitchenTask:
     joint: str
     goal: float
     joint_range: tuple[float, float]
+    site: str  # the model's site on the part the hand works (a handle, the switch, the knob)
     episode_length: int = EPISODE_LENGTH
 
     @property
@@ -63,15 +64,16 @@ TASKS: dict[str, KitchenTask] = {
     for t in (
         # the left door's handle is at the edge of this arm's reach: its expert needs two moves
         # (data/kitchen_experts._ldoor_open) and opens the door by step 47-53, so its episodes are longer
-        KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0), episode_length=60),
-        KitchenTask("rdoor_open", "right_hinge_cabinet", 1.25, (0.0, 1.57)),
-        KitchenTask("sdoor_open", "slide_cabinet", 0.44, (0.0, 0.44)),
-        KitchenTask("light_on", "light_switch", -0.7, (-0.7, 0.0)),
-        KitchenTask("micro_open", "microwave", -1.25, (-2.094, 0.0)),
-        KitchenTask("knob1_on", "knob_Joint_1", -1.57, (-1.57, 0.0)),
+        KitchenTask("ldoor_open", "left_hinge_cabinet", -1.25, (-1.57, 0.0), "hinge_site1", episode_length=60),
+        KitchenTask("rdoor_open", "right_hinge_cabinet", 1.25, (0.0, 1.57), "hinge_site2"),
+        KitchenTask("sdoor_open", "slide_cabinet", 0.44, (0.0, 0.44), "slide_site"),
+        KitchenTask("light_on", "light_switch", -0.7, (-0.7, 0.0), "light_site"),
+        KitchenTask("micro_open", "microwave", -1.25, (-2.094, 0.0), "microhandle_site"),
+        KitchenTask("knob1_on", "knob_Joint_1", -1.57, (-1.57, 0.0), "knob1_site"),
     )
 }
 OBJECT_JOINTS = tuple(t.joint for t in TASKS.values())
+GRIPPER_SITE = "end_effector"  # between the fingers
 EPISODE_SUCCESS_STEPS = 5  # R3M: an episode succeeds when solved on more than 5 steps
 
 
@@ -225,6 +227,13 @@ class Kitchen(MujocoEnv):
 
     def object_position(self, joint: str) -> float:
         return float(self.data.qpos[self._object_qpos[OBJECT_JOINTS.index(joint)]])
+
+    def site_position(self, site: str) -> np.ndarray:
+        """World position of one of the model's sites (``KitchenTask.site``, ``GRIPPER_SITE``)."""
+        sid = self._mujoco.mj_name2id(self.model, self._mujoco.mjtObj.mjOBJ_SITE, site)
+        if sid < 0:
+            raise ValueError(f"site: the kitchen model has no site {site!r}")
+        return self.data.site_xpos[sid].copy()
 
     def task_solved(self, task: str) -> bool:
         """Whether ``task``'s object joint is at its goal now."""

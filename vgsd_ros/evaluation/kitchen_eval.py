@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, OBJECT_JOINTS, TASKS
+from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, GRIPPER_SITE, OBJECT_JOINTS, TASKS
 from vgsd_ros.learning.camera_env import CameraEnv
 from vgsd_ros.learning.train import SkillLearner, collect_episode
 
@@ -25,11 +25,15 @@ class Rollout:
     frames: list[np.ndarray] = field(default_factory=list)
     joints: list[np.ndarray] = field(default_factory=list)
     objects: list[np.ndarray] = field(default_factory=list)
+    reach: list[np.ndarray] = field(default_factory=list)  # per step: the gripper's distance to each task's site (m)
 
     def record(self, env: CameraEnv) -> None:
         self.frames.append(env.frame.copy())
         self.joints.append(env.joint_positions())
         self.objects.append(env.object_positions())
+        kitchen = env.env
+        gripper = kitchen.site_position(GRIPPER_SITE)
+        self.reach.append(np.array([np.linalg.norm(kitchen.site_position(t.site) - gripper) for t in TASKS.values()]))
 
 
 def rollout_kitchen_skills(agent: SkillLearner, env: CameraEnv, episodes_per_skill: int, seed: int = 123) -> list[Rollout]:
@@ -55,16 +59,33 @@ def tasks_achieved(objects: np.ndarray) -> list[str]:
     return done
 
 
+def task_progress(objects: np.ndarray) -> dict[str, float]:
+    """How far each task's object joint got from where the episode began towards its goal, at
+    best (0: never moved that way, 1: at the goal), from the object joints (T × len(OBJECT_JOINTS))."""
+    objects = np.asarray(objects)
+    out = {}
+    for name, task in TASKS.items():
+        values = objects[:, OBJECT_JOINTS.index(task.joint)]
+        span = task.goal - values[0]
+        out[name] = float(np.clip((values - values[0]) / span, 0.0, 1.0).max()) if abs(span) > 1e-9 else 1.0
+    return out
+
+
 def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     """Each skill's success rate at each task, and which tasks have a skill of their own: the
     skill that achieves the task most often (in at least half of its rollouts) and achieves no
-    other task as often."""
+    other task as often. Where no task is achieved yet, two measures of how near a skill came,
+    mean over its rollouts: ``closest_m``, the gripper's closest approach to each task's site,
+    and ``progress``, how far each task's object moved towards its goal (``task_progress``)."""
     skills: dict[int, dict] = {}
     for r in rollouts:
-        s = skills.setdefault(r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0)})
+        s = skills.setdefault(r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0), "closest": [], "progress": []})
         s["episodes"] += 1
         for task in tasks_achieved(np.stack(r.objects)):
             s["successes"][task] += 1
+        if r.reach:
+            s["closest"].append(np.stack(r.reach).min(0))
+        s["progress"].append(list(task_progress(np.stack(r.objects)).values()))
     rates = {z: {t: n / s["episodes"] for t, n in s["successes"].items()} for z, s in skills.items()}
     best = {}
     for task in TASKS:
@@ -74,7 +95,10 @@ def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     owners = list(best.values())
     own = {task: z for task, z in best.items() if owners.count(z) == 1}
     return {
-        "skills": [{"skill": z, "episodes": skills[z]["episodes"], "success_rate": rates[z]} for z in sorted(skills)],
+        "skills": [{"skill": z, "episodes": skills[z]["episodes"], "success_rate": rates[z],
+                    "closest_m": dict(zip(TASKS, np.round(np.mean(skills[z]["closest"], 0), 3).tolist())) if skills[z]["closest"] else None,
+                    "progress": dict(zip(TASKS, np.round(np.mean(skills[z]["progress"], 0), 3).tolist()))}
+                   for z in sorted(skills)],
         # task → the one skill that achieves it in at least half its rollouts, and no other task as often
         "task_skill": own,
         "tasks_with_own_skill": len(own),
