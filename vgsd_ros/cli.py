@@ -92,7 +92,10 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if "task_skill" in m:  # a kitchen run from pixels
         for s in m["skills"]:
             done = ", ".join(f"{t} {r:.0%}" for t, r in s["success_rate"].items() if r > 0) or "no task"
-            print(f"  skill {s['skill']}: {done} ({s['episodes']} episodes)")
+            # the site it moved the gripper most towards, and how near it came
+            near = max(s["closest_m"], key=lambda t: s["start_m"][t] - s["closest_m"][t])
+            print(f"  skill {s['skill']}: {done} ({s['episodes']} episodes); closest to {near}'s site: "
+                  f"{s['closest_m'][near]:.2f} m (from {s['start_m'][near]:.2f} m)")
         print(f"{m['tasks_with_own_skill']} of {len(m['skills'][0]['success_rate'])} tasks achieved by a skill of their own: {m['task_skill']}")
         return 0
     print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))

@@ -71,6 +71,7 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run):
     assert (out / "contact_sheet.png").stat().st_size > 1000
     for s in metrics["skills"]:  # how near each skill came, in metres and in object progress
         assert set(s["closest_m"]) == set(TASKS) and all(0.0 < d < 3.0 for d in s["closest_m"].values())
+        assert all(s["closest_m"][t] <= s["start_m"][t] for t in TASKS)
         assert set(s["progress"]) == set(TASKS)
     video = read_prior(out / "rollouts", topic="camera/image_raw")
     skills = [s["skill"] for s in metrics["skills"]]

@@ -71,20 +71,27 @@ def task_progress(objects: np.ndarray) -> dict[str, float]:
     return out
 
 
+def _per_task(rows: list) -> dict[str, float] | None:
+    """The mean of per-task rows, by task name (None where there are no rows)."""
+    return dict(zip(TASKS, np.round(np.mean(rows, 0), 3).tolist())) if rows else None
+
+
 def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     """Each skill's success rate at each task, and which tasks have a skill of their own: the
     skill that achieves the task most often (in at least half of its rollouts) and achieves no
     other task as often. Where no task is achieved yet, two measures of how near a skill came,
-    mean over its rollouts: ``closest_m``, the gripper's closest approach to each task's site,
-    and ``progress``, how far each task's object moved towards its goal (``task_progress``)."""
+    mean over its rollouts: ``closest_m``, the gripper's closest approach to each task's site
+    (``start_m``: its distance at the start), and ``progress``, how far each task's object moved towards its
+    goal (``task_progress``)."""
     skills: dict[int, dict] = {}
     for r in rollouts:
-        s = skills.setdefault(r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0), "closest": [], "progress": []})
+        s = skills.setdefault(r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0), "closest": [], "start": [], "progress": []})
         s["episodes"] += 1
         for task in tasks_achieved(np.stack(r.objects)):
             s["successes"][task] += 1
         if r.reach:
             s["closest"].append(np.stack(r.reach).min(0))
+            s["start"].append(r.reach[0])
         s["progress"].append(list(task_progress(np.stack(r.objects)).values()))
     rates = {z: {t: n / s["episodes"] for t, n in s["successes"].items()} for z, s in skills.items()}
     best = {}
@@ -96,8 +103,8 @@ def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     own = {task: z for task, z in best.items() if owners.count(z) == 1}
     return {
         "skills": [{"skill": z, "episodes": skills[z]["episodes"], "success_rate": rates[z],
-                    "closest_m": dict(zip(TASKS, np.round(np.mean(skills[z]["closest"], 0), 3).tolist())) if skills[z]["closest"] else None,
-                    "progress": dict(zip(TASKS, np.round(np.mean(skills[z]["progress"], 0), 3).tolist()))}
+                    "closest_m": _per_task(skills[z]["closest"]), "start_m": _per_task(skills[z]["start"]),
+                    "progress": _per_task(skills[z]["progress"])}
                    for z in sorted(skills)],
         # task → the one skill that achieves it in at least half its rollouts, and no other task as often
         "task_skill": own,
