@@ -328,15 +328,17 @@ def rollout_kitchen_expert(
     env: Kitchen, task: str, seed: int, render: Callable[[Kitchen], np.ndarray] | None = None, steps: int | None = None
 ) -> dict[str, np.ndarray | bool | list]:
     """One expert episode of ``steps`` control steps (default: the task's episode length): joint
-    positions (steps+1 × 9), object positions, frames, success."""
+    positions (steps+1 × 9), object positions, frames, the commands (steps × 9; never in a prior,
+    which has no actions), success."""
     steps = task_by_name(task).episode_length if steps is None else steps
     env.reset(seed=seed)
     expert = KitchenExpert(env, task, np.random.default_rng(seed))
-    qs, objs, frames, solved = [env.joint_positions()], [env.object_positions()], [], 0
+    qs, objs, frames, actions, solved = [env.joint_positions()], [env.object_positions()], [], [], 0
     if render:
         frames.append(render(env))
     for _ in range(steps):
-        qs.append(env.step(expert.act()))
+        actions.append(expert.act())
+        qs.append(env.step(actions[-1]))
         objs.append(env.object_positions())
         solved += env.task_solved(task)
         if render:
@@ -345,5 +347,6 @@ def rollout_kitchen_expert(
         "joints": np.stack(qs),
         "objects": np.stack(objs),
         "frames": frames,
+        "actions": np.stack(actions),
         "success": solved > EPISODE_SUCCESS_STEPS,
     }
