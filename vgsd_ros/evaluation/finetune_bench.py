@@ -40,12 +40,17 @@ class BenchBudget:
     steps: int = 15000  # finetuning env steps per task
     eval_every: int = 1000
     eval_episodes: int = 10
+    # exploration from learned skills: PointMass snaps commands to levels 0.5 apart, and phase 2's
+    # final 0.1 almost never changes one, so a target off the skill's path is never found
+    # (docs/results.md, "Finetuning off the prior's modes")
+    finetune_stddev: float = 0.3
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
 
     def overrides(self) -> dict[str, Any]:
-        out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames}
+        out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames,
+               "finetune_stddev": self.finetune_stddev}
         return {k: v for k, v in out.items() if v is not None}
 
 

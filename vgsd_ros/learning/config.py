@@ -94,6 +94,7 @@ class VGSDConfig:
     stddev: float = 0.4  # exploration noise as phase 2 starts (URLB 0.2; PointMass snaps actions to levels 0.5 apart)
     stddev_final: float = 0.1  # ...falling linearly to this at its end, the target smoothing's too (train.exploration_stddev)
     stddev_clip: float = 0.3
+    finetune_stddev: float = 0.0  # phase 3 from learned skills: the exploration noise; 0: stddev_final (PointMass's commands snap to levels 0.5 apart, so 0.1 hardly ever changes one: finetune_bench uses 0.3)
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
@@ -156,6 +157,8 @@ class VGSDConfig:
             raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
         if not 0 <= self.plan_horizon <= self.reward_horizon:
             raise ValueError(f"config: plan_horizon must be in 0..reward_horizon ({self.reward_horizon}): the plan reads each step's x_(t+1-k) from the recent states; got {self.plan_horizon}")
+        if not self.finetune_stddev >= 0.0:  # also refuses NaN
+            raise ValueError(f"config: finetune_stddev must be >= 0, got {self.finetune_stddev}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
 

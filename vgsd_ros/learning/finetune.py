@@ -144,7 +144,8 @@ def finetune(
     # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps
     # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
     # policy far from the skill's noise-free one, and the actor, ascending it, loses the skill.
-    learner.ddpg.stddev = cfg.stddev_final if pretrained else cfg.stddev
+    # ``finetune_stddev`` widens that where the task lies off the skills' paths.
+    learner.ddpg.stddev = (cfg.finetune_stddev or cfg.stddev_final) if pretrained else cfg.stddev
     # The pretrained critic values the intrinsic reward: the actor ascending it before it has
     # learnt the task's values drops the skill it started from (success 1.0 → 0.0 within 500 steps).
     warmup = cfg.finetune_critic_warmup if pretrained else 0
