@@ -30,6 +30,12 @@
     # phase 2 (`vgsd train --run RUN`): the arm acquires the skills from its own camera (through
     # the same encoder) and its 9 joint positions, on the intrinsic reward of the rendered frames;
     # the DDPG actor learns by its own critic (no planner: no dynamics model of camera features)
+    # A Markov critic and actor on the current observation, the reward read forward
+    # (phi(x_t)·psi(x_t+k)): with the causal reward and 10 states of history (730 inputs) the
+    # actor's commands sat at the bound (39-80 %); with these, 10-40 %, trained 30 % faster (docs/kitchen.md)
+    critic_history: false
+    actor_history: false
+    reward_timing: forward
     lookahead: none
     teacher_every: 0
     plan_labels: 0

@@ -2,7 +2,16 @@ trainer_node:
   ros__parameters:
     env: kitchen
     observation_topic: camera/image_raw
-    joint_names: []
+    joint_names:
+    - robot:panda0_joint1
+    - robot:panda0_joint2
+    - robot:panda0_joint3
+    - robot:panda0_joint4
+    - robot:panda0_joint5
+    - robot:panda0_joint6
+    - robot:panda0_joint7
+    - robot:panda0_finger_joint1
+    - robot:panda0_finger_joint2
     encoder: efficientnet-lite0
     encoder_size: 42
     feature_dim: 64
@@ -16,6 +25,7 @@ trainer_node:
     skill_pairs: episode
     skill_splits: 2
     skill_gap: 2.0
+    skill_gap_sample: 200
     live_skills: true
     horizon: 50
     pretrain_steps: 3000
@@ -45,12 +55,13 @@ trainer_node:
     stddev_clip: 0.3
     finetune_critic_warmup: 2000
     action_l2: 1.0
+    checkpoint_every: 5000
     seed_frames: 4000
     seed_hold_max: 50
     replay_size: 1000000
     skill_heads: false
-    critic_history: true
-    actor_history: true
+    critic_history: false
+    actor_history: false
     skill_relabel: 0.5
     lookahead: none
     lookahead_levels: 5
@@ -69,7 +80,7 @@ trainer_node:
     match_weight: 1.0
     match_sign: -1.0
     reward_horizon: 10
-    reward_timing: causal
+    reward_timing: forward
     value_adaptation: false
     adaptation_negatives: prior_anchors
     adaptation_weight: 1.0
