@@ -172,6 +172,20 @@ def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
     assert best_skill(Straight(), env, parse_task("reach:-0.3,-0.2,r=0.05")) == 2  # none reaches it: west ends nearest
 
 
+def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():
+    torch.manual_seed(0)
+    prior = line_prior()
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor"), prior, 2)
+    actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
+    critic = learner.ddpg.critic
+    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1)
+    assert out["curve"][0][0] == 0 and learner.ddpg.stddev == learner.cfg.stddev  # phase 2's starting noise
+    assert learner.ddpg.critic is not critic and learner.ddpg.critic_target is not critic  # re-initialised
+    assert all(p.requires_grad for p in learner.ddpg.critic.parameters())
+    moved = learner.ddpg.actor.state_dict()
+    assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
+
+
 def test_gcrl_given_a_goal_commands_it():
     prior = line_prior()
     gcrl = GCRL(small_cfg(), prior, 2)

@@ -44,13 +44,16 @@ class BenchBudget:
     # final 0.1 almost never changes one, so a target off the skill's path is never found
     # (docs/results.md, "Finetuning off the prior's modes")
     finetune_stddev: float = 0.3
+    # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
+    # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
+    finetune_keep: str = "actor"
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
 
     def overrides(self) -> dict[str, Any]:
         out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames,
-               "finetune_stddev": self.finetune_stddev}
+               "finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep}
         return {k: v for k, v in out.items() if v is not None}
 
 

@@ -92,7 +92,9 @@ class DDPG(nn.Module):
         self.actor = Actor(actor_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
         # The critic may see more than the actor (asymmetric actor-critic): a window of recent
         # states, where the reward depends on them; it is needed in training only.
-        self.critic = Critic(critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self._critic_args = (critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self.critic_lr = critic_lr
+        self.critic = Critic(*self._critic_args)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = adam(self.actor.parameters(), actor_lr)
         self.critic_opt = adam(self.critic.parameters(), critic_lr)
@@ -100,6 +102,13 @@ class DDPG(nn.Module):
         self.stddev, self.stddev_clip = stddev, stddev_clip
         self.action_l2 = action_l2
         self.learn_actor = True  # False: update steps train the critic alone (phase 3's warm-up)
+
+    def reset_critic(self) -> None:
+        """A new critic of the same shape, its target and optimiser: values learnt from nothing
+        (phase 3 from learned skills with ``finetune_keep: actor``)."""
+        self.critic = Critic(*self._critic_args)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.critic_opt = adam(self.critic.parameters(), self.critic_lr)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor, skill: torch.Tensor, explore: bool) -> torch.Tensor:

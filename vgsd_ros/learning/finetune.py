@@ -145,16 +145,21 @@ def finetune(
     # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
     # policy far from the skill's noise-free one, and the actor, ascending it, loses the skill.
     # ``finetune_stddev`` widens that where the task lies off the skills' paths.
-    learner.ddpg.stddev = (cfg.finetune_stddev or cfg.stddev_final) if pretrained else cfg.stddev
+    # ``finetune_keep: actor`` keeps only the learned actor: a fresh critic, and scratch's schedule.
+    fresh_critic = pretrained and cfg.finetune_keep == "actor"
+    as_scratch = not pretrained or fresh_critic
+    learner.ddpg.stddev = cfg.stddev if as_scratch else (cfg.finetune_stddev or cfg.stddev_final)
     # The pretrained critic values the intrinsic reward: the actor ascending it before it has
     # learnt the task's values drops the skill it started from (success 1.0 → 0.0 within 500 steps).
-    warmup = cfg.finetune_critic_warmup if pretrained else 0
+    warmup = 0 if as_scratch else cfg.finetune_critic_warmup
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
     if skill is None:
         skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
+    if fresh_critic:
+        learner.ddpg.reset_critic()
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
-    seed_frames = 0 if pretrained else cfg.seed_frames
+    seed_frames = cfg.seed_frames if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
     step = 0
     while step < steps:
