@@ -1,11 +1,13 @@
 """What the comparisons (``vgsd table1``, ``vgsd finetune-bench``) share: a method trained on a
-PointMass prior with its defaults and a common budget, and a pool of processes that runs cells."""
+PointMass prior with its defaults and a common budget, a pool of processes that runs cells, the
+shipped prior bags and the code stamp each cell carries."""
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 from typing import Any
 
 
@@ -66,3 +68,22 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
         learner = make_baseline(method, cfg, index, env.action_spec.dim)
     train_skills(learner, env, index, cfg.train_steps)
     return learner, env, prior
+
+
+def prior_bag(dist: str) -> Path:
+    from vgsd_ros.paths import shipped_path
+
+    return shipped_path(f"bags/pointmass_{dist}")
+
+
+def code_version() -> str:
+    """``git describe --always --dirty`` of the checkout, so a cell says which code made it."""
+    import subprocess
+
+    from vgsd_ros.paths import PACKAGE_ROOT
+
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=PACKAGE_ROOT, capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"

@@ -22,7 +22,7 @@ import numpy as np
 
 from vgsd_ros.data.atomic import atomic_write_text
 from vgsd_ros.evaluation.comparison import run_pool, threads_per_job, trained_learner
-from vgsd_ros.evaluation.table1.cells import code_version, prior_bag
+from vgsd_ros.evaluation.comparison import code_version, prior_bag
 
 PRIOR = "cardinal"  # modes: straight runs to 0.8 m east, north, west and south
 #: tasks no mode's skill solves as it is; the names say how they lie to the modes

@@ -9,7 +9,8 @@ all cells. The finetuning comparison (phase 3) runs inside the cells of the meth
 
 from __future__ import annotations
 
-from vgsd_ros.evaluation.table1.cells import ABLATIONS, FULL, METHODS, QUICK, Budget, Cell, prior_bag
+from vgsd_ros.evaluation.comparison import prior_bag
+from vgsd_ros.evaluation.table1.cells import ABLATIONS, FULL, METHODS, QUICK, Budget, Cell
 from vgsd_ros.evaluation.table1.runner import run_cell, run_table
 
 __all__ = ["ABLATIONS", "FULL", "METHODS", "QUICK", "Budget", "Cell", "prior_bag", "run_cell", "run_table"]

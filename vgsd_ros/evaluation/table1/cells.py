@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
@@ -62,22 +61,3 @@ def cells_for(methods: Sequence[str], dists: Sequence[str], seeds: Sequence[int]
     if finetune and FINETUNE_DIST in dists:
         cells += [Cell("scratch", FINETUNE_DIST, s) for s in seeds]
     return cells
-
-
-def prior_bag(dist: str) -> Path:
-    from vgsd_ros.paths import shipped_path
-
-    return shipped_path(f"bags/pointmass_{dist}")
-
-
-def code_version() -> str:
-    """``git describe --always --dirty`` of the checkout, so a cell says which code made it."""
-    import subprocess
-
-    from vgsd_ros.paths import PACKAGE_ROOT
-
-    try:
-        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=PACKAGE_ROOT, capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"

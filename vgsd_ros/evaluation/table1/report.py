@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from vgsd_ros.evaluation.table1.cells import ABLATIONS, FINETUNE_DIST, FINETUNE_TASK, METHODS, Cell, prior_bag
+from vgsd_ros.evaluation.comparison import prior_bag
+from vgsd_ros.evaluation.table1.cells import ABLATIONS, FINETUNE_DIST, FINETUNE_TASK, METHODS, Cell
 
 
 def _mean_std(values: list[float]) -> dict[str, float] | None:

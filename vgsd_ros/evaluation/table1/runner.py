@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, PRIORS
-from vgsd_ros.evaluation.comparison import run_pool, threads_per_job, trained_learner
+from vgsd_ros.evaluation.comparison import code_version, prior_bag, run_pool, threads_per_job, trained_learner
 from vgsd_ros.evaluation.table1.cells import (
-    ABLATIONS, FINETUNE_DIST, FINETUNE_METHODS, FINETUNE_TASK, FULL, METHODS, Budget, Cell, cells_for, code_version, prior_bag,
+    ABLATIONS, FINETUNE_DIST, FINETUNE_METHODS, FINETUNE_TASK, FULL, METHODS, Budget, Cell, cells_for,
 )
 from vgsd_ros.evaluation.table1.report import summarise, write_outputs
 
