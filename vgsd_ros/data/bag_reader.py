@@ -16,6 +16,7 @@ import numpy as np
 
 from msg_adapters import JointSelector, any_image_to_array
 from msg_adapters.types import default_typestore
+from vgsd_ros.data.write_order import first_backwards
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
@@ -231,6 +232,10 @@ def read_prior(
             reader.close()
         if not frames:
             raise ValueError(f"bag {path}: topic {obs_topic} holds no messages")
+        backwards = first_backwards(path, {obs_topic} | ({marker} if marker else set()))
+        if backwards is not None:
+            raise ValueError(f"bag {path}: {backwards}; read in time order its episodes would come out merged and "
+                             "reordered. Re-record it, or rewrite its stamps so that each topic's time goes forward")
         for frames_ep, label, stamps_ep in split_episodes(frames, stamps, marks, gap_s, min_length):
             episodes.append(frames_ep)
             labels.append(label)
