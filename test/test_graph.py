@@ -211,8 +211,18 @@ def test_trainer_pretrains_from_bag_files(graph, tmp_path):
         graph.wait_for(lambda: status and status[-1]["phase"] == "done", 60, "pretraining from the bag")
         agent, meta = load_checkpoint(tmp_path / "run")
         assert agent.num_skills == 4 and meta["prior"] == [str(bag)]
+        assert trainer.proc.wait(timeout=10) == 0  # the job is done: the node ends by itself
     finally:
         assert trainer.stop() == 0
+    # a fatal error ends the job too, with exit 1 and the cause in its log
+    broken = NodeProcess("trainer_node", {"mode": "bags", "prior_bags": f"['{tmp_path / 'missing'}']",
+                                          "out": tmp_path / "run2"}, tmp_path)
+    try:
+        assert broken.proc.wait(timeout=30) == 1
+        assert "no such file or directory" in broken.log() and status[-1]["phase"] == "error"
+    finally:
+        broken.stop()
+    assert not (tmp_path / "run2").exists()
 
 
 def test_sim_holds_still_when_commands_stop(graph, tmp_path):

@@ -107,8 +107,8 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
     if (out / MODEL_FILE).exists() and not force:
         raise FileExistsError(f"--out {out}: a run is there already (its {MODEL_FILE} would be replaced); "
                               "pass --force to pretrain over it, or choose another directory")
-    out.mkdir(parents=True, exist_ok=True)
     prior = load_prior_for(cfg, priors, quiet)
+    out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
     env = make_env(cfg.env)
     if prior.kind == "features":
         from vgsd_ros.learning.encoders import encoder_for

@@ -100,8 +100,10 @@ def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...],
     return value
 
 
-def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> None:
-    """Create the node, spin it on a SingleThreadedExecutor, shut down cleanly on Ctrl-C."""
+def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
+    """Create the node, spin it on a SingleThreadedExecutor, shut down cleanly on Ctrl-C; the
+    exit code: 0, or the node's own ``exit_code`` where it sets one to end a job it was started
+    for (``trainer_node`` in ``bags`` mode)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
@@ -122,7 +124,7 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> No
     try:
         node = make_node()
         executor.add_node(node)
-        while rclpy.ok() and not stop.is_set():
+        while rclpy.ok() and not stop.is_set() and getattr(node, "exit_code", None) is None:
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:  # Ctrl-C no longer raises: it sets ``stop``
         pass
@@ -135,3 +137,4 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> No
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+    return int(getattr(node, "exit_code", None) or 0)

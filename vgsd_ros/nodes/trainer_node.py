@@ -1,7 +1,8 @@
 """trainer_node: phase 1 from bag files or from live topics, and phase 2 over the live graph.
 
 ``mode``:
-- ``bags``: pretrain from ``prior_bags`` into ``out``.
+- ``bags``: pretrain from ``prior_bags`` into ``out``, then exit: 0 when the run is written, 1
+  after an error (a bad bag, a bad setting), as a job that a launch file or a script waits on.
 - ``live``: ingest the observation topic and ``episode`` markers (e.g. while ``bag_player``
   replays a bag) until ``idle_timeout_s`` of silence or a ``~/finish`` call, then pretrain.
 - ``online``: phase 2 on the live graph from the pretrained run ``checkpoint``: the sim runs in
@@ -72,8 +73,9 @@ class TrainerNode(Node):
         self.create_timer(1.0, self.publish_status)
         self.worker: threading.Thread | None = None
         self.done = threading.Event()
+        self.exit_code: int | None = None  # set once a "bags" job ends: spin_node returns it
         if self.mode == "bags":
-            self.start_worker(self.pretrain_from_bags)
+            self.start_worker(self.pretrain_from_bags, exit_after=True)
         elif self.mode == "live":
             self.setup_live_ingestion()
         else:
@@ -86,16 +88,23 @@ class TrainerNode(Node):
     def publish_status(self) -> None:
         self.status_pub.publish(String(data=json.dumps(self.status)))
 
-    def start_worker(self, target) -> None:
+    def start_worker(self, target, exit_after: bool = False) -> None:
+        """Run ``target`` in a thread; with ``exit_after`` the node ends once it returns (exit 0)
+        or fails (exit 1), a second after its last status so that subscribers receive it."""
         def run() -> None:
+            failed = False
             try:
                 target()
             except Exception as exc:  # a bad bag or config must not take the node down silently
+                failed = True
                 self.get_logger().error(f"{self.mode}: {exc}")
                 self.set_status("error", losses={"error": str(exc)})
             finally:
                 self.done.set()
                 self.publish_status()
+            if exit_after:
+                time.sleep(1.0)
+                self.exit_code = 1 if failed else 0
 
         self.worker = threading.Thread(target=run, daemon=True)
         self.worker.start()
@@ -250,7 +259,7 @@ class TrainerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    spin_node(TrainerNode, args)
+    raise SystemExit(spin_node(TrainerNode, args))
 
 
 if __name__ == "__main__":
