@@ -100,6 +100,18 @@ def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...],
     return value
 
 
+def warn_undeclared_parameters(node: Any) -> list[str]:
+    """Warn about parameters given to ``node`` (``-p``, a params file's section for it) that it
+    does not declare: rclpy ignores them without a word, so a misspelt name would silently leave
+    the default in force. Returns their names."""
+    declared = set(node.list_parameters([], 0).names)
+    unknown = sorted(set(node._parameter_overrides) - declared)  # rclpy has no public accessor for these
+    if unknown:
+        node.get_logger().warning(f"parameters {unknown} are given but {node.get_name()} declares no such parameter; "
+                                  f"they are ignored (declared: {', '.join(sorted(declared))})")
+    return unknown
+
+
 def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> int:
     """Create the node, spin it on a SingleThreadedExecutor, shut down cleanly on Ctrl-C; the
     exit code: 0, or the node's own ``exit_code`` where it sets one to end a job it was started
@@ -123,6 +135,7 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> in
     executor = SingleThreadedExecutor()
     try:
         node = make_node()
+        warn_undeclared_parameters(node)
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set() and getattr(node, "exit_code", None) is None:
             executor.spin_once(timeout_sec=0.1)
