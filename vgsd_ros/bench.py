@@ -158,10 +158,56 @@ def bench_kitchen() -> dict[str, float]:
     return out
 
 
+def _pretrain_at_scale(episodes: int, steps: int, queue) -> None:
+    """Pretrain on ``episodes`` random-walk episodes of 51 PointMass-like states (in a process of
+    its own, so that its peak memory is its own); puts (seconds, peak RSS in MB, RSS in MB before
+    pretraining: the interpreter, torch and the data) on ``queue``."""
+    import resource
+
+    import numpy as np
+    import torch
+
+    from vgsd_ros.learning.config import VGSDConfig
+    from vgsd_ros.learning.pretrain import pretrain
+
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    data = [np.cumsum(rng.normal(0, 0.02, (51, 2)), 0) for _ in range(episodes)]
+    before_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t = time.perf_counter()
+    pretrain(VGSDConfig(pretrain_steps=steps), data, 2)
+    queue.put((time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, before_mb))
+
+
+def bench_pretrain_scaling(sizes: tuple[int, int] = (1000, 10000), steps: int = 300) -> dict[str, float]:
+    """Pretraining's wall time and peak memory at two prior sizes: both must grow no faster than
+    the prior (the skill merge once compared every pair of episodes)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    out = {}
+    for n in sizes:
+        queue = ctx.Queue()
+        proc = ctx.Process(target=_pretrain_at_scale, args=(n, steps, queue))
+        proc.start()
+        seconds, rss_mb, before_mb = queue.get()
+        proc.join()
+        out[f"pretrain {n} episodes s ({steps} steps)"] = seconds
+        out[f"pretrain {n} episodes MB added (peak over before)"] = rss_mb - before_mb
+    small, big = sizes
+    for what, key in (("time", "s ({steps} steps)"), ("memory", "MB added (peak over before)")):
+        key = key.format(steps=steps)
+        out[f"{what} ratio {big} / {small} episodes (at most {big // small})"] = out[f"pretrain {big} episodes {key}"] / out[f"pretrain {small} episodes {key}"]
+    return out
+
+
 def run_bench(args) -> int:
     report = {}
-    for name, fn in (("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning),
-                     ("kitchen", bench_kitchen)):
+    sections = [("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning),
+                ("kitchen", bench_kitchen), ("pretrain_scaling", bench_pretrain_scaling)]
+    if args.only:
+        sections = [(n, fn) for n, fn in sections if n in args.only.split(",")]
+    for name, fn in sections:
         report[name] = {k: round(v, 4) for k, v in fn().items()}
         print(f"## {name}")
         for k, v in report[name].items():

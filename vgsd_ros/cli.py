@@ -270,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     be = sub.add_parser("bench", help="the performance report")
     be.add_argument("--out", default=None, help="write the report as JSON here too")
+    be.add_argument("--only", help="comma-separated sections: adapters, pointmass, learning, kitchen, pretrain_scaling")
     be.set_defaults(func=_cmd_bench)
 
     for sp in (pt, tr, ev, sk, ft, t1, fb):
