@@ -1,5 +1,6 @@
 """Does a kitchen run's intrinsic reward, on the robot's own camera, rank each task's expert motion
-above what the run's skills do, and above stopping short or standing still? And how hard do the policy and the expert drive the joints?
+above what the run's skills do, and above stopping short or standing still? How much of it is the
+matching term (a function of the next state alone)? And how hard do the policy and the expert drive the joints?
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_returns.py RUN [--seeds 3] [--out FILE.json]
 
@@ -46,10 +47,19 @@ def main() -> None:
     def observe(frames: list[np.ndarray], joints: np.ndarray) -> np.ndarray:
         return np.concatenate([env.observer(np.stack(frames)).astype(np.float64), joints], 1)
 
+    def match_term(obs: np.ndarray, z: int) -> float:
+        """The reward's matching part alone (a function of the next state: Markov), per step."""
+        x = agent.normalizer(torch.as_tensor(obs[1:, :agent.reward_dim], dtype=torch.float32))
+        with torch.no_grad():
+            q = agent.skills.encode(x).numpy()
+        cfg = agent.cfg
+        return float((cfg.match_sign * cfg.match_weight * ((np.eye(agent.num_skills)[z] - q) ** 2).sum(1)).mean())
+
     rows = {}
     for task in TASKS:
         per = {"expert": [], "policy": [], "stops_short": [], "stands_still": [], "policy_mean_abs_action": [],
-               "policy_saturated": [], "expert_mean_abs_action": []}
+               "policy_saturated": [], "expert_mean_abs_action": [],
+               "expert_match": [], "policy_match": [], "stands_still_match": []}
         skills = []
         for seed in range(200, 200 + args.seeds):
             ep = rollout_kitchen_expert(kitchen, task, seed, render=lambda k: k.render(env.width, env.height))
@@ -62,6 +72,9 @@ def main() -> None:
             per["stands_still"].append(agent.episode_rewards(np.repeat(obs[:1], len(obs), 0), z).mean())
             policy_obs, actions = collect_episode(env, agent, z, explore=False, rng=np.random.default_rng(seed))
             per["policy"].append(agent.episode_rewards(policy_obs, z).mean())
+            per["expert_match"].append(match_term(obs, z))
+            per["policy_match"].append(match_term(policy_obs, z))
+            per["stands_still_match"].append(match_term(np.repeat(obs[:1], len(obs), 0), z))
             per["policy_mean_abs_action"].append(np.abs(actions).mean())
             per["policy_saturated"].append((np.abs(actions) > 0.95).mean())  # share of commands at the action bound
             per["expert_mean_abs_action"].append(np.abs(ep["actions"]).mean())
