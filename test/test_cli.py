@@ -131,7 +131,10 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     for m in table["methods"]:
         for d in DISTRIBUTIONS:
             cell = table["rows"][m][d]
-            assert cell["coverage"]["n"] == 1 and 0.0 <= cell["coverage"]["mean"] <= 1.0
+            saved = json.loads((out / "table1" / "cells" / f"{m}_{d}_s0.json").read_text())["metrics"]
+            # the table's coverage is the cell's: the fraction of the prior's modes some skill reached
+            assert cell["coverage"]["n"] == 1 and cell["coverage"]["mean"] == pytest.approx(saved["coverage"])
+            assert saved["coverage"] == pytest.approx(sum(1 for mode in saved["modes"].values() if mode["skills"]) / len(saved["modes"]))
     assert set(table["finetune"]["runs"]) == {"vgsd", "diayn", "scratch"}
     md = (out / "table1.md").read_text()
     assert "| vgsd |" in md and "cardinal" in md and "finetuning on `reach:0,0.8`" in md

@@ -155,8 +155,9 @@ def test_agent_updates_and_rewards():
         futures = agent.normalizer(torch.as_tensor(r.sample_pairs(32, 4, rng)["x_future"]))
         with_agent = agent.value_loss(index, np.random.default_rng(5), futures).item()
     assert with_agent > plain
-    a = agent.act(np.zeros(2), 1)
-    assert a.shape == (2,) and np.all(np.abs(a) <= 1)
+    a = agent.act(np.zeros(2), 1)  # noise-free: the actor's output on the normalised state
+    with torch.no_grad():
+        np.testing.assert_allclose(a, agent.ddpg.actor(agent.policy_input(np.zeros(2)), torch.tensor([1]))[0].numpy(), atol=1e-6)
     # the matching term's sign: with the value term off, the skill q_enc reads scores highest
     agent.cfg = agent.cfg.updated({"value_weight": 0.0})
     x = np.array([1.0, 1.0])
