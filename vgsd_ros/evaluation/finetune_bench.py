@@ -169,16 +169,22 @@ def plot_bench(path: Path, bench: dict) -> None:
             steps = np.array([s for s, _ in r["curves"][0]])
             rates = np.array([[v for _, v in c] for c in r["curves"]])
             colour = plt.get_cmap("tab10")(i)
-            ax.plot(steps, rates.mean(0), color=colour, lw=1.6, label=f"{m} ({len(rates)} seeds)")
+            ax.plot(steps, rates.mean(0), color=colour, lw=1.6, label=f"{m} ({len(rates)} seed{'s' if len(rates) > 1 else ''})")
             ax.fill_between(steps, rates.min(0), rates.max(0), color=colour, alpha=0.15, lw=0)
         ax.axhline(bench["success_rate"], color="0.5", ls=":", lw=1)
         ax.set_title(f"{name}: {bench['specs'][name]}", fontsize=8)
         ax.set_xlabel("finetuning env steps", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[0, 0].set_ylabel("success rate (mean, range over seeds)", fontsize=8)
-    axes[0, -1].legend(fontsize=7, loc="lower right")
+    legend = {}  # every method once, from whichever panel has its curve
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, handle)
+    handles, labels = list(legend.values()), list(legend)
+    # below the panels: inside one it hid that panel's curves
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=len(labels), frameon=False)
     fig.suptitle(f"Finetuning off the prior's modes (prior {bench['prior']})", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

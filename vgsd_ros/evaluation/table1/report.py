@@ -131,8 +131,11 @@ def plot_table(path: Path, table: dict, cell_dir: Path, methods: Sequence[str], 
             paths = {int(z): list(v) for z, v in np.load(f).items()} if f.exists() else {}
             cov = table["rows"][m][d]["coverage"]
             plot_trajectories(None, prior, paths, title=f"{m} · {d}" + (f"\ncoverage {cov['mean']:.2f}" if cov else ""), ax=ax)
-            ax.set_xticks([])
-            ax.set_yticks([])
+            if not f.exists():  # say so, rather than an empty panel that reads as skills that went nowhere
+                ax.text(0, 0, "not run", ha="center", va="center", fontsize=9, color="0.3", bbox={"facecolor": "white", "edgecolor": "none"})
+            ax.set_xticks([-1, 0, 1])  # the walls and the start: enough to read where a path ends
+            ax.set_yticks([-1, 0, 1])
+            ax.tick_params(labelsize=7)
     fig.suptitle(f"Rollouts per skill (seed {seed}; grey: prior data)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / len(methods)))
     fig.savefig(path, dpi=90)
