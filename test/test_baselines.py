@@ -186,6 +186,25 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
 
 
+@pytest.mark.parametrize("seed_phase", ["random", "skills"])
+def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_episode(seed_phase):
+    torch.manual_seed(0)
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed=seed_phase), line_prior(), 2)
+    learner.cfg = learner.cfg.updated({"seed_frames": 400})
+    asked, act = [], learner.act
+    learner.act = lambda obs, skill, explore=False: asked.append((skill, explore)) or act(obs, skill, explore)
+    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 500, pretrained=True, eval_every=500, eval_episodes=1,
+                   skill=2)
+    explored = [z for z, explore in asked if explore]  # the finetuning episodes (evaluation acts without noise)
+    # 8 seed episodes of 50 steps, then 2 by the finetuned skill
+    if seed_phase == "random":
+        assert explored == [2] * 100  # held random commands throughout the seed phase
+    else:
+        seed_skills = explored[:-100]
+        assert len(seed_skills) == 4 * 50 and set(seed_skills) - {2} and explored[-100:] == [2] * 100
+    assert out["skill"] == 2
+
+
 def test_gcrl_given_a_goal_commands_it():
     prior = line_prior()
     gcrl = GCRL(small_cfg(), prior, 2)

@@ -47,13 +47,16 @@ class BenchBudget:
     # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
     # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
     finetune_keep: str = "actor"
+    # its seed phase half by the learned skills (with the noise), half held random commands
+    finetune_seed: str = "skills"
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
 
     def overrides(self) -> dict[str, Any]:
         out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames,
-               "finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep}
+               "finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
+               "finetune_seed": self.finetune_seed}
         return {k: v for k, v in out.items() if v is not None}
 
 

@@ -24,6 +24,7 @@ CHOICES = {
     "act_by": ("actor", "lookahead"),
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
+    "finetune_seed": ("random", "skills"),
 }
 
 
@@ -97,6 +98,7 @@ class VGSDConfig:
     stddev_clip: float = 0.3
     finetune_stddev: float = 0.0  # phase 3 from learned skills: the exploration noise; 0: stddev_final (PointMass's commands snap to levels 0.5 apart, so 0.1 hardly ever changes one: finetune_bench uses 0.3)
     finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev, no warm-up), from the learned actor (docs/results.md)
+    finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise (finetune.finetune)
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
