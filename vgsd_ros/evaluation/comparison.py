@@ -47,6 +47,7 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
     import torch
 
     torch.set_num_threads(threads)
+    torch.manual_seed(seed)  # every network's initial weights are the cell's, run after run
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.envs import make_env
