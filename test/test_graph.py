@@ -248,6 +248,22 @@ def test_sim_holds_still_when_commands_stop(graph, tmp_path):
         assert sim.stop() == 0
 
 
+def test_sim_runs_on_its_own_time_under_use_sim_time(graph, tmp_path):
+    # the simulator is the clock source: its loop must not wait on the /clock it publishes itself
+    from rosgraph_msgs.msg import Clock
+
+    sim = NodeProcess("sim_node", {"use_sim_time": "true", "rate_hz": 20.0, "publish_images": "false"}, tmp_path)
+    try:
+        clock = []
+        graph.node.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_ns(m.clock)), reliable_qos())
+        log = StateLog(graph)
+        graph.wait_for(lambda: len(log.states) >= 10 and len(clock) >= 10, 30, "joint_states and /clock under use_sim_time")
+        assert clock == sorted(clock) and clock[-1] > clock[0]
+        assert {t for t, _ in log.states} & set(clock)  # states are stamped on the sim's clock
+    finally:
+        assert sim.stop() == 0
+
+
 def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, repo):
     # /**/policy_node: the file's checkpoint reaches the node under /robot1 too (a relative path,
     # resolved among the shipped files from any directory); without it the node cannot start

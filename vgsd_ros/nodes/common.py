@@ -100,6 +100,15 @@ def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...],
     return value
 
 
+def wall_timer(node: Any, period_s: float, callback: Callable[[], None]) -> Any:
+    """A timer on the steady (wall) clock. Under ``use_sim_time`` a node's own timers wait on
+    ROS time, which only ``sim_node``'s ``/clock`` advances: the simulator's loop (it is the clock
+    source) and housekeeping that must run while the sim waits would never fire."""
+    from rclpy.clock import Clock, ClockType
+
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def warn_undeclared_parameters(node: Any) -> list[str]:
     """Warn about parameters given to ``node`` (``-p``, a params file's section for it) that it
     does not declare: rclpy ignores them without a word, so a misspelt name would silently leave

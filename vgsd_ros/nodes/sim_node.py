@@ -21,7 +21,7 @@ from msg_adapters import (
     rclpy_types,
 )
 from vgsd_ros.envs import ENV_NAMES, make_env
-from vgsd_ros.nodes.common import BadInputLog, declare_choice, declare_ranged, reliable_qos, sensor_qos, service_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, declare_choice, declare_ranged, reliable_qos, sensor_qos, service_qos, spin_node, wall_timer
 
 
 class SimNode(Node):
@@ -73,9 +73,9 @@ class SimNode(Node):
         if self.lockstep:
             # Re-publish the current state while no command comes, so a policy that subscribed
             # after the first publish still gets the observation it must answer.
-            self.create_timer(1.0, self.heartbeat)
+            wall_timer(self, 1.0, self.heartbeat)
         else:
-            self.create_timer(1.0 / self.rate_hz, self.tick)
+            wall_timer(self, 1.0 / self.rate_hz, self.tick)
         mode = "lockstep" if self.lockstep else f"real time at {self.rate_hz} Hz"
         self.get_logger().info(f"{self.env_name} in {mode}, joints {list(self.env.joint_names)}")
 

@@ -35,7 +35,7 @@ from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
 from vgsd_ros.learning.online import OnlineEpisodes
 from vgsd_ros.learning.pretrain import pretrain
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos, spin_node
+from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos, spin_node, wall_timer
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
 MODES = ("bags", "live", "online")
@@ -70,7 +70,7 @@ class TrainerNode(Node):
         self.bad = BadInputLog(self.get_logger())
         self.status_pub = self.create_publisher(String, "trainer/status", reliable_qos())
         self.status = {"phase": "starting", "step": 0, "losses": {}}
-        self.create_timer(1.0, self.publish_status)
+        wall_timer(self, 1.0, self.publish_status)
         self.worker: threading.Thread | None = None
         self.done = threading.Event()
         self.exit_code: int | None = None  # set once a "bags" job ends: spin_node returns it
@@ -129,7 +129,7 @@ class TrainerNode(Node):
         self.create_subscription(String, "episode", self.on_live_marker, reliable_qos(depth=1000))
         self.create_subscription(JointState, self.cfg.observation_topic, self.on_live_frame, reliable_qos(depth=1000))
         self.create_service(Trigger, "~/finish", self.on_finish, qos_profile=service_qos())
-        self.create_timer(0.2, self.check_idle)
+        wall_timer(self, 0.2, self.check_idle)
         self.set_status("ingesting")
 
     def on_live_frame(self, msg: JointState, info: dict) -> None:
@@ -197,7 +197,7 @@ class TrainerNode(Node):
         self.reset_client = self.create_client(Trigger, "reset", qos_profile=service_qos())
         self.reload_clients = [self.create_client(Trigger, n, qos_profile=service_qos()) for n in ("policy_node/reload", "skill_reward_node/reload")]
         self.awaiting_reset = False
-        self.create_timer(0.5, self.maybe_start_episode)
+        wall_timer(self, 0.5, self.maybe_start_episode)
         self.set_status("online", self.online.env_steps)
 
     def maybe_start_episode(self) -> None:
