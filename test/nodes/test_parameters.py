@@ -8,6 +8,7 @@ import pytest
 
 CASES = [
     ("sim_node", "rate_hz:=0.0", "parameter rate_hz must be a float in [0.001, 10000]"),
+    ("sim_node", "rate_hz:=5", "write it with a decimal point, e.g. rate_hz:=10.0"),
     ("sim_node", "env:=foo", "parameter env must be one of pointmass, kitchen, got 'foo'"),
     ("sim_node", "image_width:=0", "parameter image_width must be a int in [1, 4096]"),
     ("sim_node", "episode_length:=0", "parameter episode_length must be a int in [1, 1e+07]"),

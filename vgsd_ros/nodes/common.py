@@ -85,8 +85,10 @@ def declare_ranged(node: Any, name: str, default: Any, low: float, high: float, 
     try:
         return node.declare_parameter(name, default, ParameterDescriptor(description=description, **rng)).value
     except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        # ROS types a parameter by how it is written: 5 is an integer, 5.0 a float
+        hint = f"; write it with a decimal point, e.g. {name}:={default!r}" if isinstance(exc, InvalidParameterTypeException) and isinstance(default, float) else ""
         raise SystemExit(f"{node.get_name()}: parameter {name} must be a {type(default).__name__} in [{low:g}, {high:g}] "
-                         f"({exc.__class__.__name__.replace('InvalidParameter', '').replace('Exception', '').lower()}: {exc})") from None
+                         f"({exc.__class__.__name__.replace('InvalidParameter', '').replace('Exception', '').lower()}: {exc}){hint}") from None
 
 
 def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...], description: str = "") -> str:
