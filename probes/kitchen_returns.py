@@ -49,11 +49,9 @@ def main() -> None:
 
     def match_term(obs: np.ndarray, z: int) -> float:
         """The reward's matching part alone (a function of the next state: Markov), per step."""
-        x = agent.normalizer(torch.as_tensor(obs[1:, :agent.reward_dim], dtype=torch.float32))
+        x = agent.normalizer(torch.as_tensor(obs[1:], dtype=torch.float32))
         with torch.no_grad():
-            q = agent.skills.encode(x).numpy()
-        cfg = agent.cfg
-        return float((cfg.match_sign * cfg.match_weight * ((np.eye(agent.num_skills)[z] - q) ** 2).sum(1)).mean())
+            return float(agent.match_term(torch.full((len(x),), z), agent.skills.encode(x)).mean())
 
     rows = {}
     for task in TASKS:

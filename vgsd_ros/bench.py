@@ -185,19 +185,21 @@ def bench_pretrain_scaling(sizes: tuple[int, int] = (1000, 10000), steps: int = 
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
-    out = {}
+    seconds, added_mb = {}, {}
     for n in sizes:
         queue = ctx.Queue()
         proc = ctx.Process(target=_pretrain_at_scale, args=(n, steps, queue))
         proc.start()
-        seconds, rss_mb, before_mb = queue.get()
+        seconds[n], peak_mb, before_mb = queue.get()
         proc.join()
-        out[f"pretrain {n} episodes s ({steps} steps)"] = seconds
-        out[f"pretrain {n} episodes MB added (peak over before)"] = rss_mb - before_mb
+        added_mb[n] = peak_mb - before_mb
+    out = {}
+    for n in sizes:
+        out[f"pretrain {n} episodes s ({steps} steps)"] = seconds[n]
+        out[f"pretrain {n} episodes MB added (peak over before)"] = added_mb[n]
     small, big = sizes
-    for what, key in (("time", "s ({steps} steps)"), ("memory", "MB added (peak over before)")):
-        key = key.format(steps=steps)
-        out[f"{what} ratio {big} / {small} episodes (at most {big // small})"] = out[f"pretrain {big} episodes {key}"] / out[f"pretrain {small} episodes {key}"]
+    out[f"time ratio {big} / {small} episodes (at most {big // small})"] = seconds[big] / seconds[small]
+    out[f"memory ratio {big} / {small} episodes (at most {big // small})"] = added_mb[big] / added_mb[small]
     return out
 
 

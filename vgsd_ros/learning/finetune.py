@@ -162,17 +162,15 @@ def finetune(
     seed_frames = cfg.seed_frames if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
     step = 0
-    episode = 0
     while step < steps:
         # Skills as exploration: a pretrained learner's other skills go where the prior went, and
         # from their paths a target beside them is a few noisy steps away; held random commands
         # in between keep the rest of the box covered. Each such episode is stored under the
         # finetuned skill: the task reward reads states only, so it is that skill's data too.
-        by_skill = fresh_critic and cfg.finetune_seed == "skills" and step < seed_frames and episode % 2 == 1
+        by_skill = fresh_critic and cfg.finetune_seed == "skills" and step < seed_frames and step // env.episode_length % 2 == 1
         acting = int(rng.choice(learner.eval_skills())) if by_skill else skill
         obs, act = collect_episode(env, learner, acting, explore=True, rng=rng, uniform=step < seed_frames and not by_skill)
         replay.add_episode(obs, act, skill)
-        episode += 1
         step += env.episode_length
         if progress:
             progress(env.episode_length)

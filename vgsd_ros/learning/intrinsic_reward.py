@@ -36,9 +36,13 @@ class IntrinsicReward:
 
     def reward_of_terms(self, phi: torch.Tensor, skill: torch.Tensor, psi_future: torch.Tensor, q_next: torch.Tensor) -> torch.Tensor:
         """``compute_intr_reward`` from its per-state terms: phi(x, z), psi(x_future) and q_enc(x_next)."""
+        return self.cfg.value_weight * ValueModel.similarity(phi, psi_future) + self.match_term(skill, q_next)
+
+    def match_term(self, skill: torch.Tensor, q_next: torch.Tensor) -> torch.Tensor:
+        """The reward's matching part, sign·w_m·||z − q_enc(x_{t+1})||², from q_enc(x_{t+1}): a
+        function of the next state alone."""
         cfg = self.cfg
-        match = (one_hot(skill, self.num_skills) - q_next).pow(2).sum(-1)
-        return cfg.value_weight * ValueModel.similarity(phi, psi_future) + cfg.match_sign * cfg.match_weight * match
+        return cfg.match_sign * cfg.match_weight * (one_hot(skill, self.num_skills) - q_next).pow(2).sum(-1)
 
     @torch.no_grad()
     def state_reward_terms(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
