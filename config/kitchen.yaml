@@ -39,3 +39,8 @@
     lookahead: none
     teacher_every: 0
     plan_labels: 0
+    # the prior's episodes as demonstrations: their frames beside the joint readings the bag
+    # recorded, the commands inferred by an inverse dynamics model fitted on the seed phase;
+    # half of each DDPG batch, and TD3+BC's imitation term in the actor's step (docs/kitchen.md)
+    demo_fraction: 0.5
+    demo_bc: 2.5

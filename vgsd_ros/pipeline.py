@@ -167,6 +167,8 @@ def train_run(
     start = int(meta.get("env_steps", 0))
     seconds = float(meta.get("train_seconds", 0.0))
     replay = _saved_replay(run, agent, env, start, steps)
+    if cfg.demo_fraction > 0:
+        agent.use_prior_demos(prior_demo_observations(data, _prior_paths(meta, prior), env))
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
@@ -179,6 +181,26 @@ def train_run(
     log.close()
     checkpoint(replay, start + steps)
     return run
+
+
+def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:
+    """The prior's episodes as ``env``'s policy observes them (``demo_fraction``), each cut to a
+    phase-2 episode's length: a state prior's states; a video's features beside the joint
+    readings the same bags hold (learning/prior_demos.py)."""
+    from vgsd_ros.learning.prior_demos import demo_observations
+
+    T = env.episode_length
+    if data.kind != "features":
+        episodes = [e[:T + 1] for e in data.episodes if len(e) > T]
+        if not episodes:
+            raise ValueError(f"prior: no episode has the {T + 1} steps a phase-2 episode has")
+        return np.stack(episodes).astype(np.float32)
+    try:
+        joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)
+    except ValueError as exc:
+        raise ValueError(f"prior: demo_fraction needs the joint_states the robot recorded beside the video ({exc}); "
+                         "record them, or set demo_fraction: 0") from None
+    return demo_observations(data, joints, T)
 
 
 def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeReplay | None:

@@ -20,6 +20,7 @@ from vgsd_ros.learning.intrinsic_reward import IntrinsicReward
 from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.nets import adam
 from vgsd_ros.learning.normalizer import ObsNormalizer
+from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos
 from vgsd_ros.learning.skill_discovery import SkillDiscovery
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
@@ -59,6 +60,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         self.planner = Planner(self)
         self.plan_labels = CommandLabels(cfg.plan_label_capacity)
         self._labelled = 0  # replay episodes ever added that label_new_episodes has seen
+        self.demo_obs: np.ndarray | None = None  # the prior's episodes as the policy observes them (use_prior_demos)
+        self.demos: EpisodeReplay | None = None  # ...with their inferred commands and skills (label_demos)
 
     @property
     def critic_history(self) -> int:
@@ -169,11 +172,32 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
             if self._labelled == 0:
                 self.warm_up_dynamics(replay, rng)
             metrics.update(self.label_new_episodes(replay, rng))
+        if self.demo_obs is not None and self.demos is None:
+            metrics.update(self.label_demos(replay, rng))
         for i in range(replay.T // cfg.update_every):
             metrics.update(self.update(replay, rng))
             if cfg.value_adaptation and (i + 1) % cfg.adapt_every == 0:
                 metrics.update(self.value_step(prior, rng, replay))
         return metrics
+
+    def use_prior_demos(self, obs: np.ndarray) -> None:
+        """The prior's episodes as the policy would observe them (E × T+1 × obs_dim: what the
+        video shows, then the robot's joints), to be labelled and replayed as demonstrations from
+        the first update on (``demo_fraction``; learning/prior_demos.py)."""
+        if obs.ndim != 3 or obs.shape[2] != self.obs_dim:
+            raise ValueError(f"prior demonstrations: expected episodes × steps × {self.obs_dim} observations, got shape {obs.shape}")
+        self.demo_obs, self.demos = obs, None
+
+    def label_demos(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
+        """Fit the inverse dynamics model on the robot's own replay (the seed phase: its random
+        commands and the joints they moved), infer the demonstrations' commands from their joints,
+        and give each demonstration the skill q_enc gives most of its frames."""
+        joints = self.obs_dim - self.reward_dim or self.obs_dim  # a state prior's observations are all joints
+        idm = InverseDynamics(joints, self.action_dim)
+        loss = idm.fit(replay.obs[:replay.size, :, -joints:], replay.action[:replay.size], self.cfg.inverse_dynamics_steps, rng)
+        skills = np.array([self.episode_skill_share(o[:, :self.reward_dim])[0] for o in self.demo_obs])
+        self.demos = labelled_demos(self.demo_obs, skills, idm, joints)
+        return {"inverse_dynamics_loss": loss, "demos": float(len(skills))}
 
     @property
     def labels_with_plan(self) -> bool:
@@ -227,7 +251,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         or, with ``task_reward`` (phase 3), on that extrinsic reward of the raw next states."""
         cfg = self.cfg
         h = self.critic_history
-        b = replay.sample(cfg.batch_size, cfg.nstep, cfg.reward_horizon, rng, history=h)
+        demo_rows = round(cfg.batch_size * cfg.demo_fraction) if self.demos is not None and task_reward is None else 0
+        b = replay.sample(cfg.batch_size - demo_rows, cfg.nstep, cfg.reward_horizon, rng, history=h)
         raw_seq = torch.as_tensor(b["obs_seq"])
         obs_seq = self.normalizer(raw_seq)
         skill = torch.as_tensor(b["skill"])
@@ -240,6 +265,19 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
                 rew = task_reward(raw_seq[:, 1:])
             else:
                 rew = self.batch_intr_reward(b, skill, cache)
+        imitate = None
+        if demo_rows:
+            # RLPD's symmetric sampling: part of each batch from the demonstrations, rewarded as the
+            # robot's own steps are; the actor also imitates their commands under their own skill
+            d = self.demos.sample(demo_rows, cfg.nstep, cfg.reward_horizon, rng)
+            d_seq = self.normalizer(torch.as_tensor(d["obs_seq"]))
+            d_skill = torch.as_tensor(d["skill"])
+            imitate = (d_seq[:, 0], d_skill, torch.as_tensor(d["action"]))
+            d_skill = relabel_skills(d_skill, self.live, cfg.skill_relabel)
+            with torch.no_grad():
+                d_rew = self.batch_intr_reward(d, d_skill, self.frozen_reward_cache(self.demos))
+            obs_seq, skill, rew = torch.cat([obs_seq, d_seq]), torch.cat([skill, d_skill]), torch.cat([rew, d_rew])
+            b = b | {"action": np.concatenate([b["action"], d["action"]])}
         critic_obs = next_critic_obs = None
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
@@ -262,7 +300,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
                 else:
                     past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
                 target = (actor_obs[:rows], skill[:rows], self.planner.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window))
-        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target)
+        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target,
+                                   imitate=imitate, imitate_alpha=cfg.demo_bc)
         if dyn_loss is not None:
             metrics["dynamics_loss"] = dyn_loss
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()

@@ -33,7 +33,7 @@ POSITIVE_INTS = (
     "num_skills", "hidden", "repr_dim", "horizon", "pretrain_steps", "pretrain_batch", "train_steps", "batch_size",
     "nstep", "update_every", "seed_hold_max", "replay_size", "lookahead_levels", "lookahead_batch", "dynamics_hidden",
     "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity", "plan_first_candidates",
-    "skill_gap_sample",
+    "skill_gap_sample", "inverse_dynamics_steps",
 )
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
@@ -109,6 +109,9 @@ class VGSDConfig:
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
     actor_history: bool = True  # ...and so does the actor (the lookahead's best command depends on them too); policy_node keeps them
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
+    demo_fraction: float = 0.0  # video runs: the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds and the commands an inverse dynamics model infers (learning/prior_demos.py); 0: none
+    demo_bc: float = 2.5  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)
+    inverse_dynamics_steps: int = 3000  # steps fitting the inverse dynamics model on the robot's own replay (the seed phase), before the demonstrations are labelled
     lookahead: str = "reward"  # trains the dynamics model the planner imagines with; with teacher_every and plan_labels 0, the actor regresses onto the one-step command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; docs/method.md)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
     act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~16 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
@@ -165,6 +168,13 @@ class VGSDConfig:
             raise ValueError(f"config: finetune_stddev must be >= 0, got {self.finetune_stddev}")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
+        if not 0.0 <= self.demo_fraction < 1.0:
+            raise ValueError(f"config: demo_fraction must be in [0, 1) (the rest of each batch is the robot's own), got {self.demo_fraction}")
+        if not self.demo_bc >= 0.0:
+            raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")
+        if self.demo_fraction > 0 and (self.lookahead != "none" or (self.critic_history and self.reward_timing == "causal")):
+            raise ValueError("config: demo_fraction needs lookahead none and a Markov critic (critic_history false or reward_timing forward), "
+                             f"got lookahead {self.lookahead!r}, critic_history {self.critic_history}, reward_timing {self.reward_timing!r}")
 
     @classmethod
     def field_names(cls) -> list[str]:

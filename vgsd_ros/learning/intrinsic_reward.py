@@ -57,15 +57,18 @@ class IntrinsicReward:
         learns in phase 2 (``value_adaptation``), so the terms would go stale."""
         if self.cfg.value_adaptation:
             return None
-        cache = getattr(self, "_reward_cache", None)
-        if cache is None or cache.replay is not replay:
-            cache = self._reward_cache = FrozenRewardCache(replay, self.num_skills, self.cfg.repr_dim)
+        # one cache per replay: the robot's own and the prior's demonstrations (prior_demos.py)
+        caches: list[FrozenRewardCache] = getattr(self, "_reward_caches", [])
+        cache = next((c for c in caches if c.replay is replay), None)
+        if cache is None:
+            cache = FrozenRewardCache(replay, self.num_skills, self.cfg.repr_dim)
+            self._reward_caches = caches[-1:] + [cache]  # at most two: an earlier replay is let go
         cache.sync(self.state_reward_terms)
         return cache
 
     def _phase1_models_changed(self) -> None:
         """Drop the cached reward terms: the skill or value model has just changed."""
-        self._reward_cache = None
+        self._reward_caches = []
 
     @torch.no_grad()
     def reward_for(self, obs: np.ndarray, skill: int, obs_future: np.ndarray, obs_next: np.ndarray) -> float:

@@ -1,0 +1,120 @@
+"""The prior's episodes as demonstrations: inverse dynamics, pairing frames with joints, and the
+agent's updates on them (learning/prior_demos.py)."""
+
+import numpy as np
+import pytest
+import torch
+
+from learning_helpers import small_cfg
+from vgsd_ros.data.bag_reader import PriorData
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.envs.pointmass import PointMass
+from vgsd_ros.learning.agent import VGSDAgent
+from vgsd_ros.learning.prior_demos import InverseDynamics, demo_observations, joint_windows
+from vgsd_ros.learning.train import held_uniform_actions
+
+
+def test_joint_windows_hold_the_step_and_the_step_before():
+    q = torch.tensor([[0.0], [1.0], [3.0], [6.0]])
+    w = joint_windows(q)
+    # q_t, q_{t+1} - q_t, q_{t-1} - q_t (the first step's "before" is itself)
+    torch.testing.assert_close(w, torch.tensor([[0.0, 1.0, 0.0], [1.0, 2.0, -1.0], [3.0, 3.0, -2.0]]))
+
+
+def _pointmass_episodes(actions: np.ndarray, seed: int = 0) -> np.ndarray:
+    env = PointMass(seed=seed)
+    out = []
+    for a in actions:
+        q = [env.reset(seed=seed)]
+        q += [env.step(x) for x in a]
+        out.append(np.stack(q))
+    return np.stack(out)
+
+
+def test_inverse_dynamics_infers_pointmass_commands_it_never_saw():
+    """Fitted on held random commands, it reads the commands of smooth paths back from the
+    positions alone (PointMass snaps commands to levels 0.5 apart: within one level)."""
+    rng = np.random.default_rng(0)
+    actions = np.stack([held_uniform_actions(50, 2, 10, rng) for _ in range(40)])
+    idm = InverseDynamics(2, 2, hidden=64)
+    idm.fit(_pointmass_episodes(actions), actions, steps=1500, rng=rng)
+    t = np.linspace(0, 2 * np.pi, 50)
+    smooth = np.stack([np.stack([0.9 * np.sin(t), 0.9 * np.cos(2 * t)], 1)])
+    inferred = idm(torch.as_tensor(_pointmass_episodes(smooth, seed=3), dtype=torch.float32)).numpy()
+    # the env acts on the snapped command: compare with what it applied
+    applied = np.round(np.clip(smooth, -1, 1) * 2) / 2
+    moved = ~np.isclose(np.abs(applied), 0)  # away from the walls every applied level moves the point
+    assert np.abs(inferred - applied).mean() < 0.2
+    assert (np.sign(inferred[moved]) == np.sign(applied[moved])).mean() > 0.9
+
+
+def _prior(episodes, stamps, kind):
+    return PriorData(episodes=[np.asarray(e, np.float32) for e in episodes], labels=[None] * len(episodes), kind=kind,
+                     stamps_ns=[np.asarray(s, np.int64) for s in stamps])
+
+
+def test_demo_observations_pair_each_frame_with_the_joint_reading_of_its_stamp():
+    frames = _prior([np.arange(8).reshape(4, 2) * 1.0, np.zeros((2, 2))], [[10, 20, 30, 40], [50, 60]], "features")
+    # the joint readings come 1 ns later and one more besides: each frame takes the nearest
+    joints = _prior([[[1.0], [2.0], [3.0], [4.0], [5.0]], [[7.0], [8.0]]], [[11, 21, 31, 41, 51], [51, 61]], "state")
+    obs = demo_observations(frames, joints, length=3)
+    # the second episode is shorter than a phase-2 episode: left out
+    np.testing.assert_array_equal(obs, [[[0, 1, 1], [2, 3, 2], [4, 5, 3], [6, 7, 4]]])
+
+
+def test_demo_observations_name_what_is_missing():
+    frames = _prior([np.zeros((4, 2))], [[10, 20, 30, 40]], "features")
+    with pytest.raises(ValueError, match="joint_states beside its frames"):
+        demo_observations(frames, _prior([], [], "state"), length=3)
+    two = _prior([np.zeros((4, 1)), np.zeros((4, 1))], [[10, 20, 30, 40], [50, 60, 70, 80]], "state")
+    with pytest.raises(ValueError, match="1 episodes and its joint_states 2"):
+        demo_observations(frames, two, length=3)
+    with pytest.raises(ValueError, match="no episode has the 11 steps"):
+        demo_observations(frames, _prior([np.zeros((4, 1))], [[10, 20, 30, 40]], "state"), length=10)
+
+
+def test_agent_imitates_the_demonstrations_it_labelled():
+    """After the seed phase the agent fits its inverse dynamics model on its own replay, labels
+    the demonstrations (each under q_enc's skill of its frames) and, with demo_bc, its actor moves
+    towards their commands; without demonstrations no imitation term is computed."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, critic_history=False, actor_history=False,
+                    reward_timing="forward", reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, inverse_dynamics_steps=800,
+                    nstep=1, update_every=1)
+    agent = VGSDAgent(cfg, 2, 2)
+    replay = EpisodeReplay(2000, 50, 2, 2)
+    seed_actions = np.stack([held_uniform_actions(50, 2, 10, rng) for _ in range(30)])
+    for obs, a in zip(_pointmass_episodes(seed_actions), seed_actions):
+        replay.add_episode(obs, a, 0)
+    demo_actions = np.tile([[1.0, 0.0]], (4, 50, 1))  # straight along x at full speed
+    demos = _pointmass_episodes(demo_actions).astype(np.float32)
+    agent.use_prior_demos(demos)
+    state = agent.normalizer(torch.as_tensor(demos[:, :10].reshape(-1, 2)))
+    skills = [agent.episode_skill_share(d)[0] for d in demos]
+
+    def imitation_error():
+        with torch.no_grad():
+            z = torch.as_tensor(skills).repeat_interleave(10)
+            return (agent.ddpg.actor(state, z) - torch.tensor([0.9, 0.0])).pow(2).sum(-1).mean().item()
+
+    before = imitation_error()
+    m = agent.learn(replay, None, rng)
+    assert m["demos"] == 4 and "imitation_loss" in m
+    np.testing.assert_allclose(agent.demos.action[:, :10].mean((0, 1)), [1.0, 0.0], atol=0.2)
+    np.testing.assert_array_equal(agent.demos.skill, skills)
+    for _ in range(4):
+        agent.learn(replay, None, rng)
+    assert imitation_error() < 0.3 * before
+    # without the imitation term the demonstrations feed the critic only
+    agent.cfg = agent.cfg.updated({"demo_bc": 0.0})
+    assert "imitation_loss" not in agent.learn(replay, None, rng)
+    with pytest.raises(ValueError, match="episodes × steps × 2"):
+        agent.use_prior_demos(demos[0])
+
+
+def test_demo_fraction_needs_a_markov_critic():
+    with pytest.raises(ValueError, match="demo_fraction needs lookahead none"):
+        small_cfg(demo_fraction=0.5)
+    with pytest.raises(ValueError, match=r"demo_fraction must be in \[0, 1\)"):
+        small_cfg(demo_fraction=1.0, lookahead="none", critic_history=False)

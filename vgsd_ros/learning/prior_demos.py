@@ -1,0 +1,102 @@
+"""The prior's episodes as demonstrations for phase 2 (``demo_fraction``).
+
+A video prior has no actions. Where the bag also recorded the robot's joint readings beside the
+frames (the arm in the video is the robot's own), each prior step becomes a transition the policy
+could have made: its observation is the frame's features and those joints, as the robot's camera
+and encoders give them, and its command is what an inverse dynamics model, fitted on the robot's
+own phase-2 steps (the seed phase's random commands), infers from the joints before and after.
+The skill of each demonstration is the one q_enc gives most of its frames (labels are never read),
+and its reward the intrinsic reward, as for the robot's own episodes (docs/kitchen.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from vgsd_ros.data.bag_reader import PriorData
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.nets import adam, mlp
+
+
+def joint_windows(q: torch.Tensor) -> torch.Tensor:
+    """The inverse dynamics model's input for each step of joint paths ``q`` (… × T+1 × J):
+    q_t, q_{t+1} − q_t and q_{t−1} − q_t (the step before carries the arm's speed, which the
+    positions alone do not), clipped at the start; … × T × 3J."""
+    prev = torch.cat([q[..., :1, :], q[..., :-2, :]], -2)
+    now, nxt = q[..., :-1, :], q[..., 1:, :]
+    return torch.cat([now, nxt - now, prev - now], -1)
+
+
+class InverseDynamics(nn.Module):
+    """a_t from the joints around step t (``joint_windows``), fitted on the robot's own steps."""
+
+    def __init__(self, joints: int, action_dim: int, hidden: int = 256) -> None:
+        super().__init__()
+        self.net = mlp(3 * joints, hidden, action_dim, layernorm_trunk=False)
+        self.register_buffer("mean", torch.zeros(3 * joints))
+        self.register_buffer("std", torch.ones(3 * joints))
+
+    @torch.no_grad()
+    def forward(self, q: torch.Tensor) -> torch.Tensor:
+        """Commands (… × T × A, in [−1, 1]) for joint paths ``q`` (… × T+1 × J)."""
+        return self.net((joint_windows(q) - self.mean) / self.std).clamp(-1.0, 1.0)
+
+    def fit(self, joints: np.ndarray, actions: np.ndarray, steps: int, rng: np.random.Generator, batch: int = 256, lr: float = 1e-3) -> float:
+        """Regress the commands ``actions`` (E × T × A) on episodes' joints (E × T+1 × J);
+        returns the last batch's mean squared error."""
+        x = joint_windows(torch.as_tensor(joints, dtype=torch.float32)).flatten(0, 1)
+        y = torch.as_tensor(actions, dtype=torch.float32).flatten(0, 1)
+        self.mean.copy_(x.mean(0))
+        self.std.copy_(x.std(0).clamp_min(1e-6))
+        opt = adam(self.net.parameters(), lr)
+        loss = torch.tensor(float("nan"))
+        for _ in range(steps):
+            i = torch.as_tensor(rng.integers(len(x), size=batch))
+            loss = (self.net((x[i] - self.mean) / self.std) - y[i]).pow(2).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        return loss.item()
+
+
+def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.ndarray:
+    """The policy's observations along each prior episode, ``[features, joints]`` of one stamp:
+    E × ``length``+1 × D, each episode's first ``length``+1 steps (shorter ones are left out).
+
+    ``frames`` and ``joints`` are the same bag read on its camera and joint topics; a frame takes
+    the joint reading nearest its stamp. A ValueError where the bag holds no joint readings or
+    the two readings do not cut the same episodes."""
+    if not joints.episodes:
+        raise ValueError("prior: demo_fraction needs the prior's joint_states beside its frames (a video alone has no joint "
+                         "readings to pair them with); record them, or set demo_fraction: 0")
+    if len(frames) != len(joints):
+        raise ValueError(f"prior: its frames form {len(frames)} episodes and its joint_states {len(joints)}; "
+                         "expected the same episodes on both topics")
+    out = []
+    for i, (f, q) in enumerate(zip(frames.episodes, joints.episodes)):
+        if frames.stamps_ns and joints.stamps_ns:
+            js = joints.stamps_ns[i]
+            at = np.clip(np.searchsorted(js, frames.stamps_ns[i]), 1, len(js) - 1)
+            at = np.where(np.abs(js[at - 1] - frames.stamps_ns[i]) <= np.abs(js[at] - frames.stamps_ns[i]), at - 1, at)
+            q = q[at]
+        elif len(q) != len(f):
+            raise ValueError(f"prior: episode {i} has {len(f)} frames and {len(q)} joint readings and no stamps to pair them by")
+        if len(f) > length:
+            out.append(np.concatenate([f[:length + 1], q[:length + 1]], 1))
+    if not out:
+        raise ValueError(f"prior: no episode has the {length + 1} steps a phase-2 episode has")
+    return np.stack(out).astype(np.float32)
+
+
+def labelled_demos(obs: np.ndarray, skills: np.ndarray, idm: InverseDynamics, joint_dim: int) -> EpisodeReplay:
+    """The demonstrations as a replay (never overwritten): observations E × T+1 × D whose last
+    ``joint_dim`` values are the joints, the commands ``idm`` infers, one skill per episode."""
+    E, T1, D = obs.shape
+    with torch.no_grad():
+        actions = idm(torch.as_tensor(obs[..., D - joint_dim:])).numpy()
+    demos = EpisodeReplay(E * (T1 - 1), T1 - 1, D, actions.shape[-1])
+    for o, a, z in zip(obs, actions, skills):
+        demos.add_episode(o, a, int(z))
+    return demos
