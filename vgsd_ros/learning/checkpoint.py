@@ -8,8 +8,13 @@ from typing import Any
 
 import torch
 
+import numpy as np
+from torch import nn
+
 from vgsd_ros.data.atomic import atomic_write_bytes, atomic_write_text
+from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.learning.agent import VGSDAgent
+from vgsd_ros.learning.baselines import BASELINES, ScratchDDPG, make_baseline
 from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
 from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 
@@ -18,17 +23,31 @@ CONFIG_FILE = "config.yaml"
 META_FILE = "run.json"
 
 
-def save_checkpoint(run_dir: str | Path, agent: VGSDAgent, meta: dict[str, Any]) -> Path:
-    """Save the agent's weights and the run's meta data; the config goes beside them."""
+def learner_method(learner: nn.Module) -> str:
+    """The name a learner is saved under: ``vgsd``, a baseline's (``BASELINES``) or ``scratch``."""
+    if isinstance(learner, VGSDAgent):
+        return "vgsd"
+    if isinstance(learner, ScratchDDPG):
+        return "scratch"
+    for name, cls in BASELINES.items():
+        if type(learner) is cls:
+            return name
+    raise TypeError(f"learner: expected VGSD, scratch or one of the baselines {list(BASELINES)}, got {type(learner).__name__}")
+
+
+def save_checkpoint(run_dir: str | Path, agent: nn.Module, meta: dict[str, Any]) -> Path:
+    """Save a learner's weights (VGSD's or any baseline's) and the run's meta data; the config
+    goes beside them."""
     run_dir = Path(run_dir)
     bad = non_finite_tensors(agent.state_dict())
     if bad:
         raise NonFiniteError(f"{run_dir}: not saved: the model's {', '.join(bad[:5])} hold NaN or infinite values")
     payload = {
+        "method": learner_method(agent),
         "state_dict": agent.state_dict(),
         "config": agent.cfg.to_dict(),
         "obs_dim": agent.obs_dim,
-        "reward_dim": agent.reward_dim,
+        "reward_dim": getattr(agent, "reward_dim", agent.obs_dim),
         "action_dim": agent.action_dim,
         "meta": meta,
     }
@@ -76,13 +95,10 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
     ``overrides`` change saved hyperparameters (phase 2 settings edited in a run's
     ``config.yaml``); the architecture fields must keep their saved values.
     """
-    model = resolve_model_path(checkpoint)
-    try:
-        # data only: a file carrying pickled code fails here instead of running it
-        payload = torch.load(model, map_location="cpu", weights_only=True)
-        saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
-    except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
-        raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    model, payload, saved = _read_model(checkpoint)
+    method = payload.get("method", "vgsd")  # written before baselines were saved: VGSD
+    if method != "vgsd":
+        raise ValueError(f"checkpoint {model}: holds a {method} learner, not a VGSD agent; load it with load_learner")
     cfg = saved.updated(overrides or {})
     changed = [f for f in ARCHITECTURE_FIELDS if getattr(cfg, f) != getattr(saved, f)]
     if changed:
@@ -104,6 +120,45 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
     if bad:
         raise NonFiniteError(f"checkpoint {model}: {', '.join(bad[:5])} hold NaN or infinite values; not loaded")
     return agent, dict(payload.get("meta", {}))
+
+
+def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfig]:
+    """The model file of ``checkpoint``, its payload and its saved config."""
+    model = resolve_model_path(checkpoint)
+    try:
+        # data only: a file carrying pickled code fails here instead of running it
+        payload = torch.load(model, map_location="cpu", weights_only=True)
+        saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
+    except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+        raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    return model, payload, saved
+
+
+def load_learner(checkpoint: str | Path) -> tuple[nn.Module, dict[str, Any]]:
+    """Any saved learner (VGSD, a baseline, scratch) and the run's meta data, without its prior:
+    what a baseline keeps of the prior (GCRL's and DISCERN's goal bank, every normaliser) is in
+    its weights."""
+    model, payload, cfg = _read_model(checkpoint)
+    method = payload.get("method", "vgsd")
+    if method == "vgsd":
+        return load_checkpoint(checkpoint)
+    state, obs_dim, action_dim = payload["state_dict"], payload["obs_dim"], payload["action_dim"]
+    try:
+        if method == "scratch":
+            learner = ScratchDDPG(cfg, obs_dim, action_dim)
+        else:
+            # a stand-in prior of the saved goal bank's size (its values, and everything else a
+            # baseline derives from the prior, come with the weights)
+            goals = state.get("goals")
+            frames = goals.numpy() if goals is not None else np.zeros((2, obs_dim), np.float32)
+            learner = make_baseline(method, cfg, EpisodeIndex([frames]), action_dim)
+        learner.load_state_dict(state)
+    except Exception as exc:
+        raise ValueError(f"checkpoint {model}: not a loadable {method} learner ({exc})") from exc
+    bad = non_finite_tensors(learner.state_dict())
+    if bad:
+        raise NonFiniteError(f"checkpoint {model}: {', '.join(bad[:5])} hold NaN or infinite values; not loaded")
+    return learner, dict(payload.get("meta", {}))
 
 
 def run_settings(run_dir: str | Path) -> dict[str, Any]:
