@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from learning_helpers import agent_on_a_line_prior, small_cfg
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.learning.agent import VGSDAgent
@@ -50,3 +51,41 @@ def test_load_checkpoint_names_a_baseline_it_cannot_read_as_vgsd(tmp_path):
     save_checkpoint(tmp_path, _learner("diayn", VGSDConfig(num_skills=4, hidden=32)), {})
     with pytest.raises(ValueError, match="holds a diayn learner, not a VGSD agent; load it with load_learner"):
         load_checkpoint(tmp_path)
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path):
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    save_checkpoint(tmp_path / "run", agent, {"env_steps": 5})
+    assert not list((tmp_path / "run").glob("*.tmp"))
+    loaded, meta = load_checkpoint(tmp_path / "run")
+    assert meta["env_steps"] == 5 and loaded.num_skills == 4
+    for k, v in agent.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[k], v)
+    with pytest.raises(FileNotFoundError, match="no model.pt"):
+        load_checkpoint(tmp_path / "nowhere")
+    # a checkpoint from before live skills offers all K
+    payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
+    del payload["state_dict"]["live"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt")[0].live_skills == [0, 1, 2, 3]
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="not a vgsd_ros model"):
+        load_checkpoint(tmp_path / "bad.pt")
+    # the DDPG width fixes the actor's and critic's shapes: a clear message, not a state_dict error
+    with pytest.raises(ValueError, match="policy_hidden is 0 there, 16 in the config"):
+        load_checkpoint(tmp_path / "run", {"policy_hidden": 16})
+    # a checkpoint from before policy_hidden used the phase-1 width
+    del payload["config"]["policy_hidden"]
+    torch.save(payload, tmp_path / "old.pt")
+    assert load_checkpoint(tmp_path / "old.pt")[0].cfg.policy_hidden == 0
+
+
+
+def test_a_save_removes_the_temp_files_of_killed_saves(tmp_path):
+    agent, _ = agent_on_a_line_prior(small_cfg())
+    for name in ("model.pt", "run.json", "config.yaml"):
+        (tmp_path / f".{name}abc123.tmp").write_bytes(b"half a file")
+    (tmp_path / "notes.tmp").write_text("the user's")
+    save_checkpoint(tmp_path, agent, {"env_steps": 7})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.yaml", "model.pt", "notes.tmp", "run.json"]
+    assert load_checkpoint(tmp_path)[1]["env_steps"] == 7

@@ -3,8 +3,10 @@
 import re
 
 import pytest
+from learning_helpers import small_cfg
 
 from vgsd_ros.cli import main
+from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.config import VGSDConfig, load_config
 
 BAD_SETTINGS = [
@@ -62,3 +64,30 @@ def test_bad_counts_on_the_command_line_are_one_line_errors(tmp_path, capsys, sh
     assert "--episodes: expected at least 1, got -3" in capsys.readouterr().err
     assert main(["pretrain", "--prior", "x", "--out", str(tmp_path / "r"), "--set", "num_skills=[1,2]"]) == 2
     assert "num_skills must be a whole number" in capsys.readouterr().err
+
+
+def test_config_from_ros_parameter_file(tmp_path, repo):
+    cfg = load_config(repo / "config" / "pointmass.yaml")
+    assert cfg.joint_names == ["root_x", "root_y"]
+    f = tmp_path / "c.yaml"
+    f.write_text("trainer_node:\n  ros__parameters:\n    num_skills: 5\n    bogus: 1\n")
+    with pytest.raises(ValueError, match=r"unknown trainer_node parameters \['bogus'\]"):
+        load_config(f)
+    assert load_config(None, {"num_skills": 6}).num_skills == 6
+    with pytest.raises(ValueError, match="num_skills must be a whole number, got '6'"):
+        load_config(None, {"num_skills": "6"})  # typed, not cast: a string is not a count
+
+
+
+def test_config_rejects_unknown_choices():
+    from vgsd_ros.learning.config import VGSDConfig
+
+    with pytest.raises(ValueError, match="reward_timing must be one of causal, forward"):
+        VGSDConfig().updated({"reward_timing": "sideways"})
+    with pytest.raises(ValueError, match="skill_relabel must be in"):
+        VGSDConfig(skill_relabel=1.5)
+    with pytest.raises(ValueError, match="policy_hidden must be >= 0"):
+        VGSDConfig(policy_hidden=-1)
+    # the DDPG nets take policy_hidden where it is set, the shared hidden width otherwise
+    assert VGSDConfig(hidden=64).policy_width == 64 and VGSDConfig(hidden=64, policy_hidden=32).policy_width == 32
+    assert VGSDAgent(small_cfg(policy_hidden=16), 2, 2).ddpg.actor.net[0].out_features == 16

@@ -22,3 +22,15 @@ def test_gap_ratio_of_two_lines_of_paths():
     dist = episode_distances(eps)
     assert gap_ratio(dist, np.arange(3), np.arange(3, 6)) == 10.0
     assert gap_ratio(dist, np.array([0]), np.array([3])) is None  # no spacing to measure
+
+
+def test_gap_ratio_tells_a_cut_fan_from_two_branches():
+    from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
+
+    r = np.linspace(0, 0.8, 20)[:, None]
+    line = lambda deg: r * [np.cos(np.radians(deg)), np.sin(np.radians(deg))]  # noqa: E731
+    fan = episode_distances([line(a) for a in np.linspace(-3, 3, 12)])
+    assert gap_ratio(fan, np.arange(6), np.arange(6, 12)) < 2.0
+    branches = episode_distances([line(a) for a in np.r_[np.linspace(27, 33, 6), np.linspace(-33, -27, 6)]])
+    assert gap_ratio(branches, np.arange(6), np.arange(6, 12)) > 7.0
+    assert gap_ratio(fan, np.arange(1), np.arange(1, 2)) is None  # no spacing to measure against

@@ -1,0 +1,44 @@
+"""The VGSD agent's phase-2 updates (learning/agent.py)."""
+
+import numpy as np
+import torch
+from learning_helpers import small_cfg
+
+from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.agent import VGSDAgent
+
+
+def test_agent_updates_and_rewards():
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    rng = np.random.default_rng(0)
+    index = EpisodeIndex([np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(6)])
+    agent.fit_normalizer(index)
+    losses = [agent.skill_step(index, rng)["skill_loss"] for _ in range(60)]
+    assert np.mean(losses[-10:]) < np.mean(losses[:10])
+    values = [agent.value_step(index, rng)["value_loss"] for _ in range(60)]
+    assert np.mean(values[-10:]) < np.mean(values[:10])
+    r = EpisodeReplay(1000, 10, 2, 2)
+    for z in range(4):
+        r.add_episode(rng.normal(size=(11, 2)).astype(np.float32), rng.uniform(-1, 1, (10, 2)), z)
+    m = agent.update(r, rng)
+    assert np.isfinite(m["critic_loss"]) and np.isfinite(m["intr_reward"])
+    agent.cfg = agent.cfg.updated({"adaptation_negatives": "both"})
+    assert "adaptation_loss" in agent.value_step(index, rng, r)
+    # agent futures as extra negatives can only raise the prior InfoNCE loss on the same batch
+    torch.manual_seed(1)
+    with torch.no_grad():
+        plain = agent.value_loss(index, np.random.default_rng(5)).item()
+        futures = agent.normalizer(torch.as_tensor(r.sample_pairs(32, 4, rng)["x_future"]))
+        with_agent = agent.value_loss(index, np.random.default_rng(5), futures).item()
+    assert with_agent > plain
+    a = agent.act(np.zeros(2), 1)  # noise-free: the actor's output on the normalised state
+    with torch.no_grad():
+        np.testing.assert_allclose(a, agent.ddpg.actor(agent.policy_input(np.zeros(2)), torch.tensor([1]))[0].numpy(), atol=1e-6)
+    # the matching term's sign: with the value term off, the skill q_enc reads scores highest
+    agent.cfg = agent.cfg.updated({"value_weight": 0.0})
+    x = np.array([1.0, 1.0])
+    rewards = [agent.reward_for(x, k, x, x) for k in range(4)]
+    assert int(np.argmax(rewards)) == agent.skill_estimate(x)
+    assert max(rewards) <= 0.0
