@@ -168,7 +168,13 @@ def train_run(
     seconds = float(meta.get("train_seconds", 0.0))
     replay = _saved_replay(run, agent, env, start, steps)
     if cfg.demo_fraction > 0:
-        agent.use_prior_demos(prior_demo_observations(data, _prior_paths(meta, prior), env))
+        demos = prior_demo_observations(data, _prior_paths(meta, prior), env)
+        commands = None
+        if cfg.demo_actions == "controller":
+            joints = demos[..., -len(env.joint_names):]
+            known = [env.commands_between(q) for q in joints]
+            commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
+        agent.use_prior_demos(demos, commands)
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))

@@ -119,3 +119,21 @@ def test_vgsd_prior_kitchen_command(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "light_on     expert success 1/1" in out and sheet.stat().st_size > 0
     assert main(["prior", "kitchen", "--tasks", "make_tea", "--out", str(tmp_path / "x")]) != 0
+
+
+def test_commands_between_read_the_arm_speeds_and_the_grippers_last_move(kitchen):
+    """Commands replayed through the arm come back from its joints: the arm's within the servos'
+    lag, a finger's as the direction it last moved, held while it rests (a grasp)."""
+    from vgsd_ros.envs.kitchen import VELOCITY_SCALE
+
+    q0 = kitchen.reset(seed=0)
+    commands = np.zeros((12, 9))
+    commands[:, 0] = 0.5  # the first arm joint at half speed
+    commands[:3, 7:] = -1.0  # close the fingers, then no command
+    joints = [q0] + [kitchen.step(a) for a in commands]
+    read = kitchen.commands_between(np.stack(joints))
+    assert read.shape == (12, 9)
+    np.testing.assert_allclose(read[3:, 0], 0.5, atol=0.05)  # after the servo's first steps
+    assert np.all(read[:, 7:] == -1.0)  # closing, then closed: still the close command
+    np.testing.assert_allclose(read[3:, 1:7], 0.0, atol=0.05)
+    assert VELOCITY_SCALE * kitchen.control_period * 0.5 == pytest.approx(np.mean(np.diff(np.stack(joints)[3:, 0])), rel=0.1)

@@ -118,3 +118,19 @@ def test_demo_fraction_needs_a_markov_critic():
         small_cfg(demo_fraction=0.5)
     with pytest.raises(ValueError, match=r"demo_fraction must be in \[0, 1\)"):
         small_cfg(demo_fraction=1.0, lookahead="none", critic_history=False)
+
+
+def test_given_commands_are_the_demonstrations_labels():
+    """Where the robot's controller gives the commands (demo_actions: controller), they are the
+    labels as given, and no inverse dynamics model is fitted."""
+    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, critic_history=False, actor_history=False,
+                    reward_timing="forward", demo_fraction=0.5)
+    agent = VGSDAgent(cfg, 2, 2)
+    demos = _pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))).astype(np.float32)
+    commands = np.tile([[0.5, -0.5]], (2, 50, 1)).astype(np.float32)
+    agent.use_prior_demos(demos, commands)
+    m = agent.label_demos(EpisodeReplay(100, 50, 2, 2), np.random.default_rng(0))
+    assert m == {"demos": 2.0}
+    np.testing.assert_array_equal(agent.demos.action[:2], commands)
+    with pytest.raises(ValueError, match="expected 2 × 50 × 2 commands"):
+        agent.use_prior_demos(demos, commands[:, :10])

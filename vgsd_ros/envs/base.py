@@ -46,6 +46,13 @@ class Env(abc.ABC):
         """Current positions of ``object_joint_names`` (none by default)."""
         return np.zeros(0)
 
+    def commands_between(self, joints: np.ndarray) -> np.ndarray | None:
+        """The commands (T × A) this robot's own controller is given to move its joints along
+        ``joints`` (T+1 × len(joint_names)), read from the controller's specification; None where
+        the env gives no such model (a learned inverse dynamics model stands in:
+        learning/prior_demos.py)."""
+        return None
+
     def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist
         raise ValueError(f"task: {self.name} has no task {task!r}")
 

@@ -216,6 +216,23 @@ class Kitchen(MujocoEnv):
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self.robot_qpos].copy()
 
+    def commands_between(self, joints: np.ndarray) -> np.ndarray:
+        """The arm's commands are its joint velocities over each step, in units of
+        VELOCITY_SCALE; each finger's is the direction it last moved (at the start: towards
+        the limit it is nearer). The fingers are a gripper: a close command held while they
+        rest on a handle is what keeps the grasp, which their standing still does not show."""
+        q = np.asarray(joints, dtype=np.float64)
+        commands = np.clip((q[1:] - q[:-1]) / (VELOCITY_SCALE * self.control_period), -1.0, 1.0)
+        fingers = slice(7, None)  # the two finger joints follow the seven arm joints (ROBOT_JOINTS)
+        mid = (self.joint_low[fingers] + self.joint_high[fingers]) / 2
+        direction = np.where(q[0, fingers] > mid, 1.0, -1.0)
+        moved = q[1:, fingers] - q[:-1, fingers]
+        for t in range(len(moved)):
+            # a move of over 2.5 % of the finger's range is a command; less is contact or noise
+            direction = np.where(np.abs(moved[t]) > 0.025 * (self.joint_high[fingers] - self.joint_low[fingers]), np.sign(moved[t]), direction)
+            commands[t, fingers] = direction
+        return commands
+
     @property
     def position_target(self) -> np.ndarray:
         """The servos' position targets (what the velocity commands have integrated to)."""

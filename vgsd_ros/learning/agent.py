@@ -61,6 +61,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         self.plan_labels = CommandLabels(cfg.plan_label_capacity)
         self._labelled = 0  # replay episodes ever added that label_new_episodes has seen
         self.demo_obs: np.ndarray | None = None  # the prior's episodes as the policy observes them (use_prior_demos)
+        self.demo_commands: np.ndarray | None = None  # ...their commands, where the robot's controller gives them
         self.demos: EpisodeReplay | None = None  # ...with their inferred commands and skills (label_demos)
 
     @property
@@ -180,23 +181,29 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
                 metrics.update(self.value_step(prior, rng, replay))
         return metrics
 
-    def use_prior_demos(self, obs: np.ndarray) -> None:
+    def use_prior_demos(self, obs: np.ndarray, commands: np.ndarray | None = None) -> None:
         """The prior's episodes as the policy would observe them (E × T+1 × obs_dim: what the
-        video shows, then the robot's joints), to be labelled and replayed as demonstrations from
-        the first update on (``demo_fraction``; learning/prior_demos.py)."""
+        video shows, then the robot's joints), replayed as demonstrations from the first update on
+        (``demo_fraction``; learning/prior_demos.py), with their ``commands`` (E × T × A) where the
+        robot's controller gives them, else those an inverse dynamics model infers (``label_demos``)."""
         if obs.ndim != 3 or obs.shape[2] != self.obs_dim:
             raise ValueError(f"prior demonstrations: expected episodes × steps × {self.obs_dim} observations, got shape {obs.shape}")
-        self.demo_obs, self.demos = obs, None
+        if commands is not None and commands.shape != (obs.shape[0], obs.shape[1] - 1, self.action_dim):
+            raise ValueError(f"prior demonstrations: expected {obs.shape[0]} × {obs.shape[1] - 1} × {self.action_dim} commands, got shape {commands.shape}")
+        self.demo_obs, self.demo_commands, self.demos = obs, commands, None
 
     def label_demos(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
         """Fit the inverse dynamics model on the robot's own replay (the seed phase: its random
         commands and the joints they moved), infer the demonstrations' commands from their joints,
         and give each demonstration the skill q_enc gives most of its frames."""
+        skills = np.array([self.episode_skill_share(o[:, :self.reward_dim])[0] for o in self.demo_obs])
+        if self.demo_commands is not None:
+            self.demos = labelled_demos(self.demo_obs, skills, self.demo_commands)
+            return {"demos": float(len(skills))}
         joints = self.obs_dim - self.reward_dim or self.obs_dim  # a state prior's observations are all joints
         idm = InverseDynamics(joints, self.action_dim)
         loss = idm.fit(replay.obs[:replay.size, :, -joints:], replay.action[:replay.size], self.cfg.inverse_dynamics_steps, rng)
-        skills = np.array([self.episode_skill_share(o[:, :self.reward_dim])[0] for o in self.demo_obs])
-        self.demos = labelled_demos(self.demo_obs, skills, idm, joints)
+        self.demos = labelled_demos(self.demo_obs, skills, idm.commands(self.demo_obs[..., -joints:]))
         return {"inverse_dynamics_loss": loss, "demos": float(len(skills))}
 
     @property

@@ -62,6 +62,9 @@ class CameraEnv(Env):
     def object_positions(self) -> np.ndarray:
         return self.env.object_positions()
 
+    def commands_between(self, joints: np.ndarray) -> np.ndarray | None:
+        return self.env.commands_between(joints)
+
     def task_success(self, task: str) -> bool:
         return self.env.task_success(task)
 

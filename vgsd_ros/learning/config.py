@@ -25,6 +25,7 @@ CHOICES = {
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
     "finetune_seed": ("random", "skills"),
+    "demo_actions": ("controller", "inverse_dynamics"),
 }
 
 
@@ -111,6 +112,7 @@ class VGSDConfig:
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     demo_fraction: float = 0.0  # video runs: the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds and the commands an inverse dynamics model infers (learning/prior_demos.py); 0: none
     demo_bc: float = 2.5  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)
+    demo_actions: str = "controller"  # the demonstrations' commands: from the robot's controller specification, where its env gives one (Env.commands_between) | inverse_dynamics: always a model fitted on the robot's own steps
     inverse_dynamics_steps: int = 3000  # steps fitting the inverse dynamics model on the robot's own replay (the seed phase), before the demonstrations are labelled
     lookahead: str = "reward"  # trains the dynamics model the planner imagines with; with teacher_every and plan_labels 0, the actor regresses onto the one-step command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; docs/method.md)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)

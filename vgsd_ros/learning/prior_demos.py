@@ -4,7 +4,9 @@ A video prior has no actions. Where the bag also recorded the robot's joint read
 frames (the arm in the video is the robot's own), each prior step becomes a transition the policy
 could have made: its observation is the frame's features and those joints, as the robot's camera
 and encoders give them, and its command is what an inverse dynamics model, fitted on the robot's
-own phase-2 steps (the seed phase's random commands), infers from the joints before and after.
+own phase-2 steps (the seed phase's random commands), infers from the joints before and after —
+or, where the robot's controller is specified (``Env.commands_between``: a velocity-controlled
+arm), the commands that controller is given for those joint moves (``demo_actions``).
 The skill of each demonstration is the one q_enc gives most of its frames (labels are never read),
 and its reward the intrinsic reward, as for the robot's own episodes (docs/kitchen.md).
 """
@@ -42,6 +44,10 @@ class InverseDynamics(nn.Module):
     def forward(self, q: torch.Tensor) -> torch.Tensor:
         """Commands (… × T × A, in [−1, 1]) for joint paths ``q`` (… × T+1 × J)."""
         return self.net((joint_windows(q) - self.mean) / self.std).clamp(-1.0, 1.0)
+
+    def commands(self, joints: np.ndarray) -> np.ndarray:
+        """``forward`` on arrays: commands E × T × A for joints E × T+1 × J."""
+        return self(torch.as_tensor(joints, dtype=torch.float32)).numpy()
 
     def fit(self, joints: np.ndarray, actions: np.ndarray, steps: int, rng: np.random.Generator, batch: int = 256, lr: float = 1e-3) -> float:
         """Regress the commands ``actions`` (E × T × A) on episodes' joints (E × T+1 × J);
@@ -90,13 +96,11 @@ def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.n
     return np.stack(out).astype(np.float32)
 
 
-def labelled_demos(obs: np.ndarray, skills: np.ndarray, idm: InverseDynamics, joint_dim: int) -> EpisodeReplay:
-    """The demonstrations as a replay (never overwritten): observations E × T+1 × D whose last
-    ``joint_dim`` values are the joints, the commands ``idm`` infers, one skill per episode."""
+def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) -> EpisodeReplay:
+    """The demonstrations as a replay (never overwritten): observations E × T+1 × D, their
+    commands E × T × A, one skill per episode."""
     E, T1, D = obs.shape
-    with torch.no_grad():
-        actions = idm(torch.as_tensor(obs[..., D - joint_dim:])).numpy()
-    demos = EpisodeReplay(E * (T1 - 1), T1 - 1, D, actions.shape[-1])
-    for o, a, z in zip(obs, actions, skills):
+    demos = EpisodeReplay(E * (T1 - 1), T1 - 1, D, commands.shape[-1])
+    for o, a, z in zip(obs, commands, skills):
         demos.add_episode(o, a, int(z))
     return demos
