@@ -114,7 +114,10 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         from vgsd_ros.learning.encoders import encoder_for
         from vgsd_ros.learning.frame_features import FeatureProjection
 
-        projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity)
+        from vgsd_ros.data.bag_reader import frame_codec
+
+        codec = frame_codec(priors[0], cfg.observation_topic)  # the robot's camera frames are coded alike (frame_features.py)
+        projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity, codec)
         projection.save(out)
         prior = prior.mapped(projection)
     if prior.kind == "state" and (cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names):
@@ -134,7 +137,8 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         "prior_episodes": len(prior), "observation": prior.kind,
     }
     if prior.kind == "features":
-        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim, "frame_size": list(prior.frame_size)}
+        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim, "frame_size": list(prior.frame_size),
+                 "frame_codec": projection.frame_codec}
     save_checkpoint(out, agent, meta)
     return out
 

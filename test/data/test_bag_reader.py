@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from msg_adapters import array_to_image, array_to_joint_state
-from vgsd_ros.data.bag_reader import read_prior
+from msg_adapters import array_to_compressed, array_to_image, array_to_joint_state
+from vgsd_ros.data.bag_reader import frame_codec, read_prior
 from vgsd_ros.data.bag_writer import BagWriter
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.prior import write_pointmass_prior
@@ -85,6 +85,21 @@ def test_video_prior(tmp_path):
     prior = read_prior(tmp_path / "video", topic="camera/image_raw")
     assert prior.kind == "image" and prior.labels == ["task"]
     np.testing.assert_array_equal(prior.episodes[0], frames)
+
+
+@pytest.mark.parametrize("coding, expected", [("raw", ""), ("png", ""), ("jpeg:75", "jpeg:75"), ("jpeg:90", "jpeg:90"), ("jpeg:30", "jpeg:30")])
+def test_frame_codec_reads_how_the_frames_were_coded(tmp_path, coding, expected):
+    frame = np.random.default_rng(0).integers(0, 255, (16, 16, 3), dtype=np.uint8)
+    with BagWriter(tmp_path / "video", storage="sqlite3") as bag:
+        if coding == "raw":
+            msg = array_to_image(frame, bag.types, stamp_ns=1)
+        else:
+            fmt, _, quality = coding.partition(":")
+            msg = array_to_compressed(frame, bag.types, fmt=fmt, quality=int(quality or 90), stamp_ns=1)
+        bag.write("/camera/image_raw", msg, 1)
+        bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types, stamp_ns=1), 1)
+    assert frame_codec(tmp_path / "video", "camera/image_raw") == expected
+    assert frame_codec(tmp_path / "video", "joint_states") == ""  # states are not frames
 
 
 def test_namespaced_topic_is_found(tmp_path):

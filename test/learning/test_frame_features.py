@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from vgsd_ros.learning.normalizer import ObsNormalizer
-from vgsd_ros.learning.frame_features import FEATURES_FILE, FeatureProjection
+from vgsd_ros.learning.frame_features import FEATURES_FILE, FeatureProjection, FrameObserver, coded_like_the_prior
 
 
 def features(n=200, seed=0):
@@ -62,3 +62,35 @@ def test_shared_scaling_keeps_relative_scales():
     ratio = z_shared.std(0).numpy()
     assert ratio[0] / ratio[1] == pytest.approx(x[:, 0].std() / x[:, 1].std(), rel=1e-3)
     assert (z_shared.pow(2).mean(0).sum() / 2).item() == pytest.approx(1.0, rel=0.01)  # mean variance 1
+
+
+def test_frames_are_coded_as_the_prior_was_before_the_encoder():
+    """With a JPEG prior the observer JPEG-codes each camera frame at the prior's quality first;
+    the codec travels with the run's projection, and a run saved before it had one reads "" (raw)."""
+    import cv2
+
+    frames = np.random.default_rng(0).integers(0, 255, (2, 16, 16, 3), dtype=np.uint8)
+    np.testing.assert_array_equal(coded_like_the_prior(frames, ""), frames)
+    coded = coded_like_the_prior(frames, "jpeg:50")
+    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(frames[1, :, :, ::-1]), [cv2.IMWRITE_JPEG_QUALITY, 50])
+    np.testing.assert_array_equal(coded[1], cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1])
+    assert np.abs(coded.astype(int) - frames).mean() > 5  # random pixels lose much to JPEG
+
+    class Flatten:  # an "encoder" that passes the pixels on, so the observer's input shows
+        identity = "flat"
+
+        def __call__(self, f):
+            return np.asarray(f, np.float32).reshape(len(f), -1)
+
+    projection = FeatureProjection(np.zeros(16 * 16 * 3, np.float32), np.eye(16 * 16 * 3, dtype=np.float32), "flat", "jpeg:50")
+    np.testing.assert_array_equal(FrameObserver(Flatten(), projection)(frames[1]), coded[1].reshape(-1))
+
+
+def test_frame_codec_saved_with_the_projection(tmp_path):
+    p = FeatureProjection.fit(features()[0], 3, "enc", "jpeg:90")
+    p.save(tmp_path)
+    assert FeatureProjection.load(tmp_path).frame_codec == "jpeg:90"
+    payload = torch.load(tmp_path / FEATURES_FILE, weights_only=True)
+    del payload["frame_codec"]  # as written before the codec was recorded
+    torch.save(payload, tmp_path / FEATURES_FILE)
+    assert FeatureProjection.load(tmp_path).frame_codec == ""

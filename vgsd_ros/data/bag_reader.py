@@ -19,7 +19,8 @@ from msg_adapters.types import default_typestore
 from vgsd_ros.data.write_order import first_backwards
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
-IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+IMAGE_TYPES = ("sensor_msgs/msg/Image", COMPRESSED_IMAGE)
 MARKER_TYPE = "std_msgs/msg/String"
 
 
@@ -154,6 +155,51 @@ def observation_kind(path: str | Path, topic: str) -> str:
     reader = open_bag(path)
     try:
         return _observation_topic({c.topic: c.msgtype for c in reader.connections}, topic, path)[1]
+    finally:
+        reader.close()
+
+
+#: the IJG's standard luminance quantisation table (JPEG Annex K), from which a quality is derived
+_JPEG_LUMINANCE = np.array([
+    16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55, 14, 13, 16, 24, 40, 57, 69, 56,
+    14, 17, 22, 29, 51, 87, 80, 62, 18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
+    49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99])
+
+
+def jpeg_quality(data: bytes) -> int:
+    """The IJG quality (1–100) a JPEG was written with, from its luminance quantisation table."""
+    import io
+
+    from PIL import Image
+
+    with Image.open(io.BytesIO(data)) as im:
+        table = np.sort(np.asarray(im.quantization[0]))  # zig-zag or raster order: compare as sorted values
+    best, error = 90, np.inf
+    for q in range(1, 101):
+        scale = 5000 / q if q < 50 else 200 - 2 * q
+        expected = np.sort(np.clip(np.floor((_JPEG_LUMINANCE * scale + 50) / 100), 1, 255))
+        e = np.abs(expected - table).sum()
+        if e < error:
+            best, error = q, e
+    return best
+
+
+def frame_codec(path: str | Path, topic: str) -> str:
+    """How the frames of ``topic`` in the bag at ``path`` were coded, from its first message:
+    ``jpeg:Q`` (JPEG CompressedImage of quality Q) or "" (raw Image, or PNG: lossless)."""
+    path = Path(path)
+    reader = open_bag(path)
+    try:
+        obs_topic, kind = _observation_topic({c.topic: c.msgtype for c in reader.connections}, topic, path)
+        connections = [c for c in reader.connections if c.topic == obs_topic]
+        if kind != "image" or connections[0].msgtype != COMPRESSED_IMAGE:
+            return ""
+        for conn, _, raw in bag_messages(reader, connections, path):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if "jpeg" in msg.format or "jpg" in msg.format:
+                return f"jpeg:{jpeg_quality(bytes(msg.data))}"
+            return ""
+        return ""
     finally:
         reader.close()
 
