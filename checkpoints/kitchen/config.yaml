@@ -42,7 +42,7 @@ trainer_node:
     past_negatives: true
     value_labels: episode
     value_future: reward_horizon
-    train_steps: 30000
+    train_steps: 20000
     actor_lr: 0.0003
     critic_lr: 0.0003
     batch_size: 256
@@ -53,6 +53,9 @@ trainer_node:
     stddev: 0.4
     stddev_final: 0.1
     stddev_clip: 0.3
+    finetune_stddev: 0.0
+    finetune_keep: actor_and_critic
+    finetune_seed: random
     finetune_critic_warmup: 2000
     action_l2: 1.0
     checkpoint_every: 5000
@@ -63,6 +66,10 @@ trainer_node:
     critic_history: false
     actor_history: false
     skill_relabel: 0.5
+    demo_fraction: 0.5
+    demo_bc: 0.02
+    demo_actions: controller
+    inverse_dynamics_steps: 3000
     lookahead: none
     lookahead_levels: 5
     act_by: actor

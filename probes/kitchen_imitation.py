@@ -1,0 +1,97 @@
+"""How well can a kitchen run's actor imitate the prior's episodes alone, closed loop? Imitation
+only (no critic, no environment steps in training): an upper reference for what the
+demonstrations give phase 2 (``demo_fraction``), per way of labelling them and of coding the
+robot's camera.
+
+    OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_imitation.py RUN \
+        [--labels controller inverse_dynamics] [--camera prior raw] [--steps 8000] [--episodes 5] [--out FILE.json]
+
+RUN is a pretrained kitchen run (``vgsd pretrain --config config/kitchen.yaml``; its actor is
+trained afresh here). The prior's episodes become demonstrations as in phase 2
+(``pipeline.prior_demo_observations``), each under the skill q_enc gives its frames, their commands
+from the arm's controller (``Env.commands_between``) or from an inverse dynamics model fitted on
+80 episodes of the seed phase's held random commands; the actor regresses onto them for
+``--steps`` batches of 256, then each live skill is rolled out noise-free (``vgsd eval``'s
+metrics), the camera coded as the prior's frames were (``prior``: the run's ``frame_codec``) or
+not at all (``raw``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run")
+    ap.add_argument("--labels", nargs="+", default=["controller", "inverse_dynamics"])
+    ap.add_argument("--camera", nargs="+", default=["prior", "raw"])
+    ap.add_argument("--steps", type=int, default=8000)
+    ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+
+    import torch
+
+    from vgsd_ros.envs.kitchen import Kitchen
+    from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.learning.prior_demos import InverseDynamics
+    from vgsd_ros.learning.train import held_uniform_actions
+    from vgsd_ros.pipeline import _prior_paths, observed_prior, prior_demo_observations, run_env
+
+    torch.set_num_threads(1)
+    results = {}
+    for labels in args.labels:
+        for camera in args.camera:
+            torch.manual_seed(0)
+            rng = np.random.default_rng(0)
+            agent, meta = load_checkpoint(args.run)
+            env = run_env(agent.cfg, args.run, meta)
+            if camera == "raw":
+                env.observer.projection = replace(env.observer.projection, frame_codec="")
+            demos = prior_demo_observations(observed_prior(agent.cfg, args.run, _prior_paths(meta, None)), _prior_paths(meta, None), env)
+            joints = demos[..., -len(env.joint_names):]
+            if labels == "controller":
+                commands = np.stack([env.commands_between(q) for q in joints])
+            else:
+                arm = Kitchen()
+                seed_cmds = np.stack([held_uniform_actions(50, 9, agent.cfg.seed_hold_max, rng) for _ in range(80)])
+                paths = []
+                for a in seed_cmds:
+                    paths.append(np.stack([arm.reset(seed=int(rng.integers(2**31)))] + [arm.step(x) for x in a]))
+                idm = InverseDynamics(9, 9)
+                idm.fit(np.stack(paths), seed_cmds, agent.cfg.inverse_dynamics_steps, rng)
+                commands = idm.commands(joints)
+            skills = [agent.episode_skill_share(d[:, :agent.reward_dim])[0] for d in demos]
+            x = agent.normalizer(torch.as_tensor(demos[:, :-1].reshape(-1, demos.shape[-1])))
+            z = torch.as_tensor(np.repeat(skills, demos.shape[1] - 1))
+            a = torch.as_tensor(commands.reshape(-1, commands.shape[-1]), dtype=torch.float32).clamp(-0.9, 0.9)
+            actor = agent.ddpg.actor
+            opt = torch.optim.Adam(actor.parameters(), 3e-4)
+            for _ in range(args.steps):
+                i = torch.as_tensor(rng.integers(len(x), size=256))
+                loss = (actor(x[i], z[i]) - a[i]).pow(2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+            m = kitchen_metrics(rollout_kitchen_skills(agent, env, args.episodes))
+            key = f"{labels}, camera {camera}"
+            results[key] = {"imitation_loss": round(loss.item(), 4), "task_skill": m["task_skill"],
+                            "success_rate": {s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]}}
+            print(key, json.dumps(results[key]), flush=True)
+            env.close()
+    if args.out:
+        Path(args.out).write_text(json.dumps({"run": args.run, "steps": args.steps, "episodes": args.episodes, "results": results}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
