@@ -116,10 +116,15 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
         agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
-    bad = non_finite_tensors(agent.state_dict())
+    return _finite(model, agent), dict(payload.get("meta", {}))
+
+
+def _finite(model: Path, learner: nn.Module) -> nn.Module:
+    """``learner``, loaded from ``model``, if every weight is finite; else a NonFiniteError."""
+    bad = non_finite_tensors(learner.state_dict())
     if bad:
         raise NonFiniteError(f"checkpoint {model}: {', '.join(bad[:5])} hold NaN or infinite values; not loaded")
-    return agent, dict(payload.get("meta", {}))
+    return learner
 
 
 def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfig]:
@@ -155,10 +160,7 @@ def load_learner(checkpoint: str | Path) -> tuple[nn.Module, dict[str, Any]]:
         learner.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a loadable {method} learner ({exc})") from exc
-    bad = non_finite_tensors(learner.state_dict())
-    if bad:
-        raise NonFiniteError(f"checkpoint {model}: {', '.join(bad[:5])} hold NaN or infinite values; not loaded")
-    return learner, dict(payload.get("meta", {}))
+    return _finite(model, learner), dict(payload.get("meta", {}))
 
 
 def run_settings(run_dir: str | Path) -> dict[str, Any]:
