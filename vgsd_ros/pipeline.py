@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from vgsd_ros.data.atomic import atomic_write_text
-from vgsd_ros.data.bag_reader import PriorData, observation_kind, read_prior
+from vgsd_ros.data.bag_reader import PriorData, has_topic, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
@@ -164,7 +164,8 @@ def train_run(
     agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
     cfg = agent.cfg
     steps = cfg.train_steps if steps is None else steps
-    data = observed_prior(cfg, run, _prior_paths(meta, prior))
+    paths = _prior_paths(meta, prior)
+    data = observed_prior(cfg, run, paths)
     env = run_env(cfg, run, meta)
     log = RunLog(run)
     t0 = time.perf_counter()
@@ -172,13 +173,7 @@ def train_run(
     seconds = float(meta.get("train_seconds", 0.0))
     replay = _saved_replay(run, agent, env, start, steps)
     if cfg.demo_fraction > 0:
-        demos = prior_demo_observations(data, _prior_paths(meta, prior), env)
-        commands = None
-        if cfg.demo_actions == "controller":
-            joints = demos[..., -len(env.joint_names):]
-            known = [env.commands_between(q) for q in joints]
-            commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
-        agent.use_prior_demos(demos, commands)
+        _use_prior_demos(agent, data, paths, env)
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
@@ -191,6 +186,21 @@ def train_run(
     log.close()
     checkpoint(replay, start + steps)
     return run
+
+
+def _use_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
+    """Give ``agent`` the prior's episodes as demonstrations (``demo_fraction``), their commands
+    from the robot's controller where ``demo_actions`` asks for it and the env gives them."""
+    if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
+        # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
+        print(f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without demonstrations (demo_fraction ignored)")
+        return
+    demos = prior_demo_observations(data, paths, env)
+    commands = None
+    if agent.cfg.demo_actions == "controller":
+        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names):]]
+        commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
+    agent.use_prior_demos(demos, commands)
 
 
 def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from msg_adapters import array_to_compressed, array_to_image, array_to_joint_state
-from vgsd_ros.data.bag_reader import frame_codec, read_prior
+from vgsd_ros.data.bag_reader import frame_codec, has_topic, read_prior
 from vgsd_ros.data.bag_writer import BagWriter
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.prior import write_pointmass_prior
@@ -100,6 +100,7 @@ def test_frame_codec_reads_how_the_frames_were_coded(tmp_path, coding, expected)
         bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types, stamp_ns=1), 1)
     assert frame_codec(tmp_path / "video", "camera/image_raw") == expected
     assert frame_codec(tmp_path / "video", "joint_states") == ""  # states are not frames
+    assert has_topic(tmp_path / "video", "joint_states") and not has_topic(tmp_path / "video", "object_states")
 
 
 def test_namespaced_topic_is_found(tmp_path):

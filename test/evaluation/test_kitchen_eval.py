@@ -54,7 +54,7 @@ def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
     assert kitchen_metrics(both)["task_skill"] == {}
 
 
-def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run):
+def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     import shutil
 
     from vgsd_ros.cli import main
@@ -62,6 +62,8 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run):
     run = tmp_path / "run"
     shutil.copytree(video_run, run)
     assert main(["train", "--run", str(run), "--steps", "100", "--set", "seed_frames=50", "--quiet"]) == 0
+    # config/kitchen.yaml's demonstrations need joint readings, which a video alone has not
+    assert "no joint_states beside the video; phase 2 without demonstrations" in capsys.readouterr().out
     meta = json.loads((run / "run.json").read_text())
     assert meta["env_steps"] == 100 and meta["phase"] == "train"
     out = tmp_path / "eval"

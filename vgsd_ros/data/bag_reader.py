@@ -148,6 +148,16 @@ def bag_messages(reader, connections, path: Path):
         raise ValueError(f"bag {path}: damaged after {count} messages ({type(exc).__name__}: {exc})") from None
 
 
+def has_topic(path: str | Path, topic: str) -> bool:
+    """Whether the bag at ``path`` has ``topic`` (exact, or one namespaced match); metadata only."""
+    path = Path(path)
+    reader = open_bag(path)
+    try:
+        return _match_topic(topic, [c.topic for c in reader.connections], "topic", f"bag {path}") is not None
+    finally:
+        reader.close()
+
+
 def observation_kind(path: str | Path, topic: str) -> str:
     """Whether ``topic`` of the bag at ``path`` holds "state" or "image" observations (its
     metadata only: no message is read)."""
