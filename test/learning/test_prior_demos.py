@@ -113,11 +113,29 @@ def test_agent_imitates_the_demonstrations_it_labelled():
         agent.use_prior_demos(demos[0])
 
 
-def test_demo_fraction_needs_a_markov_critic():
+def test_demo_fraction_needs_the_actor_to_learn_from_its_critic():
     with pytest.raises(ValueError, match="demo_fraction needs lookahead none"):
         small_cfg(demo_fraction=0.5)
     with pytest.raises(ValueError, match=r"demo_fraction must be in \[0, 1\)"):
-        small_cfg(demo_fraction=1.0, lookahead="none", critic_history=False)
+        small_cfg(demo_fraction=1.0, lookahead="none")
+
+
+def test_demonstrations_with_a_window_of_recent_states():
+    """With the causal reward and actor and critic reading the last k states, the demonstration
+    rows carry their windows too, and the actor imitates from its window."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, reward_horizon=3, demo_fraction=0.5, demo_bc=0.1,
+                    inverse_dynamics_steps=200, nstep=1, update_every=5)
+    agent = VGSDAgent(cfg, 2, 2)
+    assert agent.critic_history == agent.policy_history == 3
+    replay = EpisodeReplay(1000, 50, 2, 2)
+    seed_actions = np.stack([held_uniform_actions(50, 2, 10, rng) for _ in range(10)])
+    for obs, a in zip(_pointmass_episodes(seed_actions), seed_actions):
+        replay.add_episode(obs, a, 0)
+    agent.use_prior_demos(_pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))).astype(np.float32))
+    m = agent.learn(replay, None, rng)
+    assert m["demos"] == 2 and np.isfinite(m["imitation_loss"]) and np.isfinite(m["critic_loss"])
 
 
 def test_given_commands_are_the_demonstrations_labels():

@@ -276,15 +276,17 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if demo_rows:
             # RLPD's symmetric sampling: part of each batch from the demonstrations, rewarded as the
             # robot's own steps are; the actor also imitates their commands under their own skill
-            d = self.demos.sample(demo_rows, cfg.nstep, cfg.reward_horizon, rng)
+            d = self.demos.sample(demo_rows, cfg.nstep, cfg.reward_horizon, rng, history=h)
             d_seq = self.normalizer(torch.as_tensor(d["obs_seq"]))
             d_skill = torch.as_tensor(d["skill"])
-            imitate = (d_seq[:, 0], d_skill, torch.as_tensor(d["action"]))
+            # the actor's input: the current state, or its window of recent states (actor_history)
+            d_input = self.normalizer(torch.as_tensor(d["history_seq"][:, 0])).flatten(1) if self.policy_history > 1 else d_seq[:, 0]
+            imitate = (d_input, d_skill, torch.as_tensor(d["action"]))
             d_skill = relabel_skills(d_skill, self.live, cfg.skill_relabel)
             with torch.no_grad():
                 d_rew = self.batch_intr_reward(d, d_skill, self.frozen_reward_cache(self.demos))
             obs_seq, skill, rew = torch.cat([obs_seq, d_seq]), torch.cat([skill, d_skill]), torch.cat([rew, d_rew])
-            b = b | {"action": np.concatenate([b["action"], d["action"]])}
+            b = b | {k: np.concatenate([b[k], d[k]]) for k in ("action", "history_seq") if k in b}
         critic_obs = next_critic_obs = None
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D

@@ -174,9 +174,8 @@ class VGSDConfig:
             raise ValueError(f"config: demo_fraction must be in [0, 1) (the rest of each batch is the robot's own), got {self.demo_fraction}")
         if not self.demo_bc >= 0.0:
             raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")
-        if self.demo_fraction > 0 and (self.lookahead != "none" or (self.critic_history and self.reward_timing == "causal")):
-            raise ValueError("config: demo_fraction needs lookahead none and a Markov critic (critic_history false or reward_timing forward), "
-                             f"got lookahead {self.lookahead!r}, critic_history {self.critic_history}, reward_timing {self.reward_timing!r}")
+        if self.demo_fraction > 0 and self.lookahead != "none":
+            raise ValueError(f"config: demo_fraction needs lookahead none (the actor learns from its critic and the demonstrations), got {self.lookahead!r}")
 
     @classmethod
     def field_names(cls) -> list[str]:
