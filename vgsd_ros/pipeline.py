@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from vgsd_ros.data.atomic import atomic_write_text
-from vgsd_ros.data.bag_reader import PriorData, has_topic, observation_kind, read_prior
+from vgsd_ros.data.bag_reader import PriorData, frame_codec, has_topic, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
@@ -114,8 +114,6 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         from vgsd_ros.learning.encoders import encoder_for
         from vgsd_ros.learning.frame_features import FeatureProjection
 
-        from vgsd_ros.data.bag_reader import frame_codec
-
         codec = frame_codec(priors[0], cfg.observation_topic)  # the robot's camera frames are coded alike (frame_features.py)
         projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity, codec)
         projection.save(out)
@@ -207,20 +205,12 @@ def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.n
     """The prior's episodes as ``env``'s policy observes them (``demo_fraction``), each cut to a
     phase-2 episode's length: a state prior's states; a video's features beside the joint
     readings the same bags hold (learning/prior_demos.py)."""
-    from vgsd_ros.learning.prior_demos import demo_observations
+    from vgsd_ros.learning.prior_demos import demo_observations, first_steps
 
-    T = env.episode_length
     if data.kind != "features":
-        episodes = [e[:T + 1] for e in data.episodes if len(e) > T]
-        if not episodes:
-            raise ValueError(f"prior: no episode has the {T + 1} steps a phase-2 episode has")
-        return np.stack(episodes).astype(np.float32)
-    try:
-        joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)
-    except ValueError as exc:
-        raise ValueError(f"prior: demo_fraction needs the joint_states the robot recorded beside the video ({exc}); "
-                         "record them, or set demo_fraction: 0") from None
-    return demo_observations(data, joints, T)
+        return first_steps(data.episodes, env.episode_length)
+    joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)
+    return demo_observations(data, joints, env.episode_length)
 
 
 def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeReplay | None:

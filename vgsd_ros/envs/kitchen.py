@@ -227,9 +227,10 @@ class Kitchen(MujocoEnv):
         mid = (self.joint_low[fingers] + self.joint_high[fingers]) / 2
         direction = np.where(q[0, fingers] > mid, 1.0, -1.0)
         moved = q[1:, fingers] - q[:-1, fingers]
+        # a move of over 2.5 % of the finger's range is a command; less is contact or noise
+        threshold = 0.025 * (self.joint_high[fingers] - self.joint_low[fingers])
         for t in range(len(moved)):
-            # a move of over 2.5 % of the finger's range is a command; less is contact or noise
-            direction = np.where(np.abs(moved[t]) > 0.025 * (self.joint_high[fingers] - self.joint_low[fingers]), np.sign(moved[t]), direction)
+            direction = np.where(np.abs(moved[t]) > threshold, np.sign(moved[t]), direction)
             commands[t, fingers] = direction
         return commands
 

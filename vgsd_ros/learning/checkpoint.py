@@ -6,9 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-import torch
-
 import numpy as np
+import torch
 from torch import nn
 
 from vgsd_ros.data.atomic import atomic_write_bytes, atomic_write_text

@@ -67,6 +67,14 @@ class InverseDynamics(nn.Module):
         return loss.item()
 
 
+def first_steps(episodes: list[np.ndarray], length: int) -> np.ndarray:
+    """Each episode's first ``length``+1 steps, E × ``length``+1 × D (shorter ones are left out)."""
+    out = [e[:length + 1] for e in episodes if len(e) > length]
+    if not out:
+        raise ValueError(f"prior: no episode has the {length + 1} steps a phase-2 episode has")
+    return np.stack(out).astype(np.float32)
+
+
 def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.ndarray:
     """The policy's observations along each prior episode, ``[features, joints]`` of one stamp:
     E × ``length``+1 × D, each episode's first ``length``+1 steps (shorter ones are left out).
@@ -80,7 +88,7 @@ def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.n
     if len(frames) != len(joints):
         raise ValueError(f"prior: its frames form {len(frames)} episodes and its joint_states {len(joints)}; "
                          "expected the same episodes on both topics")
-    out = []
+    paired = []
     for i, (f, q) in enumerate(zip(frames.episodes, joints.episodes)):
         if frames.stamps_ns and joints.stamps_ns:
             js = joints.stamps_ns[i]
@@ -89,11 +97,8 @@ def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.n
             q = q[at]
         elif len(q) != len(f):
             raise ValueError(f"prior: episode {i} has {len(f)} frames and {len(q)} joint readings and no stamps to pair them by")
-        if len(f) > length:
-            out.append(np.concatenate([f[:length + 1], q[:length + 1]], 1))
-    if not out:
-        raise ValueError(f"prior: no episode has the {length + 1} steps a phase-2 episode has")
-    return np.stack(out).astype(np.float32)
+        paired.append(np.concatenate([f, q], 1))
+    return first_steps(paired, length)
 
 
 def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) -> EpisodeReplay:
