@@ -36,14 +36,8 @@
     critic_history: false
     actor_history: false
     reward_timing: forward
-    lookahead: none
-    teacher_every: 0
-    plan_labels: 0
     # the prior's episodes as demonstrations: their frames beside the joint readings the bag
     # recorded, their commands from the arm's controller (joint speeds; the fingers' last move);
     # half of each DDPG batch, and TD3+BC's imitation term in the actor's step. With alpha 0.02,
     # 3 of 6 tasks by their own skill in 20 000 steps; 0.1: 1 (2 after 30 000), 0.5: 1 (docs/kitchen.md)
-    demo_fraction: 0.5
-    demo_bc: 0.02
-    demo_actions: controller
     train_steps: 20000   # `vgsd train --run RUN` (twice and more to continue; the noise stays at stddev_final)

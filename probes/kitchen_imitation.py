@@ -8,7 +8,7 @@ robot's camera.
 
 RUN is a pretrained kitchen run (``vgsd pretrain --config config/kitchen.yaml``; its actor is
 trained afresh here). The prior's episodes become demonstrations as in phase 2
-(``pipeline.prior_demo_observations``), each under the skill q_enc gives its frames, their commands
+(``prior_demos.prior_demo_observations``), each under the skill q_enc gives its frames, their commands
 from the arm's controller (``Env.commands_between``) or from an inverse dynamics model fitted on
 80 episodes of the seed phase's held random commands; the actor regresses onto them for
 ``--steps`` batches of 256, then each live skill is rolled out noise-free (``vgsd eval``'s
@@ -46,7 +46,8 @@ def main() -> None:
     from vgsd_ros.learning.checkpoint import load_checkpoint
     from vgsd_ros.learning.prior_demos import InverseDynamics
     from vgsd_ros.learning.train import held_uniform_actions
-    from vgsd_ros.pipeline import _prior_paths, observed_prior, prior_demo_observations, run_env
+    from vgsd_ros.learning.prior_demos import prior_demo_observations
+    from vgsd_ros.pipeline import _prior_paths, observed_prior, run_env
 
     torch.set_num_threads(1)
     results = {}

@@ -50,7 +50,8 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert main(["prior", "pointmass", "--dist", "diagonal", "--episodes", "4", "--out", str(bag)]) == 0
     run = tmp_path / "run"
     tiny = ["--set", "pretrain_steps=5", "--set", "seed_frames=50", "--set", "num_skills=2"]
-    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
+    # with the opt-in planner's dynamics model, which eval may then act by
+    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny, "--set", "lookahead=reward"]) == 0
     config = run / "config.yaml"
     # an edited setting applies; a missing one (an older run's file) keeps the checkpoint's value
     lines = config.read_text().replace("value_adaptation: false", "value_adaptation: true").splitlines()

@@ -88,7 +88,7 @@ def bench_learning() -> dict[str, float]:
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
-    planner = VGSDAgent(cfg.updated({"act_by": "lookahead"}), 2, 2)  # the opt-in planner
+    planner = VGSDAgent(cfg.updated({"lookahead": "reward", "act_by": "lookahead"}), 2, 2)  # the opt-in planner
     planner.fit_normalizer(index)
     wide = VGSDAgent(cfg.updated({"policy_hidden": 0}), 2, 2)  # DDPG as wide as the phase-1 models
     wide.fit_normalizer(index)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from vgsd_ros.data.atomic import atomic_write_text
-from vgsd_ros.data.bag_reader import PriorData, frame_codec, has_topic, observation_kind, read_prior
+from vgsd_ros.data.bag_reader import PriorData, frame_codec, observation_kind, read_prior
 from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
@@ -19,6 +19,7 @@ from vgsd_ros.envs import make_env
 from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
+from vgsd_ros.learning.prior_demos import give_prior_demos
 from vgsd_ros.learning.train import train_skills
 
 REPLAY_FILE = "replay.npz"  # a run's phase-2 replay, saved at each checkpoint for `vgsd train` to continue
@@ -171,7 +172,7 @@ def train_run(
     seconds = float(meta.get("train_seconds", 0.0))
     replay = _saved_replay(run, agent, env, start, steps)
     if cfg.demo_fraction > 0:
-        _use_prior_demos(agent, data, paths, env)
+        give_prior_demos(agent, data, paths, env)
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
@@ -184,33 +185,6 @@ def train_run(
     log.close()
     checkpoint(replay, start + steps)
     return run
-
-
-def _use_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
-    """Give ``agent`` the prior's episodes as demonstrations (``demo_fraction``), their commands
-    from the robot's controller where ``demo_actions`` asks for it and the env gives them."""
-    if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
-        # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
-        print(f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without demonstrations (demo_fraction ignored)")
-        return
-    demos = prior_demo_observations(data, paths, env)
-    commands = None
-    if agent.cfg.demo_actions == "controller":
-        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names):]]
-        commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
-    agent.use_prior_demos(demos, commands)
-
-
-def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:
-    """The prior's episodes as ``env``'s policy observes them (``demo_fraction``), each cut to a
-    phase-2 episode's length: a state prior's states; a video's features beside the joint
-    readings the same bags hold (learning/prior_demos.py)."""
-    from vgsd_ros.learning.prior_demos import demo_observations, first_steps
-
-    if data.kind != "features":
-        return first_steps(data.episodes, env.episode_length)
-    joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)
-    return demo_observations(data, joints, env.episode_length)
 
 
 def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeReplay | None:

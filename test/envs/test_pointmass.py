@@ -25,6 +25,17 @@ def test_walls_stop_the_point():
     assert np.all(x <= 1.0) and np.all(x > 0.99)
 
 
+def test_commands_between_are_the_commands_that_made_the_moves():
+    env = make_env("pointmass")
+    commands = np.array([[1.0, -0.5], [0.5, 0.0], [-1.0, 1.0]])
+    joints = [env.reset(seed=1)] + [env.step(a) for a in commands]
+    np.testing.assert_allclose(env.commands_between(np.stack(joints)), commands, atol=1e-9)
+    # against a wall the point stops short: the command read is the one that makes the shorter move
+    env.set_position(np.array([0.99, 0.0]))
+    read = env.commands_between(np.stack([env.joint_positions(), env.step(np.array([1.0, 0.0]))]))
+    assert 0.3 < read[0, 0] <= 0.4 and read[0, 1] == 0.0  # at most the 1 cm left to the wall
+
+
 def test_discretize_levels():
     np.testing.assert_allclose(discretize(np.array([-0.8, -0.2, 0.26, 0.74, 2.0]), 5), [-1, 0, 0.5, 0.5, 1])
 

@@ -29,7 +29,7 @@ def test_lookahead_picks_the_command_with_the_highest_modelled_reward():
 
 def test_act_by_lookahead_plans_from_the_last_k_states():
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_horizon=3, plan_horizon=1, act_by="lookahead"), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_horizon=3, plan_horizon=1, lookahead="reward", act_by="lookahead"), 2, 2)
     assert agent.act_history == 3
     obs = np.cumsum(np.random.default_rng(0).normal(scale=0.3, size=(6, 2)), 0)
     n = lambda a: agent.normalizer(torch.as_tensor(a, dtype=torch.float32)[None])  # noqa: E731
@@ -42,7 +42,7 @@ def test_act_by_lookahead_plans_from_the_last_k_states():
     assert np.abs(explored).max() <= 1.0 and len(np.unique(explored.round(6), axis=0)) > 1
     actor = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False, teacher_every=0, plan_labels=0), 2, 2)
     assert actor.act_history == 1
-    taught = VGSDAgent(small_cfg(reward_horizon=3, act_by="actor", actor_history=False), 2, 2)
+    taught = VGSDAgent(small_cfg(reward_horizon=3, lookahead="reward", act_by="actor", actor_history=False), 2, 2)
     assert taught.act_history == 3  # its teacher plans from the last k states
     np.testing.assert_allclose(actor.act(obs, 2), actor.ddpg.actor(actor.policy_input(obs[-1]), torch.tensor([2]))[0].detach().numpy(), atol=1e-6)
     with pytest.raises(ValueError, match="act_by lookahead needs lookahead"):
@@ -53,7 +53,7 @@ def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
     from vgsd_ros.learning.lookahead import imagine
 
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, act_by="lookahead", plan_first_candidates=9), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, lookahead="reward", act_by="lookahead", plan_first_candidates=9), 2, 2)
     assert agent.planner.steps == 4 and agent.planner.switch_steps == [1, 2]
     commands = agent.commands
     # every sequence, written out: each command held, or switched to another at step 1 or 2
@@ -79,7 +79,7 @@ def test_plan_is_the_best_two_segment_sequence_over_the_horizon():
     for w, z, a in zip(windows, skills, batch):
         torch.testing.assert_close(a, agent.planner.plan(w, z))
     # with fewer first candidates, each switch starts from the best commands held so far
-    pruned = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, act_by="lookahead", plan_first_candidates=2), 2, 2)
+    pruned = VGSDAgent(small_cfg(reward_horizon=4, lookahead_levels=3, lookahead="reward", act_by="lookahead", plan_first_candidates=2), 2, 2)
     pruned.load_state_dict(agent.state_dict())
     window = agent.recent_window(obs, 4)
     for z in range(4):

@@ -113,9 +113,7 @@ def test_agent_imitates_the_demonstrations_it_labelled():
         agent.use_prior_demos(demos[0])
 
 
-def test_demo_fraction_needs_the_actor_to_learn_from_its_critic():
-    with pytest.raises(ValueError, match="demo_fraction needs lookahead none"):
-        small_cfg(demo_fraction=0.5)
+def test_demo_fraction_leaves_the_robot_part_of_each_batch():
     with pytest.raises(ValueError, match=r"demo_fraction must be in \[0, 1\)"):
         small_cfg(demo_fraction=1.0, lookahead="none")
 

@@ -68,12 +68,12 @@ def forked_prior() -> list[np.ndarray]:
     return episodes
 
 
-def branch_skills(skill_splits: int, seed: int) -> list[int]:
+def branch_skills(skill_splits: int, seed: int, skill_gap: float = 7.0) -> list[int]:
     """The skill each episode of ``forked_prior`` expresses after skill pretraining."""
     from vgsd_ros.learning.pretrain import train_skills_on_prior
 
     index = EpisodeIndex(forked_prior())
-    cfg = small_cfg(seed=seed, pretrain_steps=900, skill_splits=skill_splits).updated({"hidden": 128, "pretrain_batch": 128})
+    cfg = small_cfg(seed=seed, pretrain_steps=900, skill_splits=skill_splits, skill_gap=skill_gap).updated({"hidden": 128, "pretrain_batch": 128})
     torch.manual_seed(seed)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
@@ -89,8 +89,10 @@ def test_split_skills_let_the_branches_of_a_fork_have_their_own_skills():
 
     seeds = range(3)
     assert all(separated(branch_skills(2, seed)) for seed in seeds)
-    # without the splits InfoNCE often leaves codes dead, and a fork's branches share one
-    assert sum(separated(branch_skills(0, seed)) for seed in seeds) < len(seeds)
+    # without any split (nor merges) InfoNCE often leaves codes dead, and a fork's branches share one
+    assert sum(separated(branch_skills(0, seed, skill_gap=0.0)) for seed in seeds) < len(seeds)
+    # the split along the widest gap after the merges parts them too
+    assert all(separated(branch_skills(0, seed)) for seed in seeds)
 
 
 def test_merge_skills_adds_the_probabilities_of_merged_codes():
@@ -134,3 +136,30 @@ def test_skills_that_part_one_behaviour_along_its_spread_are_merged():
     for splits in (0, 2):
         owner = owners(skill_splits=splits)
         assert len(set(owner)) == 2 and [len(set(owner[np.array(labels) == lab])) for lab in (0, 1)] == [1, 1]
+
+
+def test_reaches_that_differ_only_in_where_they_stop_get_skills_of_their_own():
+    """A short and a long reach along each of two headings (the ``stops`` class): InfoNCE parts
+    each heading along its jitter, the merges join the halves, and the split along the widest gap
+    gives the short and the long reach each a skill."""
+    from vgsd_ros.learning.pretrain import train_skills_on_prior
+
+    rng = np.random.default_rng(0)
+    episodes, labels = [], []
+    for heading in (0.0, 180.0):
+        for reach in (0.4, 0.8):
+            for angle in np.radians(heading + rng.uniform(-3, 3, 8)):
+                r = np.minimum(np.arange(50) * 0.025, reach)[:, None]  # out at PointMass speed, then stay
+                episodes.append((r * [np.cos(angle), np.sin(angle)]).astype(np.float32))
+                labels.append((heading, reach))
+    index = EpisodeIndex(episodes)
+    torch.manual_seed(0)
+    agent = VGSDAgent(small_cfg(pretrain_steps=900).updated({"hidden": 128, "pretrain_batch": 128}), 2, 2)
+    agent.fit_normalizer(index)
+    splits = []
+    live = train_skills_on_prior(agent, index, np.random.default_rng(0),
+                                 log=lambda _, m, __: splits.append(m) if "split_skill" in m else None)
+    owner = agent.episode_skills(index)
+    by_mode = {lab: set(owner[[i for i, x in enumerate(labels) if x == lab]]) for lab in set(labels)}
+    assert all(len(s) == 1 for s in by_mode.values()) and len(set().union(*by_mode.values())) == 4 == len(live)
+    assert splits and all(m["gap_ratio"] >= agent.cfg.skill_gap for m in splits)

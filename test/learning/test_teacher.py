@@ -11,7 +11,7 @@ from vgsd_ros.learning.train import train_skills
 
 
 def small_cfg(**kw):
-    return base_cfg(**{"reward_horizon": 4, **kw})
+    return base_cfg(**{"reward_horizon": 4, "lookahead": "reward", **kw})
 
 
 def test_command_labels_ring_keeps_the_newest_rows():

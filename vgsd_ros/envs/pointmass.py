@@ -97,6 +97,12 @@ class PointMass(MujocoEnv):
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[:2].copy()
 
+    def commands_between(self, joints: np.ndarray) -> np.ndarray:
+        """The velocity command of each step is its displacement over MAX_SPEED · CONTROL_PERIOD
+        (a move the walls cut short reads as the smaller command that makes it)."""
+        q = np.asarray(joints, dtype=np.float64)
+        return np.clip((q[1:] - q[:-1]) / (MAX_SPEED * CONTROL_PERIOD), -1.0, 1.0)
+
     def set_position(self, xy: np.ndarray) -> None:
         self.data.qpos[:2] = np.clip(xy, -ARENA_HALF_WIDTH, ARENA_HALF_WIDTH)
         self._mujoco.mj_forward(self.model, self.data)

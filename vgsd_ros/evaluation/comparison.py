@@ -54,6 +54,7 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
     from vgsd_ros.learning.baselines import ScratchDDPG, make_baseline
     from vgsd_ros.learning.config import load_config
     from vgsd_ros.learning.pretrain import pretrain
+    from vgsd_ros.learning.prior_demos import give_prior_demos
     from vgsd_ros.learning.train import train_skills
     from vgsd_ros.paths import default_config_path
 
@@ -65,6 +66,8 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
         return ScratchDDPG(cfg, index.obs_dim, env.action_spec.dim), env, prior
     if method.startswith("vgsd"):
         learner = pretrain(cfg, prior.episodes, env.action_spec.dim)
+        if cfg.demo_fraction > 0:  # as vgsd train does
+            give_prior_demos(learner, prior, [Path(bag)], env)
     else:
         learner = make_baseline(method, cfg, index, env.action_spec.dim)
     train_skills(learner, env, index, cfg.train_steps)

@@ -84,7 +84,7 @@ ARCHITECTURE_FIELDS = (
     "encoder", "encoder_size", "feature_dim",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "lookahead": "none", "act_by": "actor", "value_labels": "future", "plan_horizon": 1, "policy_hidden": 0, "plan_labels": 0, "teacher_every": 0}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "lookahead": "none", "act_by": "actor", "value_labels": "future", "plan_horizon": 1, "policy_hidden": 0, "plan_labels": 0, "teacher_every": 0, "demo_fraction": 0.0, "demo_bc": 2.5}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:

@@ -42,7 +42,7 @@ NON_NEGATIVE_INTS = (
     "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
 )
 #: rates, temperatures and widths that must be above 0
-POSITIVE_FLOATS = ("skill_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
+POSITIVE_FLOATS = ("skill_lr", "skill_fit_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,7 @@ class VGSDConfig:
     pretrain_steps: int = 3000
     pretrain_batch: int = 256
     skill_lr: float = 3e-4
+    skill_fit_lr: float = 3e-3  # the skills' supervised fit after a split along a gap (skill_discovery.fit_episode_skills)
     value_lr: float = 3e-4
     value_temperature: float = 0.1
     noise_negatives: int = 256  # uniform states around the prior's box, negatives of every anchor
@@ -110,11 +111,11 @@ class VGSDConfig:
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
     actor_history: bool = True  # ...and so does the actor (the lookahead's best command depends on them too); policy_node keeps them
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
-    demo_fraction: float = 0.0  # video runs: the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds and the commands an inverse dynamics model infers (learning/prior_demos.py); 0: none
-    demo_bc: float = 2.5  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)
+    demo_fraction: float = 0.5  # the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds (a state prior: its states) and their commands (demo_actions; learning/prior_demos.py); 0: none
+    demo_bc: float = 0.02  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands (with a planner teacher, lookahead: they are labels beside its own, alpha unused); 0: no imitation term (the demonstrations feed the critic only)
     demo_actions: str = "controller"  # the demonstrations' commands: from the robot's controller specification, where its env gives one (Env.commands_between) | inverse_dynamics: always a model fitted on the robot's own steps
     inverse_dynamics_steps: int = 3000  # steps fitting the inverse dynamics model on the robot's own replay (the seed phase), before the demonstrations are labelled
-    lookahead: str = "reward"  # trains the dynamics model the planner imagines with; with teacher_every and plan_labels 0, the actor regresses onto the one-step command whose modelled next state earns the most reward | value: ... reward + gamma·critic there | none: DDPG's own actor step (lookahead.py; docs/method.md)
+    lookahead: str = "none"  # none: DDPG's own actor step (TD3+BC's with demo_fraction) | reward (opt-in): trains the dynamics model a planner imagines with, and the planner teaches the actor (teacher_every, plan_labels; with both 0 the actor regresses onto the one-step command whose modelled next state earns the most reward) | value: ... reward + gamma·critic there (lookahead.py; docs/method.md)
     lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
     act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~16 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
     teacher_every: int = 4  # every n-th phase-2 episode after the seed phase is acted by the planner plus noise, each state labelled with its command (agent.teach) | 0: none
@@ -174,8 +175,6 @@ class VGSDConfig:
             raise ValueError(f"config: demo_fraction must be in [0, 1) (the rest of each batch is the robot's own), got {self.demo_fraction}")
         if not self.demo_bc >= 0.0:
             raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")
-        if self.demo_fraction > 0 and self.lookahead != "none":
-            raise ValueError(f"config: demo_fraction needs lookahead none (the actor learns from its critic and the demonstrations), got {self.lookahead!r}")
 
     @classmethod
     def field_names(cls) -> list[str]:

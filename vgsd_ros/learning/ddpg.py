@@ -128,10 +128,10 @@ class DDPG(nn.Module):
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
         ``next_critic_obs`` are the critic's inputs where they differ from the actor's. With
         ``actor_target`` (actor inputs, skills, commands: a teacher's labels) the actor regresses
-        onto those commands instead of ascending the critic (``lookahead``, ``plan_labels``). With
-        ``imitate`` (demonstrations' inputs, skills, commands) and ``imitate_alpha`` > 0, TD3+BC's
-        actor step: the critic term scaled to alpha / mean |Q| plus the squared error to those
-        commands (``demo_bc``)."""
+        onto those commands instead of ascending the critic (``lookahead``, ``plan_labels``), and onto
+        ``imitate``'s (demonstrations' inputs, skills, commands) beside them. Without a teacher,
+        ``imitate`` and ``imitate_alpha`` > 0 give TD3+BC's actor step: the critic term scaled to
+        alpha / mean |Q| plus the squared error to those commands (``demo_bc``)."""
         critic_obs = obs if critic_obs is None else critic_obs
         next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
@@ -157,6 +157,12 @@ class DDPG(nn.Module):
             # into tanh's flat tail, where it could hardly move again (see action_l2)
             target = label_action.clamp(-0.9, 0.9)
             actor_loss = (self.actor(label_obs, label_skill) - target).pow(2).sum(-1).mean()
+            if imitate is not None and imitate_alpha > 0:
+                # the demonstrations' commands are labels too, weighted as the teacher's
+                demo_obs, demo_skill, demo_action = imitate
+                imitation = (self.actor(demo_obs, demo_skill) - demo_action.clamp(-0.9, 0.9)).pow(2).sum(-1).mean()
+                actor_loss = actor_loss + imitation
+                extra["imitation_loss"] = imitation.item()
         else:
             pre = self.actor.pre_tanh(obs, skill)
             with frozen(self.critic):

@@ -39,6 +39,9 @@ def train_skills_on_prior(
         for skill, into, ratio in agent.merge_inseparable_skills(index):
             if log:
                 log("pretrain", {"merged_skill": skill, "into": into, "gap_ratio": ratio}, cfg.pretrain_steps)
+        for skill, new, ratio in agent.split_along_gaps(index, rng):
+            if log:
+                log("pretrain", {"split_skill": skill, "into": new, "gap_ratio": ratio}, cfg.pretrain_steps)
     return agent.find_live_skills(index)
 
 

@@ -13,11 +13,14 @@ and its reward the intrinsic reward, as for the robot's own episodes (docs/kitch
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from pathlib import Path
+
 import numpy as np
 import torch
 from torch import nn
 
-from vgsd_ros.data.bag_reader import PriorData
+from vgsd_ros.data.bag_reader import PriorData, has_topic, read_prior
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.nets import adam, mlp
 
@@ -109,3 +112,28 @@ def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) ->
     for o, a, z in zip(obs, commands, skills):
         demos.add_episode(o, a, int(z))
     return demos
+
+
+def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
+    """Give ``agent`` the prior's episodes as demonstrations (``demo_fraction``), their commands
+    from the robot's controller where ``demo_actions`` asks for it and the env gives them."""
+    if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
+        # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
+        print(f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without demonstrations (demo_fraction ignored)")
+        return
+    demos = prior_demo_observations(data, paths, env)
+    commands = None
+    if agent.cfg.demo_actions == "controller":
+        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names):]]
+        commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
+    agent.use_prior_demos(demos, commands)
+
+
+def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:
+    """The prior's episodes as ``env``'s policy observes them (``demo_fraction``), each cut to a
+    phase-2 episode's length: a state prior's states; a video's features beside the joint
+    readings the same bags hold (learning/prior_demos.py)."""
+    if data.kind != "features":
+        return first_steps(data.episodes, env.episode_length)
+    joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)
+    return demo_observations(data, joints, env.episode_length)

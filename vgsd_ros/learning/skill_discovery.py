@@ -11,7 +11,7 @@ from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.losses import same_ids, skill_infonce_loss
 from vgsd_ros.learning.nets import adam
 from vgsd_ros.learning.normalizer import ObsNormalizer
-from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio
+from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio, nearest_episodes, widest_gap_split
 from vgsd_ros.learning.skill_model import SkillModel
 
 
@@ -80,6 +80,88 @@ class SkillDiscovery:
         self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
         return dead
 
+    def split_along_gaps(self, index: EpisodeIndex, rng: np.random.Generator) -> list[tuple[int, int, float]]:
+        """Give the episodes beyond a live skill's widest gap a dead code of their own wherever
+        that gap is ``skill_gap`` neighbour spacings wide (the merges' test: they would not join
+        the two), and fit q_enc and q_dec to the episodes' skills (``fit_episode_skills``);
+        returns each split as (skill, new skill, gap ratio).
+
+        InfoNCE parts a skill wherever it first finds a difference: on the PointMass priors,
+        along one heading's ±3° jitter (which the merges undo) rather than between a short and
+        a long reach of that heading, whose first frames are the same (docs/method.md). The
+        episodes' distances see where they stop.
+        """
+        owner = self.episode_skills(index)
+        splits = []
+        while True:
+            dead = [k for k in range(self.num_skills) if k not in set(owner.tolist())]
+            if not dead:
+                break
+            sample, dist = self._episode_sample(index, owner)
+            gaps = []
+            for z in np.unique(owner):
+                stay, go = widest_gap_split(dist, np.flatnonzero(owner[sample] == z))
+                ratio = gap_ratio(dist, stay, go) if len(go) else None
+                if ratio is not None and ratio >= self.cfg.skill_gap:
+                    gaps.append((ratio, int(z), sample[stay], sample[go]))
+            if not gaps:
+                break
+            ratio, z, stay, go = max(gaps, key=lambda g: g[0])
+            new = dead[0]
+            # every episode of z (the sample may hold only some) joins the side of its nearest sampled one
+            members = np.flatnonzero(owner == z)
+            refs = np.concatenate([stay, go])
+            near = nearest_episodes(self._episodes(index, members), self._episodes(index, refs))
+            owner[members[near >= len(stay)]] = new
+            splits.append((z, new, float(ratio)))
+        if splits:
+            self.skills.unmerge([new for _, new, _ in splits])
+            self.fit_episode_skills(index, owner, rng)
+            self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
+        return splits
+
+    def fit_episode_skills(self, index: EpisodeIndex, owner: np.ndarray, rng: np.random.Generator) -> int:
+        """Cross-entropy steps of q_enc and q_dec on prior frames, each frame's target its
+        episode's skill in ``owner``, until every episode expresses its skill (checked every 100
+        steps) or for at most ``pretrain_steps``, at ``skill_fit_lr``; returns the steps taken.
+
+        A supervised fit, so a larger step than InfoNCE's: the PointMass priors' per-axis
+        normalisation blows up their ±3° jitter, and at ``skill_lr`` a short and a long reach
+        were still mixed after 900 steps (test_skill_discovery)."""
+        episode_of = np.repeat(np.arange(len(index.starts)), index.lengths)
+        target = torch.as_tensor(owner[episode_of])
+        frames = self._prior_frames(index)
+        fit = adam(self.skills.parameters(), self.cfg.skill_fit_lr)
+        steps = 0
+        while steps < self.cfg.pretrain_steps and not np.array_equal(self.episode_skills(index), owner):
+            for _ in range(100):
+                rows = torch.as_tensor(rng.integers(0, len(frames), self.cfg.pretrain_batch))
+                x, z = frames[rows], target[rows][:, None]
+                loss = -(self.skills.encode(x).gather(1, z).clamp_min(1e-8).log().mean()
+                         + self.skills.decode(x).gather(1, z).clamp_min(1e-8).log().mean())
+                fit.zero_grad(set_to_none=True)
+                loss.backward()
+                fit.step()
+            steps += 100
+        self._phase1_models_changed()
+        return steps
+
+    def _episode_sample(self, index: EpisodeIndex, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """At most ``skill_gap_sample`` episodes of each skill (sorted) and their distances, so
+        the cost stays flat as the prior grows (all E² pairs of 10 000 episodes would take hours)."""
+        rng = np.random.default_rng(self.cfg.seed)
+        cap = self.cfg.skill_gap_sample
+        sample = np.sort(np.concatenate([rng.choice(g, min(len(g), cap), replace=False)
+                                         for g in (np.flatnonzero(owner == z) for z in np.unique(owner))]))
+        # raw frames: per-dimension standardising would blow up a dimension that varies only
+        # within a behaviour (a fan of lines along one axis), and every spread with it
+        return sample, episode_distances(self._episodes(index, sample))
+
+    @staticmethod
+    def _episodes(index: EpisodeIndex, which: np.ndarray) -> list[np.ndarray]:
+        """The raw frames of episodes ``which``."""
+        return [index.frames[index.starts[i]:index.starts[i] + index.lengths[i]] for i in which]
+
     def _prior_frames(self, index: EpisodeIndex) -> torch.Tensor:
         """Every prior frame, flat and normalised."""
         return self.normalizer(torch.as_tensor(index.frames.reshape(len(index.frames), -1)))
@@ -116,16 +198,8 @@ class SkillDiscovery:
         there neighbours across the cut are as close as neighbours on either side. Two
         behaviours, such as the branches of a fork, leave a gap between them.
         """
-        # At most skill_gap_sample episodes of each skill are compared, so the cost stays flat
-        # as the prior grows (all E² pairs of 10 000 episodes would take hours).
         owner = self.episode_skills(index)
-        rng = np.random.default_rng(self.cfg.seed)
-        cap = self.cfg.skill_gap_sample
-        sample = np.sort(np.concatenate([rng.choice(g, min(len(g), cap), replace=False)
-                                         for g in (np.flatnonzero(owner == z) for z in np.unique(owner))]))
-        # raw frames: per-dimension standardising would blow up a dimension that varies only
-        # within a behaviour (a fan of lines along one axis), and every spread with it
-        dist = episode_distances([index.frames[index.starts[i]:index.starts[i] + index.lengths[i]] for i in sample])
+        sample, dist = self._episode_sample(index, owner)
         merges = []
         while True:
             groups = {int(z): np.flatnonzero(owner[sample] == z) for z in np.unique(owner[sample])}

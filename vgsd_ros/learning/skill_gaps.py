@@ -24,6 +24,12 @@ def episode_distances(episodes: Sequence[np.ndarray]) -> np.ndarray:
     return dist
 
 
+def nearest_episodes(episodes: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> np.ndarray:
+    """For each of ``episodes``, the index of the nearest of ``refs`` (``episode_distances``'s measure)."""
+    dist = episode_distances(list(episodes) + list(refs))
+    return dist[:len(episodes), len(episodes):].argmin(1)
+
+
 def neighbour_spacing(dist: np.ndarray, group: np.ndarray) -> float | None:
     """Mean distance from each episode of ``group`` to its nearest other one (None for one)."""
     if len(group) < 2:
@@ -44,3 +50,41 @@ def gap_ratio(dist: np.ndarray, a: np.ndarray, b: np.ndarray) -> float | None:
     if own <= 0:
         return None
     return float(dist[np.ix_(a, b)].min()) / own
+
+
+def widest_gap_split(dist: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``group``'s episodes in the two parts its widest gap leaves: single linkage, the minimum
+    spanning tree of their distances cut at its longest edge (so the parts' nearest pair is that
+    edge, the gap ``gap_ratio`` measures). A group of fewer than two episodes is not parted."""
+    group = np.asarray(group)
+    if len(group) < 2:
+        return group, group[:0]
+    d = dist[np.ix_(group, group)]
+    n = len(group)
+    # Prim's algorithm, O(n²): parent[i] is i's neighbour on the tree, reach[i] that edge's length
+    in_tree = np.zeros(n, bool)
+    in_tree[0] = True
+    reach, parent = d[0].copy(), np.zeros(n, int)
+    edges = []
+    for _ in range(n - 1):
+        i = int(np.argmin(np.where(in_tree, np.inf, reach)))
+        edges.append((reach[i], parent[i], i))
+        in_tree[i] = True
+        closer = d[i] < reach
+        reach[closer], parent[closer] = d[i][closer], i
+    _, a, b = max(edges)
+    # the part on b's side of the cut edge: the nodes whose tree path to b does not cross it
+    children: dict[int, list[int]] = {}
+    for _, p, c in edges:
+        if (p, c) != (a, b):
+            children.setdefault(p, []).append(c)
+            children.setdefault(c, []).append(p)
+    side, todo = {b}, [b]
+    while todo:
+        for j in children.get(todo.pop(), []):
+            if j not in side:
+                side.add(j)
+                todo.append(j)
+    far = np.zeros(n, bool)
+    far[list(side)] = True
+    return group[~far], group[far]

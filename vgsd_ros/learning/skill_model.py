@@ -42,6 +42,12 @@ class SkillModel(nn.Module):
             self.merged_into[self.merged_into == k] = target
 
     @torch.no_grad()
+    def unmerge(self, skills: Sequence[int]) -> None:
+        """Codes ``skills`` count for themselves again (to be reused for skills of their own)."""
+        for k in skills:
+            self.merged_into[k] = k
+
+    @torch.no_grad()
     def skill_of(self, x: torch.Tensor) -> torch.Tensor:
         """The most likely skill q_enc reads in each state."""
         return self.encode(x).argmax(dim=-1)
