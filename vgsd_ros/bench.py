@@ -77,6 +77,7 @@ def bench_learning() -> dict[str, float]:
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.data.prior import pointmass_prior_episodes
     from vgsd_ros.data.replay import EpisodeReplay
+    from vgsd_ros.envs.pointmass import PointMass
     from vgsd_ros.learning.agent import VGSDAgent
     from vgsd_ros.learning.baselines import make_baseline
     from vgsd_ros.learning.config import load_config
@@ -98,6 +99,12 @@ def bench_learning() -> dict[str, float]:
     replay = EpisodeReplay(10000, 50, 2, 2)
     for e in episodes:
         replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
+    # the prior's episodes as demonstrations, as vgsd train gives them (demo_fraction of each batch)
+    demos = np.stack(episodes).astype(np.float32)
+    commands = np.stack([PointMass().commands_between(e) for e in demos]).astype(np.float32)
+    for learner in (agent, wide):
+        learner.use_prior_demos(demos, commands)
+        learner.label_demos(replay, rng)
     return {
         "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
         "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,

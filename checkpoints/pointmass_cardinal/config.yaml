@@ -5,6 +5,11 @@ trainer_node:
     joint_names:
     - root_x
     - root_y
+    encoder: efficientnet-lite0
+    encoder_size: 0
+    feature_dim: 64
+    obs_scaling: per_dimension
+    feature_cache: ''
     seed: 0
     num_skills: 8
     hidden: 256
@@ -13,11 +18,13 @@ trainer_node:
     skill_pairs: episode
     skill_splits: 2
     skill_gap: 7.0
+    skill_gap_sample: 200
     live_skills: true
     horizon: 50
     pretrain_steps: 3000
     pretrain_batch: 256
     skill_lr: 0.0003
+    skill_fit_lr: 0.003
     value_lr: 0.0003
     value_temperature: 0.1
     noise_negatives: 256
@@ -40,8 +47,12 @@ trainer_node:
     stddev: 0.4
     stddev_final: 0.1
     stddev_clip: 0.3
+    finetune_stddev: 0.0
+    finetune_keep: actor_and_critic
+    finetune_seed: random
     finetune_critic_warmup: 2000
     action_l2: 1.0
+    checkpoint_every: 5000
     seed_frames: 4000
     seed_hold_max: 50
     replay_size: 1000000
@@ -49,7 +60,11 @@ trainer_node:
     critic_history: true
     actor_history: true
     skill_relabel: 0.5
-    lookahead: reward
+    demo_fraction: 0.5
+    demo_bc: 0.02
+    demo_actions: controller
+    inverse_dynamics_steps: 3000
+    lookahead: none
     lookahead_levels: 5
     act_by: actor
     teacher_every: 4
