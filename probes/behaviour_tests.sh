@@ -17,6 +17,7 @@ one() {
   name=$(basename "$bag")_s$seed
   local run=runs/behaviour/$name start
   rm -rf "$run" "$out/$name"
+  mkdir -p "$out/$name"
   start=$(date +%s)
   .venv/bin/vgsd pretrain --prior "$bag" --out "$run" --set seed="$seed" --quiet > /dev/null
   .venv/bin/vgsd train --run "$run" --quiet > /dev/null

@@ -206,7 +206,8 @@ def bench_pretrain_scaling(sizes: tuple[int, int] = (1000, 10000), steps: int = 
         out[f"pretrain {n} episodes MB added (peak over before)"] = added_mb[n]
     small, big = sizes
     out[f"time ratio {big} / {small} episodes (at most {big // small})"] = seconds[big] / seconds[small]
-    out[f"memory ratio {big} / {small} episodes (at most {big // small})"] = added_mb[big] / added_mb[small]
+    if added_mb[small] > 0:  # the small prior may need no more than the imports' peak: no ratio then
+        out[f"memory ratio {big} / {small} episodes (at most {big // small})"] = added_mb[big] / added_mb[small]
     return out
 
 
