@@ -101,7 +101,8 @@ def bench_learning() -> dict[str, float]:
         replay.add_episode(e.astype(np.float32), rng.uniform(-1, 1, (50, 2)), int(rng.integers(cfg.num_skills)))
     # the prior's episodes as demonstrations, as vgsd train gives them (demo_fraction of each batch)
     demos = np.stack(episodes).astype(np.float32)
-    commands = np.stack([PointMass().commands_between(e) for e in demos]).astype(np.float32)
+    env = PointMass()
+    commands = np.stack([env.commands_between(e) for e in demos]).astype(np.float32)
     for learner in (agent, wide):
         learner.use_prior_demos(demos, commands)
         learner.label_demos(replay, rng)

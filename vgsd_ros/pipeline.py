@@ -171,8 +171,7 @@ def train_run(
     start = int(meta.get("env_steps", 0))
     seconds = float(meta.get("train_seconds", 0.0))
     replay = _saved_replay(run, agent, env, start, steps)
-    if cfg.demo_fraction > 0:
-        give_prior_demos(agent, data, paths, env)
+    give_prior_demos(agent, data, paths, env)
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))

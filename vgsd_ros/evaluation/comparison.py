@@ -66,8 +66,7 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
         return ScratchDDPG(cfg, index.obs_dim, env.action_spec.dim), env, prior
     if method.startswith("vgsd"):
         learner = pretrain(cfg, prior.episodes, env.action_spec.dim)
-        if cfg.demo_fraction > 0:  # as vgsd train does
-            give_prior_demos(learner, prior, [Path(bag)], env)
+        give_prior_demos(learner, prior, [Path(bag)], env)  # as vgsd train does
     else:
         learner = make_baseline(method, cfg, index, env.action_spec.dim)
     train_skills(learner, env, index, cfg.train_steps)

@@ -119,6 +119,12 @@ class DDPG(nn.Module):
         """``action`` plus the exploration noise (Gaussian, ``stddev``), kept in [−1, 1]."""
         return (action + torch.randn_like(action) * self.stddev).clamp(-1.0, 1.0)
 
+    def regression_loss(self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The actor's squared error to commands ``action`` (summed over its dimensions, mean over rows)."""
+        # inside tanh's range: a target of ±1 would drive the pre-tanh action without bound
+        # into tanh's flat tail, where it could hardly move again (see action_l2)
+        return (self.actor(obs, skill) - action.clamp(-0.9, 0.9)).pow(2).sum(-1).mean()
+
     def update(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
         critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
@@ -152,15 +158,10 @@ class DDPG(nn.Module):
 
         extra: dict[str, float] = {}
         if actor_target is not None:
-            label_obs, label_skill, label_action = actor_target
-            # inside tanh's range: a target of ±1 would drive the pre-tanh action without bound
-            # into tanh's flat tail, where it could hardly move again (see action_l2)
-            target = label_action.clamp(-0.9, 0.9)
-            actor_loss = (self.actor(label_obs, label_skill) - target).pow(2).sum(-1).mean()
+            actor_loss = self.regression_loss(*actor_target)
             if imitate is not None and imitate_alpha > 0:
                 # the demonstrations' commands are labels too, weighted as the teacher's
-                demo_obs, demo_skill, demo_action = imitate
-                imitation = (self.actor(demo_obs, demo_skill) - demo_action.clamp(-0.9, 0.9)).pow(2).sum(-1).mean()
+                imitation = self.regression_loss(*imitate)
                 actor_loss = actor_loss + imitation
                 extra["imitation_loss"] = imitation.item()
         else:
@@ -175,8 +176,7 @@ class DDPG(nn.Module):
             if imitate is not None and imitate_alpha > 0:
                 # TD3+BC (Fujimoto & Gu 2021): dividing by the batch's mean |Q| keeps the critic
                 # term's weight against the imitation term whatever the reward's scale
-                demo_obs, demo_skill, demo_action = imitate
-                imitation = (self.actor(demo_obs, demo_skill) - demo_action.clamp(-0.9, 0.9)).pow(2).mean()
+                imitation = self.regression_loss(*imitate) / imitate[2].shape[-1]  # per action dimension
                 actor_loss = -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
                 extra["imitation_loss"] = imitation.item()
             else:

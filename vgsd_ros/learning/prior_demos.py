@@ -115,8 +115,11 @@ def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) ->
 
 
 def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
-    """Give ``agent`` the prior's episodes as demonstrations (``demo_fraction``), their commands
-    from the robot's controller where ``demo_actions`` asks for it and the env gives them."""
+    """Give ``agent`` the prior's episodes as demonstrations where ``demo_fraction`` asks for them,
+    their commands from the robot's controller where ``demo_actions`` asks for it and the env
+    gives them."""
+    if agent.cfg.demo_fraction <= 0:
+        return
     if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
         # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
         print(f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without demonstrations (demo_fraction ignored)")
@@ -132,7 +135,7 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
 def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:
     """The prior's episodes as ``env``'s policy observes them (``demo_fraction``), each cut to a
     phase-2 episode's length: a state prior's states; a video's features beside the joint
-    readings the same bags hold (learning/prior_demos.py)."""
+    readings the same bags hold (``demo_observations``)."""
     if data.kind != "features":
         return first_steps(data.episodes, env.episode_length)
     joints = read_prior(paths, topic="joint_states", joint_names=env.joint_names)

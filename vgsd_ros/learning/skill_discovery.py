@@ -92,12 +92,13 @@ class SkillDiscovery:
         episodes' distances see where they stop.
         """
         owner = self.episode_skills(index)
+        # one sample and its distances, as the merges use: a split changes owners, not distances
+        sample, dist = self._episode_sample(index, owner)
         splits = []
         while True:
-            dead = [k for k in range(self.num_skills) if k not in set(owner.tolist())]
+            dead = sorted(set(range(self.num_skills)) - set(owner.tolist()))
             if not dead:
                 break
-            sample, dist = self._episode_sample(index, owner)
             gaps = []
             for z in np.unique(owner):
                 stay, go = widest_gap_split(dist, np.flatnonzero(owner[sample] == z))

@@ -74,14 +74,14 @@ def widest_gap_split(dist: np.ndarray, group: np.ndarray) -> tuple[np.ndarray, n
         reach[closer], parent[closer] = d[i][closer], i
     _, a, b = max(edges)
     # the part on b's side of the cut edge: the nodes whose tree path to b does not cross it
-    children: dict[int, list[int]] = {}
+    neighbours: dict[int, list[int]] = {}
     for _, p, c in edges:
         if (p, c) != (a, b):
-            children.setdefault(p, []).append(c)
-            children.setdefault(c, []).append(p)
+            neighbours.setdefault(p, []).append(c)
+            neighbours.setdefault(c, []).append(p)
     side, todo = {b}, [b]
     while todo:
-        for j in children.get(todo.pop(), []):
+        for j in neighbours.get(todo.pop(), []):
             if j not in side:
                 side.add(j)
                 todo.append(j)
