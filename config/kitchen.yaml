@@ -29,7 +29,7 @@
     skill_gap: 2.0
     # phase 2 (`vgsd train --run RUN`): the arm acquires the skills from its own camera (through
     # the same encoder) and its 9 joint positions, on the intrinsic reward of the rendered frames;
-    # the DDPG actor learns by its own critic (no planner: no dynamics model of camera features)
+    # the DDPG actor learns by its own critic and the prior's episodes as demonstrations
     # A Markov critic and actor on the current observation, the reward read forward
     # (phi(x_t)·psi(x_t+k)): with the causal reward and 10 states of history (730 inputs) the
     # actor's commands sat at the bound (39-80 %); with these, 10-40 %, trained 30 % faster (docs/kitchen.md)

@@ -50,8 +50,7 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert main(["prior", "pointmass", "--dist", "diagonal", "--episodes", "4", "--out", str(bag)]) == 0
     run = tmp_path / "run"
     tiny = ["--set", "pretrain_steps=5", "--set", "seed_frames=50", "--set", "num_skills=2"]
-    # with the opt-in planner's dynamics model, which eval may then act by
-    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny, "--set", "lookahead=reward"]) == 0
+    assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     config = run / "config.yaml"
     # an edited setting applies; a missing one (an older run's file) keeps the checkpoint's value
     lines = config.read_text().replace("value_adaptation: false", "value_adaptation: true").splitlines()
@@ -63,10 +62,10 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
     assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing
     # eval's --set changes the rollouts, not the run
-    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--episodes-per-skill", "1", "--set", "act_by=lookahead"]) == 0
-    assert load_checkpoint(run)[0].cfg.act_by == "actor"
-    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=planner"]) == 2
-    assert "act_by must be one of actor, lookahead" in capsys.readouterr().err
+    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--episodes-per-skill", "1", "--set", "stddev_final=0.3"]) == 0
+    assert load_checkpoint(run)[0].cfg.stddev_final == 0.1
+    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=lookahead"]) == 2
+    assert "'act_by' is no longer a setting" in capsys.readouterr().err
 
 
 class _Payload:

@@ -89,8 +89,6 @@ def bench_learning() -> dict[str, float]:
     index = EpisodeIndex(episodes)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
-    planner = VGSDAgent(cfg.updated({"lookahead": "reward", "act_by": "lookahead"}), 2, 2)  # the opt-in planner
-    planner.fit_normalizer(index)
     wide = VGSDAgent(cfg.updated({"policy_hidden": 0}), 2, 2)  # DDPG as wide as the phase-1 models
     wide.fit_normalizer(index)
     # a baseline's update is the DDPG core alone: what the width buys Table 1's baseline cells
@@ -112,11 +110,8 @@ def bench_learning() -> dict[str, float]:
         f"ddpg update ms (width {cfg.policy_width})": timeit(lambda: agent.update(replay, rng)) * 1e3,
         f"ddpg update ms (width {wide.cfg.policy_width})": timeit(lambda: wide.update(replay, rng)) * 1e3,
         **{f"gcrl update ms (width {w})": timeit(lambda g=g: g.update(replay, rng)) * 1e3 for w, g in gcrl.items()},
-        "act ms (actor, the default)": timeit(lambda: agent.act(recent, 0)) * 1e3,
-        "act ms p99 (actor, the default)": percentile_ms(lambda: agent.act(recent, 0), 99),
-        f"act ms (act_by lookahead: plan over {planner.planner.steps} steps, 25 commands)": timeit(lambda: planner.act(recent, 0)) * 1e3,
-        f"plan labels ms a state (training, {cfg.plan_labels} a batch)": timeit(
-            lambda: planner.planner.plan_batch(torch.zeros(cfg.plan_labels, cfg.reward_horizon, 2), torch.zeros(cfg.plan_labels, dtype=torch.long))) * 1e3 / max(cfg.plan_labels, 1),
+        "act ms (the actor)": timeit(lambda: agent.act(recent, 0)) * 1e3,
+        "act ms p99 (the actor)": percentile_ms(lambda: agent.act(recent, 0), 99),
         "torch threads": float(torch.get_num_threads()),
     }
 

@@ -229,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True)
     ev.add_argument("--episodes-per-skill", type=int)
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
-    add_set_option(ev, "override one setting for these rollouts, e.g. act_by=actor")
+    add_set_option(ev, "override a saved setting for these rollouts only")
     ev.set_defaults(func=_cmd_eval)
 
     sk = sub.add_parser("skills", help="the skill of each episode of a bag, beside its marker's label, as JSON")

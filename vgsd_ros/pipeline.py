@@ -208,7 +208,7 @@ def eval_run(
     overrides: dict[str, Any] | None = None,
 ) -> dict:
     """Rollouts per skill to ``OUT/rollouts`` (a bag), ``OUT/metrics.json``, ``OUT/trajectories.png``;
-    ``overrides`` change the saved settings for these rollouts only (``act_by``)."""
+    ``overrides`` change the saved settings for these rollouts only."""
     from vgsd_ros.evaluation.metrics import evaluate_skills, mode_mean_paths
     from vgsd_ros.evaluation.plots import plot_trajectories
     from vgsd_ros.evaluation.rollouts import rollout_skills

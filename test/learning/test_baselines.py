@@ -186,7 +186,7 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
 
 
-@pytest.mark.parametrize("seed_phase", ["random", "skills"])
+@pytest.mark.parametrize("seed_phase", ["random", "skills", "skill_paths"])
 def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_episode(seed_phase):
     torch.manual_seed(0)
     learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed=seed_phase), line_prior(), 2)
@@ -202,6 +202,12 @@ def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_e
     else:
         seed_skills = explored[:-100]
         assert len(seed_skills) == 4 * 50 and set(seed_skills) - {2} and explored[-100:] == [2] * 100
+        episodes = np.reshape(seed_skills, (4, 50))
+        switches = (np.diff(episodes, axis=1) != 0).any(axis=1)
+        if seed_phase == "skills":  # one skill an episode
+            assert not switches.any()
+        else:  # a path of skills, each held a while (seed_hold_max 50: about two an episode)
+            assert switches.any()
     assert out["skill"] == 2
 
 

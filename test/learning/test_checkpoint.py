@@ -80,6 +80,25 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
     assert load_checkpoint(tmp_path / "old.pt")[0].cfg.policy_hidden == 0
 
 
+def test_a_checkpoint_trained_with_the_removed_planner(tmp_path):
+    """One whose actor acts (the planner only taught it) loads, the planner's settings and its
+    dynamics model dropped, and acts as saved; one whose skills acted by the planner is refused,
+    naming the file and what to do."""
+    agent = VGSDAgent(small_cfg(), 2, 2)
+    save_checkpoint(tmp_path / "run", agent, {})
+    payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
+    payload["config"] |= {"lookahead": "reward", "act_by": "actor", "teacher_every": 4, "dynamics_hidden": 64}
+    payload["state_dict"]["dynamics.net.0.weight"] = torch.zeros(64, 4)
+    torch.save(payload, tmp_path / "taught.pt")
+    loaded, _ = load_checkpoint(tmp_path / "taught.pt")
+    obs = np.array([0.3, -0.2])
+    np.testing.assert_array_equal(loaded.act(obs, 1), agent.act(obs, 1))
+    payload["config"]["act_by"] = "lookahead"
+    torch.save(payload, tmp_path / "planned.pt")
+    with pytest.raises(ValueError, match=r"planned.pt: its skills act by the planner \(act_by: lookahead\).*retrain it"):
+        load_checkpoint(tmp_path / "planned.pt")
+
+
 
 def test_a_save_removes_the_temp_files_of_killed_saves(tmp_path):
     agent, _ = agent_on_a_line_prior(small_cfg())

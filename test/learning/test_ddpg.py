@@ -23,23 +23,19 @@ def test_ddpg_critic_only_steps_leave_the_actor():
     assert any(not torch.equal(v, actor[k]) for k, v in ddpg.actor.state_dict().items())
 
 
-def test_demonstrations_are_labels_beside_a_teachers():
-    """With a teacher's labels (actor_target) and demonstrations (imitate), the actor regresses
-    onto both: each set's commands under its own inputs and skills."""
+def test_td3_bc_actor_step_imitates_the_demonstrations():
+    """With demonstrations (imitate) and a small alpha, TD3+BC's actor step regresses the actor
+    onto their commands under their own inputs and skills; alpha 0 leaves the imitation out."""
     from vgsd_ros.learning.ddpg import DDPG
 
     torch.manual_seed(0)
     ddpg = DDPG(2, 4, 2, 32, 3e-3, 1e-3, 0.9, 1, 0.01, 0.2, 0.3)
     obs, skill = torch.randn(64, 2), torch.arange(64) % 4
-    teacher = (obs, skill, torch.full((64, 2), 0.5))
-    demos = (obs + 3.0, skill, torch.full((64, 2), -0.5))  # elsewhere, the other way
+    demos = (obs + 3.0, skill, torch.stack([torch.full((64,), -0.5), torch.full((64,), 0.5)], 1))
     for _ in range(300):
-        metrics = ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs, actor_target=teacher, imitate=demos,
-                              imitate_alpha=1.0)
+        metrics = ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs, imitate=demos, imitate_alpha=0.02)
     assert metrics["imitation_loss"] < 0.01
     with torch.no_grad():
-        torch.testing.assert_close(ddpg.actor(*teacher[:2]).mean(0), torch.tensor([0.5, 0.5]), atol=0.05, rtol=0)
-        torch.testing.assert_close(ddpg.actor(*demos[:2]).mean(0), torch.tensor([-0.5, -0.5]), atol=0.05, rtol=0)
+        torch.testing.assert_close(ddpg.actor(*demos[:2]).mean(0), torch.tensor([-0.5, 0.5]), atol=0.05, rtol=0)
     # imitate_alpha 0 (demo_bc 0): the demonstrations feed the critic only
-    assert "imitation_loss" not in ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs, actor_target=teacher,
-                                               imitate=demos, imitate_alpha=0.0)
+    assert "imitation_loss" not in ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs, imitate=demos, imitate_alpha=0.0)

@@ -13,7 +13,7 @@ from vgsd_ros.learning.agent import VGSDAgent
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_cached_reward_terms_give_the_computed_rewards(timing):
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_timing=timing, lookahead="none" if timing == "forward" else "reward", act_by="actor"), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_timing=timing), 2, 2)
     rng = np.random.default_rng(0)
     index = EpisodeIndex([np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(6)])
     agent.fit_normalizer(index)
@@ -42,7 +42,7 @@ def test_cached_reward_terms_give_the_computed_rewards(timing):
 @pytest.mark.parametrize("timing", ["causal", "forward"])
 def test_episode_rewards_read_each_step_as_training_does(timing):
     torch.manual_seed(0)
-    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3, lookahead="none", act_by="actor"), 2, 2)
+    agent = VGSDAgent(small_cfg(reward_timing=timing, reward_horizon=3), 2, 2)
     obs = np.cumsum(np.random.default_rng(0).normal(size=(9, 2)), 0)
     k, T = 3, 8
     if timing == "causal":  # the reward node's call: from x_{t+1-k} to x_{t+1}

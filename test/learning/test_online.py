@@ -23,7 +23,7 @@ def run_episode(online: OnlineEpisodes, T: int, stale_commands: int = 0, command
 
 
 def test_episodes_go_to_the_replay_learning_starts_after_the_seed_steps_and_saves_are_due():
-    cfg = small_cfg(seed_frames=20, train_steps=40, lookahead="none", teacher_every=0, plan_labels=0)
+    cfg = small_cfg(seed_frames=20, train_steps=40)
     agent, prior = agent_on_a_line_prior(cfg)
     T = 10
     online = OnlineEpisodes(agent, prior, T, 2, env_steps=100, save_every_episodes=3)
@@ -41,7 +41,7 @@ def test_episodes_go_to_the_replay_learning_starts_after_the_seed_steps_and_save
 
 
 def test_an_episode_short_of_commands_is_dropped_and_says_why():
-    agent, prior = agent_on_a_line_prior(small_cfg(lookahead="none", teacher_every=0, plan_labels=0))
+    agent, prior = agent_on_a_line_prior(small_cfg())
     online = OnlineEpisodes(agent, prior, 10, 2)
     result = run_episode(online, 10, commands=7)[1]
     assert not result.kept and result.reason == "episode dropped: 7 commands for 10 steps"

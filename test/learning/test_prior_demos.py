@@ -79,7 +79,7 @@ def test_agent_imitates_the_demonstrations_it_labelled():
     towards their commands; without demonstrations no imitation term is computed."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, critic_history=False, actor_history=False,
+    cfg = small_cfg(critic_history=False, actor_history=False,
                     reward_timing="forward", reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, inverse_dynamics_steps=800,
                     nstep=1, update_every=1)
     agent = VGSDAgent(cfg, 2, 2)
@@ -115,7 +115,7 @@ def test_agent_imitates_the_demonstrations_it_labelled():
 
 def test_demo_fraction_leaves_the_robot_part_of_each_batch():
     with pytest.raises(ValueError, match=r"demo_fraction must be in \[0, 1\)"):
-        small_cfg(demo_fraction=1.0, lookahead="none")
+        small_cfg(demo_fraction=1.0)
 
 
 def test_demonstrations_with_a_window_of_recent_states():
@@ -123,7 +123,7 @@ def test_demonstrations_with_a_window_of_recent_states():
     rows carry their windows too, and the actor imitates from its window."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, reward_horizon=3, demo_fraction=0.5, demo_bc=0.1,
+    cfg = small_cfg(reward_horizon=3, demo_fraction=0.5, demo_bc=0.1,
                     inverse_dynamics_steps=200, nstep=1, update_every=5)
     agent = VGSDAgent(cfg, 2, 2)
     assert agent.critic_history == agent.policy_history == 3
@@ -139,7 +139,7 @@ def test_demonstrations_with_a_window_of_recent_states():
 def test_given_commands_are_the_demonstrations_labels():
     """Where the robot's controller gives the commands (demo_actions: controller), they are the
     labels as given, and no inverse dynamics model is fitted."""
-    cfg = small_cfg(lookahead="none", teacher_every=0, plan_labels=0, critic_history=False, actor_history=False,
+    cfg = small_cfg(critic_history=False, actor_history=False,
                     reward_timing="forward", demo_fraction=0.5)
     agent = VGSDAgent(cfg, 2, 2)
     demos = _pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))).astype(np.float32)

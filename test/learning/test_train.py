@@ -31,11 +31,9 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
     # phase 3 explores with a constant noise, whatever was set before: from learned skills the
     # one phase 2 ends on, from scratch the one it starts with
-    agent.cfg = agent.cfg.updated({"lookahead": "reward", "act_by": "lookahead"})
     agent.ddpg.stddev = 0.33
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
     assert agent.ddpg.stddev == pytest.approx(0.1)
-    assert agent.cfg.act_by == "actor"  # the task is the actor's to learn: the lookahead plans for the intrinsic reward
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, pretrained=False, eval_every=50, eval_episodes=1)
     assert agent.ddpg.stddev == pytest.approx(0.4)
 

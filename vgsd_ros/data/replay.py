@@ -101,34 +101,3 @@ class EpisodeReplay:
         t = rng.integers(0, self.T, size=batch)
         tf = np.minimum(t + rng.integers(1, horizon + 1, size=batch), self.T)
         return {"x": self.obs[ep, t], "x_future": self.obs[ep, tf], "skill": self.skill[ep], "episode": ep}
-
-
-class CommandLabels:
-    """Ring buffer of (actor input, skill, command) rows: a teacher's commands at states the
-    agent visited, for the actor to regress onto (``Planner`` labels, ``plan_labels``)."""
-
-    def __init__(self, capacity: int) -> None:
-        self.capacity = max(1, capacity)
-        self.inputs: np.ndarray | None = None  # allocated with the first rows' width
-        self.skill = np.zeros(self.capacity, np.int64)
-        self.command: np.ndarray | None = None
-        self.size = 0
-        self._next = 0
-
-    def __len__(self) -> int:
-        return self.size
-
-    def add(self, inputs: np.ndarray, skill: np.ndarray, command: np.ndarray) -> None:
-        if self.inputs is None:
-            self.inputs = np.zeros((self.capacity, inputs.shape[1]), np.float32)
-            self.command = np.zeros((self.capacity, command.shape[1]), np.float32)
-        n = len(inputs)
-        slots = (self._next + np.arange(n)) % self.capacity
-        keep = slice(max(0, n - self.capacity), n)  # more rows than slots: the newest win
-        self.inputs[slots[keep]], self.skill[slots[keep]], self.command[slots[keep]] = inputs[keep], skill[keep], command[keep]
-        self._next = (self._next + n) % self.capacity
-        self.size = min(self.size + n, self.capacity)
-
-    def sample(self, batch: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        i = rng.integers(self.size, size=batch)
-        return self.inputs[i], self.skill[i], self.command[i]

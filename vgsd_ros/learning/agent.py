@@ -13,11 +13,10 @@ import torch
 from torch import nn
 
 from vgsd_ros.data.pairs import EpisodeIndex
-from vgsd_ros.data.replay import CommandLabels, EpisodeReplay
+from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG, TaskReward, relabel_skills
 from vgsd_ros.learning.intrinsic_reward import IntrinsicReward
-from vgsd_ros.learning.lookahead import DynamicsModel, Planner, candidate_commands
 from vgsd_ros.learning.nets import adam
 from vgsd_ros.learning.normalizer import ObsNormalizer
 from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos
@@ -52,14 +51,6 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         )
         self.skill_opt = adam(self.skills.parameters(), cfg.skill_lr)
         self.value_opt = adam(self.value.parameters(), cfg.value_lr)
-        with torch.random.fork_rng():  # leaves the global stream, so every other model's draws, as before
-            torch.manual_seed(cfg.seed)
-            self.dynamics = DynamicsModel(obs_dim, action_dim, cfg.dynamics_hidden)
-        self.dynamics_opt = adam(self.dynamics.parameters(), cfg.dynamics_lr)
-        self.register_buffer("commands", candidate_commands(action_dim, cfg.lookahead_levels, generator=torch.Generator().manual_seed(cfg.seed)), persistent=False)
-        self.planner = Planner(self)
-        self.plan_labels = CommandLabels(cfg.plan_label_capacity)
-        self._labelled = 0  # replay episodes ever added that label_new_episodes has seen
         self.demo_obs: np.ndarray | None = None  # the prior's episodes as the policy observes them (use_prior_demos)
         self.demo_commands: np.ndarray | None = None  # ...their commands, where the robot's controller gives them
         self.demos: EpisodeReplay | None = None  # ...with their inferred commands and skills (label_demos)
@@ -78,10 +69,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
 
     @property
     def act_history(self) -> int:
-        """How many recent states ``act`` (and ``teach``) reads: the actor's, or where the planner
-        acts the last k, whose oldest the causal reward of the next state reads."""
-        plans = self.cfg.act_by == "lookahead" or self.labels_with_plan
-        return max(self.policy_history, self.cfg.reward_horizon if plans else 1)
+        """How many recent states ``act`` reads: the actor's."""
+        return self.policy_history
 
     def recent_window(self, obs: np.ndarray, h: int) -> torch.Tensor:
         """The last ``h`` of raw ``obs`` (one observation, D, or the recent ones, oldest first,
@@ -125,35 +114,10 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray:
-        """A command for the latest observation; ``obs`` may also hold the recent ones, oldest
-        first (``act_history`` of them are read). By ``act_by``: the DDPG actor's (one forward
-        pass; ``explore`` adds its exploration noise), or, opt-in, the planner's (``Planner.plan``;
-        exploring, the one-step lookahead's command plus that noise)."""
-        z = torch.tensor([skill])
-        if self.cfg.act_by == "actor":
-            return self.ddpg.act(self.policy_input(obs), z, explore)[0].numpy().astype(np.float64)
-        window = self.recent_window(obs, self.act_history)
-        if explore:
-            # the horizon's plan costs about 40 times as much a step, and exploring, the
-            # dynamics model needs coverage, not the skill's best path
-            return self.ddpg.explore(self.planner.plan(window, z, one_step=True)).numpy().astype(np.float64)
-        return self.planner.plan(window, z).numpy().astype(np.float64)
-
-    def teaches(self, episode: int) -> bool:
-        """Whether phase-2 episode ``episode`` (counted from the end of the seed phase) is acted
-        by the planner (``teach``): every ``teacher_every``-th, while the actor learns from it."""
-        return self.labels_with_plan and self.cfg.teacher_every > 0 and episode % self.cfg.teacher_every == 0
-
-    @torch.no_grad()
-    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray:
-        """The planner's command for the latest of ``obs`` (the recent ones, oldest first), kept
-        as the actor's label for that state, plus the exploration noise (DART: the teacher's
-        paths widened by the noise, each state with the teacher's noise-free command)."""
-        window = self.recent_window(obs, self.cfg.reward_horizon)
-        z = torch.tensor([skill])
-        command = self.planner.plan(window, z)
-        self.plan_labels.add(window[None, -self.policy_history:].flatten(1).numpy(), z.numpy(), command[None].numpy())
-        return (self.ddpg.explore(command) if explore else command).numpy().astype(np.float64)
+        """The DDPG actor's command (one forward pass; ``explore`` adds its exploration noise)
+        for the latest observation; ``obs`` may also hold the recent ones, oldest first
+        (``act_history`` of them are read)."""
+        return self.ddpg.act(self.policy_input(obs), torch.tensor([skill]), explore)[0].numpy().astype(np.float64)
 
     # ----- phase 2 -----
 
@@ -162,17 +126,13 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         return self.live_skills
 
     def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        """The updates due after one episode of T steps: the planner's labels of the episodes
-        added since the last call (``plan_labels``), T / update_every DDPG updates, and a
-        value-model step (prior pairs plus the agent-data adaptation) every ``adapt_every`` of them."""
+        """The updates due after one episode of T steps: T / update_every DDPG updates, and a
+        value-model step (prior pairs plus the agent-data adaptation) every ``adapt_every`` of them
+        (``value_adaptation``); first, once, the demonstrations' commands and skills (``label_demos``)."""
         cfg = self.cfg
         metrics: dict[str, float] = {}
         if cfg.noise_covers_replay:
             self.widen_noise_box(replay.obs[:replay.size])
-        if self.labels_with_plan:
-            if self._labelled == 0:
-                self.warm_up_dynamics(replay, rng)
-            metrics.update(self.label_new_episodes(replay, rng))
         if self.demo_obs is not None and self.demos is None:
             metrics.update(self.label_demos(replay, rng))
         for i in range(replay.T // cfg.update_every):
@@ -205,53 +165,6 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         loss = idm.fit(replay.obs[:replay.size, :, -joints:], replay.action[:replay.size], self.cfg.inverse_dynamics_steps, rng)
         self.demos = labelled_demos(self.demo_obs, skills, idm.commands(self.demo_obs[..., -joints:]))
         return {"inverse_dynamics_loss": loss, "demos": float(len(skills))}
-
-    @property
-    def labels_with_plan(self) -> bool:
-        """Whether the actor regresses onto the planner's commands (``teach``, ``label_new_episodes``)
-        rather than the one-step lookahead's on replay rows."""
-        return (self.cfg.plan_labels > 0 or self.cfg.teacher_every > 0) and self.cfg.lookahead != "none"
-
-    def dynamics_step(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> float:
-        loss = self.dynamics.loss(obs, action, next_obs)
-        self.dynamics_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        self.dynamics_opt.step()
-        return loss.item()
-
-    def warm_up_dynamics(self, replay: EpisodeReplay, rng: np.random.Generator) -> None:
-        """``dynamics_warmup`` dynamics-model steps on the replay (the seed phase), before the
-        planner it imagines with first teaches."""
-        for _ in range(self.cfg.dynamics_warmup):
-            b = replay.sample(self.cfg.batch_size, 1, 1, rng)
-            seq = self.normalizer(torch.as_tensor(b["obs_seq"]))
-            self.dynamics_step(seq[:, 0], torch.as_tensor(b["action"]), seq[:, 1])
-
-    def label_new_episodes(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
-        """The planner's command at ``plan_labels`` states of each episode added since the last
-        call, under that episode's skill, into ``plan_labels`` (the actor's regression targets).
-
-        Most phase-2 episodes are acted by the actor, so its own states get labels (DAgger) beside
-        the teacher's episodes (``teach``): where it drifts off the teacher's paths it still learns
-        the way back.
-        """
-        cfg = self.cfg
-        new = min(replay.added - self._labelled, replay.size)
-        if new <= 0:
-            return {}
-        self._labelled = replay.added
-        if cfg.plan_labels == 0:
-            return {}
-        k, h = self.cfg.reward_horizon, self.policy_history
-        eps = replay.recent_episodes(new)
-        ep = np.repeat(eps, cfg.plan_labels)
-        t = rng.integers(0, replay.T, size=len(ep))
-        idx = np.maximum(t[:, None] - np.arange(k - 1, -1, -1), 0)  # the last k states up to x_t, clipped at the start
-        windows = self.normalizer(torch.as_tensor(replay.obs[ep[:, None], idx]))
-        skills = torch.as_tensor(replay.skill[ep])
-        commands = torch.cat([self.planner.plan_batch(w, z) for w, z in zip(windows.split(16), skills.split(16))])
-        self.plan_labels.add(windows[:, k - h:].flatten(1).numpy(), skills.numpy(), commands.numpy())
-        return {"plan_labels": float(len(self.plan_labels))}
 
     def update(self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None) -> dict[str, float]:
         """One DDPG update on intrinsic rewards computed from the current models (as URLB does),
@@ -295,23 +208,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
         if self.policy_history > 1:
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
-        target = dyn_loss = None
-        if cfg.lookahead != "none" and task_reward is None:
-            dyn_loss = self.dynamics_step(obs_seq[:, 0], action, obs_seq[:, 1])
-            if self.labels_with_plan:
-                if len(self.plan_labels):
-                    target = tuple(torch.as_tensor(a) for a in self.plan_labels.sample(cfg.batch_size, rng))
-            else:
-                rows = min(cfg.lookahead_batch, len(skill))
-                window = None if critic_obs is None else critic_obs[:rows]
-                if cache is not None:
-                    past_phi = cache.phi_at(b["episode"][:rows], b["past_t"][:rows, 0], skill[:rows])
-                else:
-                    past_phi = self.value.phi(self.normalizer(torch.as_tensor(b["past_seq"][:rows, 0])), skill[:rows])
-                target = (actor_obs[:rows], skill[:rows], self.planner.lookahead_from_phi(obs_seq[:rows, 0], past_phi, skill[:rows], window))
-        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs, target,
+        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs,
                                    imitate=imitate, imitate_alpha=cfg.demo_bc)
-        if dyn_loss is not None:
-            metrics["dynamics_loss"] = dyn_loss
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics

@@ -14,7 +14,7 @@ from vgsd_ros.data.atomic import atomic_write_bytes, atomic_write_text
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.baselines import BASELINES, ScratchDDPG, make_baseline
-from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
+from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params, without_removed
 from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 
 MODEL_FILE = "model.pt"
@@ -80,11 +80,11 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
 #: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
 ARCHITECTURE_FIELDS = (
     "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
-    "critic_history", "reward_horizon", "reward_timing", "dynamics_hidden", "actor_history", "policy_hidden",
+    "critic_history", "reward_horizon", "reward_timing", "actor_history", "policy_hidden",
     "encoder", "encoder_size", "feature_dim",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "lookahead": "none", "act_by": "actor", "value_labels": "future", "plan_horizon": 1, "policy_hidden": 0, "plan_labels": 0, "teacher_every": 0, "demo_fraction": 0.0, "demo_bc": 2.5}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "value_labels": "future", "policy_hidden": 0, "demo_fraction": 0.0, "demo_bc": 2.5}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
@@ -109,9 +109,8 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
         state = dict(payload["state_dict"])
         state.setdefault("live", agent.live)  # written before live skills: every skill offered
         state.setdefault("skills.merged_into", agent.skills.merged_into)  # before merges: none
-        for key, value in agent.state_dict().items():  # before the lookahead: a fresh dynamics model
-            if key.startswith("dynamics."):
-                state.setdefault(key, value)
+        for key in [k for k in state if k.startswith("dynamics.")]:  # the removed planner's model
+            del state[key]
         agent.load_state_dict(state)
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
@@ -132,8 +131,13 @@ def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfi
     try:
         # data only: a file carrying pickled code fails here instead of running it
         payload = torch.load(model, map_location="cpu", weights_only=True)
-        saved = VGSDConfig().updated(LEGACY_VALUES | payload["config"])
+        values = dict(payload["config"])
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+        raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
+    values = without_removed(values, f"checkpoint {model}")  # outside: its message is its own
+    try:
+        saved = VGSDConfig().updated(LEGACY_VALUES | values)
+    except ValueError as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return model, payload, saved
 
@@ -165,4 +169,4 @@ def load_learner(checkpoint: str | Path) -> tuple[nn.Module, dict[str, Any]]:
 def run_settings(run_dir: str | Path) -> dict[str, Any]:
     """The settings written in a run's ``config.yaml`` (none if it has no such file)."""
     path = Path(run_dir) / CONFIG_FILE
-    return read_ros_params(path, TRAINER_SECTION) if path.is_file() else {}
+    return without_removed(read_ros_params(path, TRAINER_SECTION), f"run {run_dir}") if path.is_file() else {}

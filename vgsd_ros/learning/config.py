@@ -20,29 +20,43 @@ CHOICES = {
     "value_future": ("reward_horizon", "uniform"),
     "value_labels": ("episode", "future"),
     "skill_pairs": ("episode", "future"),
-    "lookahead": ("none", "reward", "value"),
-    "act_by": ("actor", "lookahead"),
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
-    "finetune_seed": ("random", "skills"),
+    "finetune_seed": ("random", "skills", "skill_paths"),
     "demo_actions": ("controller", "inverse_dynamics"),
 }
+
+
+#: the planner's settings (a learned dynamics model through which plans taught the actor or acted
+#: instead of it), removed since the actor alone reproduces every mode (docs/method.md): files
+#: written before still load without them, except a checkpoint whose skills acted by the planner
+REMOVED_FIELDS = frozenset({
+    "lookahead", "lookahead_levels", "act_by", "teacher_every", "plan_labels", "plan_label_capacity", "dynamics_warmup",
+    "plan_horizon", "plan_switches", "plan_first_candidates", "lookahead_batch", "dynamics_hidden", "dynamics_lr",
+})
+
+
+def without_removed(values: dict[str, Any], source: str) -> dict[str, Any]:
+    """``values`` (saved settings) without ``REMOVED_FIELDS``; a ValueError naming ``source`` if
+    they made the planner act, which no longer exists."""
+    if values.get("act_by", "actor") != "actor":
+        raise ValueError(f"{source}: its skills act by the planner (act_by: {values['act_by']}), which this version no longer has; "
+                         "retrain it with 'vgsd pretrain' and 'vgsd train' (the DDPG actor acts)")
+    return {k: v for k, v in values.items() if k not in REMOVED_FIELDS}
 
 
 #: settings that count something: at least 1
 POSITIVE_INTS = (
     "num_skills", "hidden", "repr_dim", "horizon", "pretrain_steps", "pretrain_batch", "train_steps", "batch_size",
-    "nstep", "update_every", "seed_hold_max", "replay_size", "lookahead_levels", "lookahead_batch", "dynamics_hidden",
-    "reward_horizon", "adapt_every", "eval_episodes_per_skill", "plan_label_capacity", "plan_first_candidates",
-    "skill_gap_sample", "inverse_dynamics_steps",
+    "nstep", "update_every", "seed_hold_max", "replay_size",
+    "reward_horizon", "adapt_every", "eval_episodes_per_skill", "skill_gap_sample", "inverse_dynamics_steps",
 )
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
-    "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "teacher_every", "plan_labels",
-    "dynamics_warmup", "plan_switches", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
+    "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
 )
 #: rates, temperatures and widths that must be above 0
-POSITIVE_FLOATS = ("skill_lr", "skill_fit_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr", "dynamics_lr")
+POSITIVE_FLOATS = ("skill_lr", "skill_fit_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr")
 
 
 @dataclass(frozen=True)
@@ -100,7 +114,7 @@ class VGSDConfig:
     stddev_clip: float = 0.3
     finetune_stddev: float = 0.0  # phase 3 from learned skills: the exploration noise; 0: stddev_final (PointMass's commands snap to levels 0.5 apart, so 0.1 hardly ever changes one: finetune_bench uses 0.3)
     finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev, no warm-up), from the learned actor (docs/results.md)
-    finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise (finetune.finetune)
+    finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise | skill_paths: ... by a path of random live skills, each held 1..seed_hold_max steps as the random commands are (finetune.finetune)
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
@@ -109,25 +123,12 @@ class VGSDConfig:
     replay_size: int = 1_000_000
     skill_heads: bool = False  # actor and critic give each skill its own output head (ddpg.Actor)
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
-    actor_history: bool = True  # ...and so does the actor (the lookahead's best command depends on them too); policy_node keeps them
+    actor_history: bool = True  # ...and so does the actor (a command's reward depends on them too); policy_node keeps them
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     demo_fraction: float = 0.5  # the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds (a state prior: its states) and their commands (demo_actions; learning/prior_demos.py); 0: none
-    demo_bc: float = 0.02  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands (with a planner teacher, lookahead: they are labels beside its own, alpha unused); 0: no imitation term (the demonstrations feed the critic only)
+    demo_bc: float = 0.02  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)
     demo_actions: str = "controller"  # the demonstrations' commands: from the robot's controller specification, where its env gives one (Env.commands_between) | inverse_dynamics: always a model fitted on the robot's own steps
     inverse_dynamics_steps: int = 3000  # steps fitting the inverse dynamics model on the robot's own replay (the seed phase), before the demonstrations are labelled
-    lookahead: str = "none"  # none: DDPG's own actor step (TD3+BC's with demo_fraction) | reward (opt-in): trains the dynamics model a planner imagines with, and the planner teaches the actor (teacher_every, plan_labels; with both 0 the actor regresses onto the one-step command whose modelled next state earns the most reward) | value: ... reward + gamma·critic there (lookahead.py; docs/method.md)
-    lookahead_levels: int = 5  # commands compared per axis (lookahead.candidate_commands)
-    act_by: str = "actor"  # actor: the DDPG actor acts, one forward pass | lookahead (opt-in, ~16 ms a command): the planner's best command from the last k states (agent.act; docs/method.md)
-    teacher_every: int = 4  # every n-th phase-2 episode after the seed phase is acted by the planner plus noise, each state labelled with its command (agent.teach) | 0: none
-    plan_labels: int = 4  # states of each other phase-2 episode (the actor's) the planner labels (agent.label_new_episodes); the actor regresses onto all labels | both 0: onto the one-step lookahead on replay rows
-    plan_label_capacity: int = 8000  # the newest labels kept (replay.CommandLabels)
-    dynamics_warmup: int = 500  # dynamics-model steps on the seed phase before the first labels
-    plan_horizon: int = 0  # steps the skills plan over (act_by lookahead, not exploring), at most reward_horizon; 0: reward_horizon; 1: one step (Planner.plan_batch)
-    plan_switches: int = 2  # steps, evenly spaced in the horizon, where a plan may change its command (Planner.switch_steps)
-    plan_first_candidates: int = 5  # at each switch, the first commands (the best held so far) a plan may switch from; >= the commands: all (Planner.plan_batch)
-    lookahead_batch: int = 64  # rows of each DDPG batch the actor's lookahead targets are computed for
-    dynamics_hidden: int = 64  # the one-step dynamics model's width (lookahead.DynamicsModel)
-    dynamics_lr: float = 3e-4
     # --- intrinsic reward r = value_weight·phiᵀpsi + match_sign·match_weight·||z − q_enc(x)||² ---
     value_weight: float = 3.0
     match_weight: float = 1.0
@@ -135,7 +136,7 @@ class VGSDConfig:
     reward_horizon: int = 10  # k of the value term, in agent steps
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
-    value_adaptation: bool = False  # off since the lookahead: it lowered the reward where the policy went, and skills decayed (docs/method.md)
+    value_adaptation: bool = False  # measured with the actor acting in docs/results.md
     adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: docs/method.md
     adaptation_weight: float = 1.0
     adapt_every: int = 2
@@ -161,12 +162,6 @@ class VGSDConfig:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
         if self.encoder != "efficientnet-lite0" and not (self.encoder.startswith("r3m:") and len(self.encoder) > 4):
             raise ValueError(f"config: encoder must be efficientnet-lite0 or r3m:PATH, got {self.encoder!r}")
-        if self.lookahead != "none" and self.reward_timing != "causal":
-            raise ValueError(f"config: lookahead {self.lookahead!r} needs reward_timing causal (the one-step reward), got {self.reward_timing!r}")
-        if self.act_by == "lookahead" and self.lookahead == "none":
-            raise ValueError("config: act_by lookahead needs lookahead reward or value (which trains the dynamics model it plans with), got none")
-        if not 0 <= self.plan_horizon <= self.reward_horizon:
-            raise ValueError(f"config: plan_horizon must be in 0..reward_horizon ({self.reward_horizon}): the plan reads each step's x_(t+1-k) from the recent states; got {self.plan_horizon}")
         if not self.finetune_stddev >= 0.0:  # also refuses NaN
             raise ValueError(f"config: finetune_stddev must be >= 0, got {self.finetune_stddev}")
         if not 0.0 <= self.skill_relabel <= 1.0:
@@ -192,6 +187,8 @@ class VGSDConfig:
         known = {f.name: f for f in dataclasses.fields(self)}
         values = dataclasses.asdict(self)
         for key, value in overrides.items():
+            if key in REMOVED_FIELDS:
+                raise ValueError(f"config: {key!r} is no longer a setting: the planner it configured was removed (CHANGELOG); delete it")
             if key not in known:
                 raise ValueError(f"config: unknown parameter {key!r}; known are {sorted(known)}")
             values[key] = _typed(key, values[key], value)

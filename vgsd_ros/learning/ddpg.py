@@ -128,16 +128,13 @@ class DDPG(nn.Module):
     def update(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
         critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
-        actor_target: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
         imitate: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None, imitate_alpha: float = 0.0,
     ) -> dict[str, float]:
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
-        ``next_critic_obs`` are the critic's inputs where they differ from the actor's. With
-        ``actor_target`` (actor inputs, skills, commands: a teacher's labels) the actor regresses
-        onto those commands instead of ascending the critic (``lookahead``, ``plan_labels``), and onto
-        ``imitate``'s (demonstrations' inputs, skills, commands) beside them. Without a teacher,
-        ``imitate`` and ``imitate_alpha`` > 0 give TD3+BC's actor step: the critic term scaled to
-        alpha / mean |Q| plus the squared error to those commands (``demo_bc``)."""
+        ``next_critic_obs`` are the critic's inputs where they differ from the actor's. ``imitate``
+        (demonstrations' actor inputs, skills, commands) and ``imitate_alpha`` > 0 give TD3+BC's
+        actor step: the critic term scaled to alpha / mean |Q| plus the squared error to those
+        commands (``demo_bc``)."""
         critic_obs = obs if critic_obs is None else critic_obs
         next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
@@ -157,30 +154,22 @@ class DDPG(nn.Module):
             return {"critic_loss": critic_loss.item(), "q": q1.mean().item()}
 
         extra: dict[str, float] = {}
-        if actor_target is not None:
-            actor_loss = self.regression_loss(*actor_target)
-            if imitate is not None and imitate_alpha > 0:
-                # the demonstrations' commands are labels too, weighted as the teacher's
-                imitation = self.regression_loss(*imitate)
-                actor_loss = actor_loss + imitation
-                extra["imitation_loss"] = imitation.item()
+        pre = self.actor.pre_tanh(obs, skill)
+        with frozen(self.critic):
+            pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
+        # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
+        # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
+        # range it costs nothing, so it does not bias the policy towards standing still.
+        tail = (pre.abs() - 2.0).clamp_min(0.0).pow(2).mean()
+        q = torch.min(pq1, pq2)
+        if imitate is not None and imitate_alpha > 0:
+            # TD3+BC (Fujimoto & Gu 2021): dividing by the batch's mean |Q| keeps the critic
+            # term's weight against the imitation term whatever the reward's scale
+            imitation = self.regression_loss(*imitate) / imitate[2].shape[-1]  # per action dimension
+            actor_loss = -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
+            extra["imitation_loss"] = imitation.item()
         else:
-            pre = self.actor.pre_tanh(obs, skill)
-            with frozen(self.critic):
-                pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
-            # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
-            # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
-            # range it costs nothing, so it does not bias the policy towards standing still.
-            tail = (pre.abs() - 2.0).clamp_min(0.0).pow(2).mean()
-            q = torch.min(pq1, pq2)
-            if imitate is not None and imitate_alpha > 0:
-                # TD3+BC (Fujimoto & Gu 2021): dividing by the batch's mean |Q| keeps the critic
-                # term's weight against the imitation term whatever the reward's scale
-                imitation = self.regression_loss(*imitate) / imitate[2].shape[-1]  # per action dimension
-                actor_loss = -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
-                extra["imitation_loss"] = imitation.item()
-            else:
-                actor_loss = -q.mean() + self.action_l2 * tail
+            actor_loss = -q.mean() + self.action_l2 * tail
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

@@ -18,7 +18,7 @@ import torch
 
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.train import SkillLearner, collect_episode
+from vgsd_ros.learning.train import SkillLearner, collect_episode, held_draws
 
 Logger = Callable[[str, dict[str, float], int], None]
 
@@ -136,10 +136,6 @@ def finetune(
     """Finetune ``learner`` in place; returns the skill used and the learning curve
     (success rate of noise-free episodes every ``eval_every`` steps, from step 0). ``skill``: the
     one to finetune (a goal-conditioned learner's goal); None: ``best_skill``'s choice."""
-    if learner.cfg.act_by != "actor":
-        # the lookahead plans for the intrinsic reward; the task is the actor's to learn, from
-        # what phase 2 distilled into it (docs/method.md)
-        learner.cfg = learner.cfg.updated({"act_by": "actor"})
     cfg = learner.cfg
     # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps
     # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
@@ -167,9 +163,16 @@ def finetune(
         # from their paths a target beside them is a few noisy steps away; held random commands
         # in between keep the rest of the box covered. Each such episode is stored under the
         # finetuned skill: the task reward reads states only, so it is that skill's data too.
-        by_skill = fresh_critic and cfg.finetune_seed == "skills" and step < seed_frames and step // env.episode_length % 2 == 1
-        acting = int(rng.choice(learner.eval_skills())) if by_skill else skill
-        obs, act = collect_episode(env, learner, acting, explore=True, rng=rng, uniform=step < seed_frames and not by_skill)
+        # With ``skill_paths`` an episode chains several skills, each held a while, as the seed
+        # phase holds its random commands: from where one skill's path leads another sets off,
+        # so the episodes reach what lies between and beyond the prior's modes.
+        by_skill = fresh_critic and cfg.finetune_seed != "random" and step < seed_frames and step // env.episode_length % 2 == 1
+        acting, path = skill, None
+        if by_skill and cfg.finetune_seed == "skill_paths":
+            path = held_draws(env.episode_length, cfg.seed_hold_max, rng, lambda: rng.choice(learner.eval_skills())).astype(int)
+        elif by_skill:
+            acting = int(rng.choice(learner.eval_skills()))
+        obs, act = collect_episode(env, learner, acting, explore=True, rng=rng, uniform=step < seed_frames and not by_skill, skill_path=path)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
         if progress:

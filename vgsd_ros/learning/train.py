@@ -6,8 +6,6 @@ Every learner offers URLB's "meta" interface plus one call for its updates:
 - ``act(obs, skill, explore)``: an action for a raw observation;
 - ``learn(replay, prior, rng)``: every update that is due after one more episode;
 - ``act_history``: how many recent observations ``act`` reads (1: the latest alone);
-- ``teaches(episode)`` / ``teach(obs, skill, explore)``: whether a training-time teacher acts
-  phase-2 episode ``episode``, and its command (a learner without one: never);
 - ``episode_rewards(obs, skill)``: the learner's own reward along an episode, or None;
 - ``cfg``: a VGSDConfig, for the shared DDPG core and the seed phase.
 """
@@ -15,7 +13,7 @@ Every learner offers URLB's "meta" interface plus one call for its updates:
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -48,10 +46,6 @@ class SkillLearner(Protocol):
     @property
     def act_history(self) -> int: ...
 
-    def teaches(self, episode: int) -> bool: ...
-
-    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray: ...
-
     def episode_rewards(self, obs: np.ndarray, skill: int) -> np.ndarray | None: ...
 
 
@@ -63,11 +57,16 @@ def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Gen
     (PointMass: about 0.2 m in 50 steps); held actions also travel far in straight lines, so the
     critic sees from the start what lies along the prior's paths, not only around the origin.
     """
-    out = np.empty((steps, dim))
+    return held_draws(steps, hold_max, rng, lambda: rng.uniform(-1.0, 1.0, size=dim), (dim,))
+
+
+def held_draws(steps: int, hold_max: int, rng: np.random.Generator, draw: Callable[[], Any], shape: tuple[int, ...] = ()) -> np.ndarray:
+    """``steps`` values of ``draw()``, each held for a duration drawn uniformly in 1..``hold_max``."""
+    out = np.empty((steps, *shape))
     t = 0
     while t < steps:
         hold = int(rng.integers(1, max(hold_max, 1) + 1))
-        out[t:t + hold] = rng.uniform(-1.0, 1.0, size=dim)
+        out[t:t + hold] = draw()
         t += hold
     return out
 
@@ -96,14 +95,13 @@ def episode_distances(obs: np.ndarray, skill: int) -> dict[str, float]:
 
 def collect_episode(
     env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False,
-    policy: Callable[[np.ndarray, int, bool], np.ndarray] | None = None,
     observe: Callable[[Env], None] | None = None,
+    skill_path: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
-    seed phase's held random actions instead of the policy's; ``policy``: another than
-    ``agent.act``; ``observe(env)`` is called after the reset and after every step, to record
+    seed phase's held random actions instead of the policy's; ``skill_path``: a skill for each
+    step instead, T of them; ``observe(env)`` is called after the reset and after every step, to record
     more than the observations)."""
-    policy = policy or agent.act
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     if observe:
         observe(env)
@@ -114,7 +112,8 @@ def collect_episode(
         if seed_actions is not None:
             a = seed_actions[t]
         else:
-            a = policy(np.stack(obs[-history:]) if history > 1 else obs[-1], skill, explore)
+            z = skill if skill_path is None else int(skill_path[t])
+            a = agent.act(np.stack(obs[-history:]) if history > 1 else obs[-1], z, explore)
         actions.append(a)
         obs.append(env.step(a))
         if observe:
@@ -135,8 +134,7 @@ def train_skills(
     checkpoint_every: int = 0,
 ) -> EpisodeReplay:
     """Collect episodes under skills from ``init_meta`` (held random actions for the first
-    ``seed_frames`` steps), and after each one run the learner's updates. A learner with a
-    teacher (``teaches(episode)``) has some episodes acted by it (``teach``) instead of ``act``.
+    ``seed_frames`` steps), and after each one run the learner's updates.
 
     ``replay`` continues an earlier call's (a run resumed from its run directory); ``checkpoint
     (replay, step)`` is called every ``checkpoint_every`` env steps, so a long run that stops
@@ -146,14 +144,12 @@ def train_skills(
     rng = np.random.default_rng(cfg.seed + 1 + start_step)  # a resumed run draws afresh, not its first episodes' draws again
     if replay is None:
         replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
-    step = learning_episodes = 0
+    step = 0
     while step < steps:
         skill = agent.init_meta(rng)
         agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
         seeding = start_step + step < cfg.seed_frames
-        policy = agent.teach if not seeding and agent.teaches(learning_episodes) else None
-        learning_episodes += not seeding
-        obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding, policy=policy)
+        obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
         if progress:

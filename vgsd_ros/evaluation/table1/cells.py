@@ -12,9 +12,6 @@ METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 ABLATIONS: dict[str, dict[str, Any]] = {
     "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (docs/method.md)
     "vgsd-no-demos": {"demo_fraction": 0.0},  # DDPG's own actor step on the intrinsic reward alone
-    # the opt-in planner over a learned dynamics model teaches the actor (teacher_every,
-    # plan_labels; beside the demonstrations), and the skills act by it, not by the actor
-    "vgsd-lookahead": {"lookahead": "reward", "act_by": "lookahead"},
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},

@@ -73,13 +73,6 @@ class DDPGLearner(nn.Module):
     def act_history(self) -> int:
         return 1
 
-    def teaches(self, episode: int) -> bool:
-        """No baseline has a training-time teacher."""
-        return False
-
-    def teach(self, obs: np.ndarray, skill: int, explore: bool = True) -> np.ndarray:
-        raise RuntimeError(f"{type(self).__name__} has no teacher (teaches() is always False)")
-
     def episode_rewards(self, obs: np.ndarray, skill: int) -> None:
         """None: a baseline's reward is its own (a discriminator's, a goal distance), not comparable
         with VGSD's intrinsic reward, so evaluation reports none for it."""

@@ -1,0 +1,67 @@
+"""Phase-3 settings tried on finetune-bench's tasks from skills trained once.
+
+    OMP_NUM_THREADS=1 python probes/finetune_variants.py CACHE --method vgsd --seed 0 \
+        [--set finetune_seed=skill_paths ...] [--tasks between,off] [--steps 10000]
+
+Trains ``method``'s skills on finetune-bench's prior with the bench's budget (the learner is
+saved under CACHE and reused by later calls), then finetunes a copy on each task with the bench's
+settings plus ``--set`` and prints one JSON line per task: steps to success and the curve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    from vgsd_ros.cli import parse_overrides
+    from vgsd_ros.evaluation.comparison import prior_bag, trained_learner
+    from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, TASKS
+    from vgsd_ros.learning.checkpoint import load_learner, save_checkpoint
+    from vgsd_ros.learning.finetune import finetune, parse_task
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cache", type=Path)
+    ap.add_argument("--method", default="vgsd")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tasks", default=",".join(TASKS))
+    ap.add_argument("--steps", type=int, default=FULL.steps)
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE, a phase-3 setting")
+    args = ap.parse_args(argv)
+    overrides = parse_overrides(args.set)
+    budget = replace(FULL, steps=args.steps)
+    run = args.cache / f"{args.method}_s{args.seed}"
+    env = None
+    if args.method != "scratch":
+        if (run / "model.pt").is_file():
+            trained, _ = load_learner(run)
+        else:
+            t0 = time.perf_counter()
+            trained, env, _ = trained_learner(args.method, args.seed, budget.overrides(), prior_bag(PRIOR), 1)
+            save_checkpoint(run, trained, {"seconds": round(time.perf_counter() - t0, 1)})
+    for name in args.tasks.split(","):
+        task = parse_task(TASKS[name])
+        if args.method == "scratch" or env is None:
+            fresh, env, _ = trained_learner("scratch", args.seed, budget.overrides(), prior_bag(PRIOR), 1)
+        learner = fresh if args.method == "scratch" else copy.deepcopy(trained)
+        learner.cfg = learner.cfg.updated({**budget.overrides(), **overrides, "seed": args.seed})
+        skill = learner.add_goal(np.asarray(task.target)) if args.method == "gcrl" else None
+        t1 = time.perf_counter()
+        out = finetune(learner, env, task, budget.steps, pretrained=args.method != "scratch", eval_every=budget.eval_every,
+                       eval_episodes=budget.eval_episodes, seed=args.seed, skill=skill)
+        print(json.dumps({"method": args.method, "seed": args.seed, "task": name, "set": overrides,
+                          "steps_to_success": out["steps_to_success"], "skill": out["skill"],
+                          "curve": [round(r, 1) for _, r in out["curve"]], "seconds": round(time.perf_counter() - t1)}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
