@@ -53,7 +53,7 @@ POSITIVE_INTS = (
 )
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
-    "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "policy_hidden", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
+    "skill_splits", "seed_frames", "adapt_recent_episodes", "noise_negatives", "policy_hidden", "finetune_seed_frames", "finetune_critic_warmup", "encoder_size", "feature_dim", "checkpoint_every",
 )
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("skill_lr", "skill_fit_lr", "value_lr", "value_temperature", "actor_lr", "critic_lr")
@@ -115,6 +115,7 @@ class VGSDConfig:
     finetune_stddev: float = 0.0  # phase 3 from learned skills: the exploration noise; 0: stddev_final (PointMass's commands snap to levels 0.5 apart, so 0.1 hardly ever changes one: finetune_bench uses 0.3)
     finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev, no warm-up), from the learned actor (docs/results.md)
     finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise | skill_paths: ... by a path of random live skills, each held 1..seed_hold_max steps as the random commands are (finetune.finetune)
+    finetune_seed_frames: int = 0  # phase 3's seed phase (from scratch, or with finetune_keep actor): env steps before the first update; 0: seed_frames
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only

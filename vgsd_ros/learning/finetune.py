@@ -155,7 +155,7 @@ def finetune(
     if fresh_critic:
         learner.ddpg.reset_critic()
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
-    seed_frames = cfg.seed_frames if as_scratch else 0
+    seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
     step = 0
     while step < steps:
