@@ -137,7 +137,7 @@ class VGSDConfig:
     reward_horizon: int = 10  # k of the value term, in agent steps
     reward_timing: str = "causal"  # causal: phi(x_{t+1-k})ᵀpsi(x_{t+1}), as the reward node; forward: phi(x_t)ᵀpsi(x_{t+k})
     # --- agent-data value adaptation ("weakly adversarial", negatives only) ---
-    value_adaptation: bool = False  # measured with the actor acting in docs/results.md
+    value_adaptation: bool = False  # on: the same Table 1 over 3 seeds at 2.5–3.5x the time (docs/results.md)
     adaptation_negatives: str = "prior_anchors"  # prior_anchors | reached | unreached | both: docs/method.md
     adaptation_weight: float = 1.0
     adapt_every: int = 2
