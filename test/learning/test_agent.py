@@ -1,8 +1,9 @@
 """The VGSD agent's phase-2 updates (learning/agent.py)."""
 
 import numpy as np
+import pytest
 import torch
-from learning_helpers import small_cfg
+from learning_helpers import agent_on_a_line_prior, small_cfg
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
@@ -42,3 +43,23 @@ def test_agent_updates_and_rewards():
     rewards = [agent.reward_for(x, k, x, x) for k in range(4)]
     assert int(np.argmax(rewards)) == agent.skill_estimate(x)
     assert max(rewards) <= 0.0
+
+
+def test_window_fill_tells_an_episode_start_from_a_return_to_it():
+    """With window_fill the actor and critic read, beside the window of recent states, how much
+    of it is the episode's own: at the start (one state, the rest padding) it differs from a
+    window of ten states standing at the start, which without it are one input."""
+    agent, _ = agent_on_a_line_prior(small_cfg(window_fill=True, reward_horizon=10))
+    start, back = np.zeros((1, 2)), np.zeros((10, 2))
+    assert agent.policy_input(start).shape == (1, 10 * 2 + 1)
+    assert agent.policy_input(start)[0, -1].item() == pytest.approx(0.1) and agent.policy_input(back)[0, -1].item() == 1.0
+    torch.testing.assert_close(agent.policy_input(start)[:, :-1], agent.policy_input(back)[:, :-1])  # the states alone agree
+    replay = EpisodeReplay(500, 50, 2, 2)
+    for _ in range(4):
+        replay.add_episode(np.cumsum(np.full((51, 2), 0.01), 0).astype(np.float32), np.zeros((50, 2)), 0)
+    assert np.isfinite(agent.update(replay, np.random.default_rng(0))["critic_loss"])
+    assert agent.act(start, 0).shape == (2,)
+    plain, _ = agent_on_a_line_prior(small_cfg(reward_horizon=10))
+    assert plain.policy_input(start).shape == (1, 20)
+    with pytest.raises(ValueError, match="window_fill needs actor and critic reading a window"):
+        agent_on_a_line_prior(small_cfg(window_fill=True, actor_history=False))

@@ -39,6 +39,10 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if not 0 < self.reward_dim <= obs_dim:
             raise ValueError(f"reward_dim: expected 1..{obs_dim} (the observation's width), got {self.reward_dim}")
         self.normalizer = ObsNormalizer(obs_dim)
+        if cfg.window_fill and not self.policy_history == self.critic_history > 1:
+            raise ValueError("config: window_fill needs actor and critic reading a window of recent states "
+                             "(critic_history, actor_history, reward_timing causal)")
+        fill = int(cfg.window_fill)
         self.register_buffer("noise_low", -3 * torch.ones(self.reward_dim))
         self.register_buffer("noise_high", 3 * torch.ones(self.reward_dim))
         self.register_buffer("live", torch.ones(cfg.num_skills, dtype=torch.bool))  # find_live_skills
@@ -47,7 +51,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
-            obs_dim * self.critic_history, obs_dim * self.policy_history,
+            obs_dim * self.critic_history + fill, obs_dim * self.policy_history + fill,
         )
         self.skill_opt = adam(self.skills.parameters(), cfg.skill_lr)
         self.value_opt = adam(self.value.parameters(), cfg.value_lr)
@@ -90,8 +94,22 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         return obs
 
     def policy_input(self, obs: np.ndarray) -> torch.Tensor:
-        """The actor's normalised input (1 × policy_history·D) from raw ``obs`` (``recent_window``)."""
-        return self.recent_window(obs, self.policy_history).reshape(1, -1)
+        """The actor's normalised input (1 × policy_history·D, and the window's fill with
+        ``window_fill``) from raw ``obs`` (``recent_window``)."""
+        h = self.policy_history
+        window = self.recent_window(obs, h).reshape(1, -1)
+        if not self.cfg.window_fill:
+            return window
+        seen = len(np.asarray(obs).reshape(-1, self.obs_dim))  # the episode's states so far, up to h of them
+        return torch.cat([window, self.window_fill(np.array([seen - 1]))], 1)
+
+    def window_fill(self, steps: np.ndarray) -> torch.Tensor:
+        """How much of the window of recent states ending at each step of ``steps`` (any shape)
+        is the episode's own, min(t + 1, h) / h, as a trailing input (… × 1). Padded with the
+        first state at an episode's start, a window of a robot that has not yet moved reads like
+        one of a robot back where it began; this tells them apart (``window_fill``)."""
+        h = self.policy_history
+        return torch.as_tensor(np.minimum(np.asarray(steps) + 1, h) / h, dtype=torch.float32)[..., None]
 
     # ----- the skill ("meta") interface -----
     @property
@@ -194,15 +212,19 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
             d_skill = torch.as_tensor(d["skill"])
             # the actor's input: the current state, or its window of recent states (actor_history)
             d_input = self.normalizer(torch.as_tensor(d["history_seq"][:, 0])).flatten(1) if self.policy_history > 1 else d_seq[:, 0]
+            if cfg.window_fill:
+                d_input = torch.cat([d_input, self.window_fill(d["t"])], 1)
             imitate = (d_input, d_skill, torch.as_tensor(d["action"]))
             d_skill = relabel_skills(d_skill, self.live, cfg.skill_relabel)
             with torch.no_grad():
                 d_rew = self.batch_intr_reward(d, d_skill, self.frozen_reward_cache(self.demos))
             obs_seq, skill, rew = torch.cat([obs_seq, d_seq]), torch.cat([skill, d_skill]), torch.cat([rew, d_rew])
-            b = b | {k: np.concatenate([b[k], d[k]]) for k in ("action", "history_seq") if k in b}
+            b = b | {k: np.concatenate([b[k], d[k]]) for k in ("action", "history_seq", "t") if k in b}
         critic_obs = next_critic_obs = None
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
+            if cfg.window_fill:
+                windows = torch.cat([windows, self.window_fill(b["t"][:, None] + np.arange(n + 1))], 2)
             critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
         action = torch.as_tensor(b["action"])
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]

@@ -80,11 +80,11 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
 #: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
 ARCHITECTURE_FIELDS = (
     "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
-    "critic_history", "reward_horizon", "reward_timing", "actor_history", "policy_hidden",
+    "critic_history", "reward_horizon", "reward_timing", "actor_history", "window_fill", "policy_hidden",
     "encoder", "encoder_size", "feature_dim",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "value_labels": "future", "policy_hidden": 0, "demo_fraction": 0.0, "demo_bc": 2.5}
+LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "value_labels": "future", "policy_hidden": 0, "window_fill": False, "demo_fraction": 0.0, "demo_bc": 2.5}
 
 
 def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
