@@ -5,6 +5,7 @@
 # per run in results/behaviour/summary.md. About 4–5 minutes a pair on this 2-core machine.
 #
 #   bash probes/behaviour_tests.sh bags/pointmass_stops:0 bags/pointmass_outback:0 ...
+#   SET=window_fill=true bash probes/behaviour_tests.sh ...   # one setting beside the defaults (runs named <bag>_s<seed>_<setting>)
 #   .venv/bin/python probes/unseen_priors.py runs/unseen   # then runs/unseen/three_stops:0 ...
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,12 +15,12 @@ mkdir -p "$out"
 one() {
   local bag=${1%:*} seed=${1##*:}
   local name
-  name=$(basename "$bag")_s$seed
+  name=$(basename "$bag")_s$seed${SET:+_${SET%%=*}}
   local run=runs/behaviour/$name start
   rm -rf "$run" "$out/$name"
   mkdir -p "$out/$name"
   start=$(date +%s)
-  .venv/bin/vgsd pretrain --prior "$bag" --out "$run" --set seed="$seed" --quiet > /dev/null
+  .venv/bin/vgsd pretrain --prior "$bag" --out "$run" --set seed="$seed" ${SET:+--set "$SET"} --quiet > /dev/null
   .venv/bin/vgsd train --run "$run" --quiet > /dev/null
   .venv/bin/vgsd eval --run "$run" --out "$out/$name" --quiet > "$out/$name/eval.txt" 2>&1 || true
   rm -rf "$out/$name/rollouts"
@@ -31,7 +32,7 @@ print(f"| {sys.argv[2]} | {reached}/{len(m['modes'])} | {m['coverage']:.2f} | {m
 PY
 }
 export -f one
-export out
+export out SET
 if [ ! -f "$out/summary.md" ]; then
   echo "| prior, seed | modes reproduced | coverage | consistency | live skills | pretrain + train + eval (s) | commit |" > "$out/summary.md"
   echo "|---|---|---|---|---|---|---|" >> "$out/summary.md"
