@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import sys
 import time
 from dataclasses import replace
@@ -22,7 +23,9 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
     from vgsd_ros.cli import parse_overrides
+    from vgsd_ros.envs import make_env
     from vgsd_ros.evaluation.comparison import prior_bag, trained_learner
     from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, TASKS
     from vgsd_ros.learning.checkpoint import load_learner, save_checkpoint
@@ -39,19 +42,20 @@ def main(argv: list[str] | None = None) -> int:
     overrides = parse_overrides(args.set)
     budget = replace(FULL, steps=args.steps)
     run = args.cache / f"{args.method}_s{args.seed}"
-    env = None
+    env = make_env("pointmass")
     if args.method != "scratch":
         if (run / "model.pt").is_file():
             trained, _ = load_learner(run)
         else:
             t0 = time.perf_counter()
-            trained, env, _ = trained_learner(args.method, args.seed, budget.overrides(), prior_bag(PRIOR), 1)
+            trained, _, _ = trained_learner(args.method, args.seed, budget.overrides(), prior_bag(PRIOR), 1)
             save_checkpoint(run, trained, {"seconds": round(time.perf_counter() - t0, 1)})
     for name in args.tasks.split(","):
         task = parse_task(TASKS[name])
-        if args.method == "scratch" or env is None:
-            fresh, env, _ = trained_learner("scratch", args.seed, budget.overrides(), prior_bag(PRIOR), 1)
-        learner = fresh if args.method == "scratch" else copy.deepcopy(trained)
+        if args.method == "scratch":  # a fresh policy for each task, as the bench gives it
+            learner, env, _ = trained_learner("scratch", args.seed, budget.overrides(), prior_bag(PRIOR), 1)
+        else:
+            learner = copy.deepcopy(trained)
         learner.cfg = learner.cfg.updated({**budget.overrides(), **overrides, "seed": args.seed})
         skill = learner.add_goal(np.asarray(task.target)) if args.method == "gcrl" else None
         t1 = time.perf_counter()

@@ -39,7 +39,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if not 0 < self.reward_dim <= obs_dim:
             raise ValueError(f"reward_dim: expected 1..{obs_dim} (the observation's width), got {self.reward_dim}")
         self.normalizer = ObsNormalizer(obs_dim)
-        if cfg.window_fill and not self.policy_history == self.critic_history > 1:
+        if cfg.window_fill and not (self.critic_history > 1 and self.policy_history == self.critic_history):
             raise ValueError("config: window_fill needs actor and critic reading a window of recent states "
                              "(critic_history, actor_history, reward_timing causal)")
         fill = int(cfg.window_fill)
@@ -76,14 +76,6 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         """How many recent states ``act`` reads: the actor's."""
         return self.policy_history
 
-    def recent_window(self, obs: np.ndarray, h: int) -> torch.Tensor:
-        """The last ``h`` of raw ``obs`` (one observation, D, or the recent ones, oldest first,
-        n × D), normalised, h × D; the oldest is repeated where there are fewer (as training
-        clips windows at an episode's start)."""
-        obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
-        return self.normalizer(torch.as_tensor(window))
-
     @torch.no_grad()
     def check_observation(self, obs: np.ndarray) -> np.ndarray:
         """``obs`` if the model can read it: finite, and finite once standardised (a reading of
@@ -94,14 +86,17 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         return obs
 
     def policy_input(self, obs: np.ndarray) -> torch.Tensor:
-        """The actor's normalised input (1 × policy_history·D, and the window's fill with
-        ``window_fill``) from raw ``obs`` (``recent_window``)."""
+        """The actor's normalised input, 1 × policy_history·D (and the window's fill with
+        ``window_fill``), from raw ``obs``: one observation, D, or the recent ones, oldest first,
+        n × D. The last policy_history are read; the oldest is repeated where there are fewer (as
+        training clips windows at an episode's start)."""
         h = self.policy_history
-        window = self.recent_window(obs, h).reshape(1, -1)
+        obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
+        window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
+        window = self.normalizer(torch.as_tensor(window)).reshape(1, -1)
         if not self.cfg.window_fill:
             return window
-        seen = len(np.asarray(obs).reshape(-1, self.obs_dim))  # the episode's states so far, up to h of them
-        return torch.cat([window, self.window_fill(np.array([seen - 1]))], 1)
+        return torch.cat([window, self.window_fill(np.array([len(obs) - 1]))], 1)  # the episode's states so far
 
     def window_fill(self, steps: np.ndarray) -> torch.Tensor:
         """How much of the window of recent states ending at each step of ``steps`` (any shape)

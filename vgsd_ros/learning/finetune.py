@@ -157,6 +157,7 @@ def finetune(
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
     seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
+    explorers = learner.eval_skills()  # the skills the seed phase may act by
     step = 0
     while step < steps:
         # Skills as exploration: a pretrained learner's other skills go where the prior went, and
@@ -169,9 +170,9 @@ def finetune(
         by_skill = fresh_critic and cfg.finetune_seed != "random" and step < seed_frames and step // env.episode_length % 2 == 1
         acting, path = skill, None
         if by_skill and cfg.finetune_seed == "skill_paths":
-            path = held_draws(env.episode_length, cfg.seed_hold_max, rng, lambda: rng.choice(learner.eval_skills())).astype(int)
+            path = held_draws(env.episode_length, cfg.seed_hold_max, rng, lambda: rng.choice(explorers)).astype(int)
         elif by_skill:
-            acting = int(rng.choice(learner.eval_skills()))
+            acting = int(rng.choice(explorers))
         obs, act = collect_episode(env, learner, acting, explore=True, rng=rng, uniform=step < seed_frames and not by_skill, skill_path=path)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
