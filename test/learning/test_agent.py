@@ -59,7 +59,11 @@ def test_window_fill_tells_an_episode_start_from_a_return_to_it():
         replay.add_episode(np.cumsum(np.full((51, 2), 0.01), 0).astype(np.float32), np.zeros((50, 2)), 0)
     assert np.isfinite(agent.update(replay, np.random.default_rng(0))["critic_loss"])
     assert agent.act(start, 0).shape == (2,)
-    plain, _ = agent_on_a_line_prior(small_cfg(reward_horizon=10))
+    plain, _ = agent_on_a_line_prior(small_cfg(window_fill=False, reward_horizon=10))
     assert plain.policy_input(start).shape == (1, 20)
-    with pytest.raises(ValueError, match="window_fill needs actor and critic reading a window"):
-        agent_on_a_line_prior(small_cfg(window_fill=True, actor_history=False))
+    # a single state has no padding to tell apart: no fill; a critic alone reading a window fills its own
+    markov, _ = agent_on_a_line_prior(small_cfg(window_fill=True, critic_history=False, actor_history=False))
+    assert (markov.actor_fill, markov.critic_fill) == (0, 0) and markov.policy_input(start).shape == (1, 2)
+    critic_only, _ = agent_on_a_line_prior(small_cfg(window_fill=True, reward_horizon=10, actor_history=False))
+    assert (critic_only.actor_fill, critic_only.critic_fill) == (0, 1) and critic_only.policy_input(start).shape == (1, 2)
+    assert np.isfinite(critic_only.update(replay, np.random.default_rng(0))["critic_loss"])

@@ -39,10 +39,6 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if not 0 < self.reward_dim <= obs_dim:
             raise ValueError(f"reward_dim: expected 1..{obs_dim} (the observation's width), got {self.reward_dim}")
         self.normalizer = ObsNormalizer(obs_dim)
-        if cfg.window_fill and not (self.critic_history > 1 and self.policy_history == self.critic_history):
-            raise ValueError("config: window_fill needs actor and critic reading a window of recent states "
-                             "(critic_history, actor_history, reward_timing causal)")
-        fill = int(cfg.window_fill)
         self.register_buffer("noise_low", -3 * torch.ones(self.reward_dim))
         self.register_buffer("noise_high", 3 * torch.ones(self.reward_dim))
         self.register_buffer("live", torch.ones(cfg.num_skills, dtype=torch.bool))  # find_live_skills
@@ -51,7 +47,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         self.ddpg = DDPG(
             obs_dim, cfg.num_skills, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
             cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
-            obs_dim * self.critic_history + fill, obs_dim * self.policy_history + fill,
+            obs_dim * self.critic_history + self.critic_fill, obs_dim * self.policy_history + self.actor_fill,
         )
         self.skill_opt = adam(self.skills.parameters(), cfg.skill_lr)
         self.value_opt = adam(self.value.parameters(), cfg.value_lr)
@@ -70,6 +66,17 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
     def policy_history(self) -> int:
         """How many recent states the actor sees (``actor_history``): the critic's window, or x_t alone."""
         return self.critic_history if self.cfg.actor_history else 1
+
+    @property
+    def critic_fill(self) -> int:
+        """1 where the critic's input ends with its window's fill (``window_fill``, a window of
+        more than one state: a single state has no padding to tell apart), else 0."""
+        return int(self.cfg.window_fill and self.critic_history > 1)
+
+    @property
+    def actor_fill(self) -> int:
+        """1 where the actor's input ends with its window's fill: the critic's, when it reads the same window."""
+        return self.critic_fill if self.policy_history > 1 else 0
 
     @property
     def act_history(self) -> int:
@@ -94,7 +101,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
         window = obs[-h:] if len(obs) >= h else np.concatenate([np.repeat(obs[:1], h - len(obs), 0), obs])
         window = self.normalizer(torch.as_tensor(window)).reshape(1, -1)
-        if not self.cfg.window_fill:
+        if not self.actor_fill:
             return window
         return torch.cat([window, self.window_fill(np.array([len(obs) - 1]))], 1)  # the episode's states so far
 
@@ -103,7 +110,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         is the episode's own, min(t + 1, h) / h, as a trailing input (… × 1). Padded with the
         first state at an episode's start, a window of a robot that has not yet moved reads like
         one of a robot back where it began; this tells them apart (``window_fill``)."""
-        h = self.policy_history
+        h = self.critic_history
         return torch.as_tensor(np.minimum(np.asarray(steps) + 1, h) / h, dtype=torch.float32)[..., None]
 
     # ----- the skill ("meta") interface -----
@@ -207,7 +214,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
             d_skill = torch.as_tensor(d["skill"])
             # the actor's input: the current state, or its window of recent states (actor_history)
             d_input = self.normalizer(torch.as_tensor(d["history_seq"][:, 0])).flatten(1) if self.policy_history > 1 else d_seq[:, 0]
-            if cfg.window_fill:
+            if self.actor_fill:
                 d_input = torch.cat([d_input, self.window_fill(d["t"])], 1)
             imitate = (d_input, d_skill, torch.as_tensor(d["action"]))
             d_skill = relabel_skills(d_skill, self.live, cfg.skill_relabel)
@@ -218,7 +225,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         critic_obs = next_critic_obs = None
         if h > 1:
             windows = self.normalizer(torch.as_tensor(b["history_seq"])).flatten(2)  # B × n+1 × h·D
-            if cfg.window_fill:
+            if self.critic_fill:
                 windows = torch.cat([windows, self.window_fill(b["t"][:, None] + np.arange(n + 1))], 2)
             critic_obs, next_critic_obs = windows[:, 0], windows[:, n]
         action = torch.as_tensor(b["action"])

@@ -125,7 +125,7 @@ class VGSDConfig:
     skill_heads: bool = False  # actor and critic give each skill its own output head (ddpg.Actor)
     critic_history: bool = True  # the critic sees the last reward_horizon states (the causal reward depends on them)
     actor_history: bool = True  # ...and so does the actor (a command's reward depends on them too); policy_node keeps them
-    window_fill: bool = False  # actor and critic also read how much of their window of recent states is the episode's own (agent.window_fill): at an episode's start, not yet gone from back at the start
+    window_fill: bool = True  # actor and critic also read how much of their window of recent states is the episode's own (agent.window_fill): at an episode's start, not yet gone from back at the start (where they read a window; docs/results.md)
     skill_relabel: float = 0.5  # fraction of each DDPG batch given a random skill (agent.update)
     demo_fraction: float = 0.5  # the share of each DDPG batch drawn from the prior's episodes as demonstrations, their frames beside the joint readings the bag holds (a state prior: its states) and their commands (demo_actions; learning/prior_demos.py); 0: none
     demo_bc: float = 0.02  # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)

@@ -12,8 +12,8 @@ METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
 ABLATIONS: dict[str, dict[str, Any]] = {
     "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (docs/method.md)
     "vgsd-no-demos": {"demo_fraction": 0.0},  # DDPG's own actor step on the intrinsic reward alone
-    # actor and critic also read how much of their window is the episode's own (opt-in)
-    "vgsd-window-fill": {"window_fill": True},
+    # actor and critic without how much of their window is the episode's own (the default has it)
+    "vgsd-no-window-fill": {"window_fill": False},
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},
