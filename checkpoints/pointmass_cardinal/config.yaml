@@ -50,6 +50,7 @@ trainer_node:
     finetune_stddev: 0.0
     finetune_keep: actor_and_critic
     finetune_seed: random
+    finetune_seed_frames: 0
     finetune_critic_warmup: 2000
     action_l2: 1.0
     checkpoint_every: 5000
@@ -59,24 +60,12 @@ trainer_node:
     skill_heads: false
     critic_history: true
     actor_history: true
+    window_fill: true
     skill_relabel: 0.5
     demo_fraction: 0.5
     demo_bc: 0.02
     demo_actions: controller
     inverse_dynamics_steps: 3000
-    lookahead: none
-    lookahead_levels: 5
-    act_by: actor
-    teacher_every: 4
-    plan_labels: 4
-    plan_label_capacity: 8000
-    dynamics_warmup: 500
-    plan_horizon: 0
-    plan_switches: 2
-    plan_first_candidates: 5
-    lookahead_batch: 64
-    dynamics_hidden: 64
-    dynamics_lr: 0.0003
     value_weight: 3.0
     match_weight: 1.0
     match_sign: -1.0
