@@ -5,7 +5,7 @@
 # per run in results/behaviour/summary.md. About 4–5 minutes a pair on this 2-core machine.
 #
 #   bash probes/behaviour_tests.sh bags/pointmass_stops:0 bags/pointmass_outback:0 ...
-#   SET=window_fill=true bash probes/behaviour_tests.sh ...   # one setting beside the defaults (runs named <bag>_s<seed>_<setting>)
+#   SET=window_fill=false bash probes/behaviour_tests.sh ...   # one setting beside the defaults (runs named <bag>_s<seed>_<setting>)
 #   .venv/bin/python probes/unseen_priors.py runs/unseen   # then runs/unseen/three_stops:0 ...
 set -euo pipefail
 cd "$(dirname "$0")/.."
