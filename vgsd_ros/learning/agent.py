@@ -211,13 +211,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
             # robot's own steps are; the actor also imitates their commands under their own skill
             d = self.demos.sample(demo_rows, cfg.nstep, cfg.reward_horizon, rng, history=h)
             d_seq = self.normalizer(torch.as_tensor(d["obs_seq"]))
-            d_skill = torch.as_tensor(d["skill"])
-            # the actor's input: the current state, or its window of recent states (actor_history)
-            d_input = self.normalizer(torch.as_tensor(d["history_seq"][:, 0])).flatten(1) if self.policy_history > 1 else d_seq[:, 0]
-            if self.actor_fill:
-                d_input = torch.cat([d_input, self.window_fill(d["t"])], 1)
-            imitate = (d_input, d_skill, torch.as_tensor(d["action"]))
-            d_skill = relabel_skills(d_skill, self.live, cfg.skill_relabel)
+            demo_skill = torch.as_tensor(d["skill"])  # the actor imitates under this, the critic's rows are relabelled
+            d_skill = relabel_skills(demo_skill, self.live, cfg.skill_relabel)
             with torch.no_grad():
                 d_rew = self.batch_intr_reward(d, d_skill, self.frozen_reward_cache(self.demos))
             obs_seq, skill, rew = torch.cat([obs_seq, d_seq]), torch.cat([skill, d_skill]), torch.cat([rew, d_rew])
@@ -232,6 +227,8 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         actor_obs, next_actor_obs = obs_seq[:, 0], obs_seq[:, n]
         if self.policy_history > 1:
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
+        if demo_rows:  # the batch's last rows are the demonstrations, their actor inputs built with the rest
+            imitate = (actor_obs[-demo_rows:], demo_skill, action[-demo_rows:])
         metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs,
                                    imitate=imitate, imitate_alpha=cfg.demo_bc)
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
