@@ -4,7 +4,8 @@
         [--set finetune_seed=skill_paths ...] [--tasks between,off] [--steps 10000]
 
 Trains ``method``'s skills on finetune-bench's prior with the bench's budget (the learner is
-saved under CACHE and reused by later calls), then finetunes a copy on each task with the bench's
+saved under CACHE and reused by later calls, and by ``vgsd finetune-bench --out OUT`` where CACHE
+is OUT/finetune/skills), then finetunes a copy on each task with the bench's
 settings plus ``--set`` and prints one JSON line per task: steps to success and the curve.
 """
 
@@ -25,10 +26,8 @@ import numpy as np
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vgsd_ros.cli import parse_overrides
-    from vgsd_ros.envs import make_env
     from vgsd_ros.evaluation.comparison import prior_bag, trained_learner
-    from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, TASKS
-    from vgsd_ros.learning.checkpoint import load_learner, save_checkpoint
+    from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, TASKS, trained_skills
     from vgsd_ros.learning.finetune import finetune, parse_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -41,15 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     overrides = parse_overrides(args.set)
     budget = replace(FULL, steps=args.steps)
-    run = args.cache / f"{args.method}_s{args.seed}"
-    env = make_env("pointmass")
     if args.method != "scratch":
-        if (run / "model.pt").is_file():
-            trained, _ = load_learner(run)
-        else:
-            t0 = time.perf_counter()
-            trained, _, _ = trained_learner(args.method, args.seed, budget.overrides(), prior_bag(PRIOR), 1)
-            save_checkpoint(run, trained, {"seconds": round(time.perf_counter() - t0, 1)})
+        trained, env, _ = trained_skills(args.method, args.seed, budget, args.cache, 1)
     for name in args.tasks.split(","):
         task = parse_task(TASKS[name])
         if args.method == "scratch":  # a fresh policy for each task, as the bench gives it

@@ -148,7 +148,7 @@ def _cmd_table1(args: argparse.Namespace) -> int:
 def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench
+    from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench, with_settings
 
     methods = args.methods.split(",") if args.methods else list(METHODS)
     names = args.tasks.split(",") if args.tasks else list(TASKS)
@@ -159,6 +159,7 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     budget = QUICK if args.quick else FULL
     if args.steps:
         budget = replace(budget, steps=args.steps)
+    budget = with_settings(budget, parse_overrides(args.set))
     out = args.out or ("runs/finetune_quick" if args.quick else "results")
     bench = run_bench(out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet)
     print((Path(out) / "finetune.md").read_text())
@@ -259,6 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_comparison_options(fb, "vgsd,diayn,gcrl,scratch", "finetune_quick")
     fb.add_argument("--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS)")
     fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000)")
+    fb.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a field of the bench's budget (finetune_bench.BenchBudget: finetune_seed, finetune_seed_frames, eval_every, ...)")
     fb.set_defaults(func=_cmd_finetune_bench)
 
     dm = sub.add_parser("demo", help="the main job: the node graph switching skills")

@@ -3,7 +3,10 @@
 import json
 
 from vgsd_ros.cli import main
-from vgsd_ros.evaluation.finetune_bench import BenchBudget, lowest_after_success, markdown, mean_steps, summarise
+import pytest
+
+from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, lowest_after_success, markdown, mean_steps, summarise,
+                                                with_settings)
 
 
 def cell(method: str, seed: int, curve: list) -> dict:
@@ -24,8 +27,8 @@ def test_summary_counts_never_as_the_budget_and_finds_a_collapse():
     assert mean_steps(vgsd["steps_to_success"], 3000) == 500 and mean_steps([None, 1000], 3000) == 2000
     assert lowest_after_success([[0, 0.1]], 0.8) is None
     text = markdown(bench)
-    assert "| vgsd | 0, 1000 | 500 | 1.0, 0.9 | 0.9, 0.5 |" in text
-    assert "| scratch | > 3000 | 3000 | 0.4 | – |" in text
+    assert "| vgsd | 0, 1000 | 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
+    assert "| scratch | > 3000 | 3000 | 0.4 | – | – |" in text
 
 
 def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
@@ -34,6 +37,26 @@ def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
     bench = json.loads((out / "finetune.json").read_text())
     run = bench["tasks"]["around"]["gcrl"]
     assert run["seeds"] == [0] and len(run["curves"][0]) == 3  # steps 0, 50, 100
+    skills = out / "finetune" / "skills" / "gcrl_s0" / "model.pt"
+    trained_at = skills.stat().st_mtime_ns
+    # another phase-3 setting: a new cell, from the skills already trained
+    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out),
+                 "--set", "finetune_seed_frames=100", "--set", "steps=200"]) == 0
+    bench = json.loads((out / "finetune.json").read_text())
+    assert bench["budget"]["finetune_seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
+    assert skills.stat().st_mtime_ns == trained_at
+    cell = json.loads((out / "finetune" / "cells" / "gcrl_s0.json").read_text())
+    assert cell["train_seconds"] > 0 and cell["skills_code"]
     assert (out / "finetune.png").stat().st_size > 10_000 and "`around`" in (out / "finetune.md").read_text()
     assert main(["finetune-bench", "--quick", "--tasks", "nowhere", "--out", str(out)]) == 2
     assert "unknown ['nowhere']" in capsys.readouterr().err
+
+
+def test_settings_are_the_budgets_fields_checked_by_the_config():
+    assert with_settings(QUICK, {"finetune_seed": "skill_paths", "steps": 400}).finetune_seed == "skill_paths"
+    with pytest.raises(ValueError, match="unknown \\['stddev'\\]"):
+        with_settings(QUICK, {"stddev": 0.2})
+    with pytest.raises(ValueError, match="finetune_seed"):
+        with_settings(QUICK, {"finetune_seed": "sometimes"})
+    with pytest.raises(ValueError, match="eval_every must be a positive whole number"):
+        with_settings(QUICK, {"eval_every": 0})

@@ -5,7 +5,9 @@ learns to reach goals; "scratch" trains nothing), then a copy is finetuned on ea
 task reward alone. The skill to finetune is picked without labels (``finetune.best_skill``: the
 one whose trial rollouts earn the most task reward, else end nearest the target); GCRL is given
 the task's target as its goal, a reference with more information than the others. Cells (one a
-method and seed) are written as they finish, so an interrupted bench resumes.
+method and seed) are written as they finish, and each cell's trained skills are kept beside them
+(``finetune/skills/``), so an interrupted bench resumes and a bench that changes only phase 3's
+settings trains nothing again.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ METHODS = ("vgsd", "diayn", "gcrl", "scratch")
 @dataclass(frozen=True)
 class BenchBudget:
     steps: int = 15000  # finetuning env steps per task
-    eval_every: int = 1000
+    eval_every: int = 500
     eval_episodes: int = 10
     # exploration from learned skills: PointMass snaps commands to levels 0.5 apart, and phase 2's
     # final 0.1 almost never changes one, so a target off the skill's path is never found
@@ -47,38 +49,92 @@ class BenchBudget:
     # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
     # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
     finetune_keep: str = "actor"
-    # its seed phase half by the learned skills (with the noise), half held random commands
-    finetune_seed: str = "skills"
+    # its seed phase by held random commands, as scratch's: the cardinal skills hold to their
+    # paths through the noise, so their episodes find none of these tasks (docs/results.md)
+    finetune_seed: str = "random"
+    finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
 
-    def overrides(self) -> dict[str, Any]:
-        out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames,
-               "finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
-               "finetune_seed": self.finetune_seed}
+    def training(self) -> dict[str, Any]:
+        """The settings the skills are trained with (phases 1 and 2): cached skills are reused
+        only where these match."""
+        out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames}
         return {k: v for k, v in out.items() if v is not None}
+
+    def overrides(self) -> dict[str, Any]:
+        out = {"finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
+               "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames}
+        return self.training() | {k: v for k, v in out.items() if v is not None}
+
+
+def with_settings(budget: BenchBudget, settings: dict[str, Any]) -> BenchBudget:
+    """``budget`` with ``settings`` (``vgsd finetune-bench --set KEY=VALUE``: a field of
+    BenchBudget); a setting the learner's config would refuse is refused here, naming it."""
+    from dataclasses import fields, replace
+
+    from vgsd_ros.learning.config import VGSDConfig
+
+    known = {f.name for f in fields(BenchBudget)}
+    if unknown := sorted(set(settings) - known):
+        raise ValueError(f"finetune-bench --set: unknown {unknown}; expected from {sorted(known)}")
+    for key in ("steps", "eval_every", "eval_episodes"):
+        if key in settings and not (isinstance(settings[key], int) and settings[key] > 0):
+            raise ValueError(f"finetune-bench --set: {key} must be a positive whole number, got {settings[key]!r}")
+    out = replace(budget, **settings)
+    VGSDConfig().updated(out.overrides())  # types and ranges: the config's own checks
+    return out
 
 
 FULL = BenchBudget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
-QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, train_steps=150, pretrain_steps=10, seed_frames=100)
+QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, finetune_seed_frames=50, train_steps=150, pretrain_steps=10, seed_frames=100)
 
 
 def cell_name(method: str, seed: int) -> str:
     return f"{method}_s{seed}"
 
 
-def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int) -> dict:
-    """Train ``method``'s skills once, finetune a copy on each task; writes ``out/<cell>.json``."""
+def trained_skills(method: str, seed: int, budget: BenchBudget, cache: Path, threads: int, force: bool = False):
+    """``method``'s skills trained on the bench's prior with ``budget``'s training settings, from
+    ``cache/<cell>`` where a run with those settings was saved there (else trained and saved),
+    with ``budget``'s phase-3 settings; returns (learner, env, meta: the code that trained them
+    and its seconds)."""
+    from vgsd_ros.envs import make_env
+    from vgsd_ros.learning.checkpoint import load_learner, save_checkpoint
+
+    run = cache / cell_name(method, seed)
+    key = {"method": method, "seed": seed, "training": budget.training()}
+    meta = None
+    if not force and (run / "model.pt").is_file():
+        try:
+            learner, meta = load_learner(run)
+        except ValueError:  # unreadable, or of an older layout: trained again below
+            meta = None
+        if meta is not None and meta.get("skills") != key:
+            meta = None
+    if meta is None:
+        t0 = time.perf_counter()
+        learner, _, _ = trained_learner(method, seed, budget.overrides(), prior_bag(PRIOR), threads)
+        meta = {"skills": key, "code": code_version(), "seconds": round(time.perf_counter() - t0, 1)}
+        save_checkpoint(run, learner, meta)
+    learner.cfg = learner.cfg.updated({**budget.overrides(), "seed": seed})
+    return learner, make_env(learner.cfg.env), meta
+
+
+def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int,
+                   force: bool = False) -> dict:
+    """Train ``method``'s skills once (or take them from ``out/../skills``), finetune a copy on
+    each task; writes ``out/<cell>.json``."""
     from vgsd_ros.learning.finetune import finetune, parse_task
 
-    t0 = time.perf_counter()
     trained = env = None
-    if method != "scratch":
-        trained, env, _ = trained_learner(method, seed, budget.overrides(), prior_bag(PRIOR), threads)
     result: dict[str, Any] = {"method": method, "seed": seed, "budget": asdict(budget), "tasks": {}, "code": code_version(),
-                              "train_seconds": round(time.perf_counter() - t0, 1)}
+                              "train_seconds": 0.0}
+    if method != "scratch":
+        trained, env, meta = trained_skills(method, seed, budget, out.parent / "skills", threads, force)
+        result |= {"skills_code": meta["code"], "train_seconds": meta["seconds"]}
     for name, spec in tasks.items():
         task = parse_task(spec)
         t1 = time.perf_counter()
@@ -90,7 +146,8 @@ def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str,
         run = finetune(learner, env, task, budget.steps, pretrained=method != "scratch", eval_every=budget.eval_every,
                        eval_episodes=budget.eval_episodes, seed=seed, skill=skill)
         result["tasks"][name] = {**run, "spec": spec, "seconds": round(time.perf_counter() - t1, 1)}
-    result["seconds"] = round(time.perf_counter() - t0, 1)
+    # the skills' training counts whether it ran in this call or in the one that cached them
+    result["seconds"] = round(result["train_seconds"] + sum(t["seconds"] for t in result["tasks"].values()), 1)
     atomic_write_text(out / f"{cell_name(method, seed)}.json", json.dumps(result, indent=1))
     return result
 
@@ -127,6 +184,7 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
                 "steps_to_success": [c["tasks"][name]["steps_to_success"] for c in runs],
                 "final_success": [float(curve[-1][1]) for curve in curves],
                 "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
+                "first_reward_step": [c["tasks"][name].get("first_reward_step") for c in runs],
                 "skill": [c["tasks"][name]["skill"] for c in runs],
                 "curves": curves,
             }
@@ -143,15 +201,18 @@ def markdown(bench: dict) -> str:
     lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
              f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "
              f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
-             f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}).", ""]
+             f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
+             "first rewarded episode: the step at which the first episode earning task reward began (–: none did).", ""]
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
-                      "| method | steps to success, per seed | mean | final success | lowest after success |", "|---|---|---|---|---|"])
+                      "| method | steps to success, per seed | mean | final success | lowest after success | first rewarded episode |",
+                      "|---|---|---|---|---|---|"])
         for m, r in methods.items():
             per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
-            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} |")
+            found = ", ".join("–" if v is None else str(v) for v in r.get("first_reward_step", []))
+            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -213,7 +274,7 @@ def run_bench(out: str | Path = "results", methods: Sequence[str] = METHODS, see
     todo.sort(key=lambda c: c[0] != "vgsd")  # the longest first
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
-    run_pool(run_bench_cell, [(m, s, budget, tasks, cell_dir, threads_per_job(jobs)) for m, s in todo], jobs,
+    run_pool(run_bench_cell, [(m, s, budget, tasks, cell_dir, threads_per_job(jobs), force) for m, s in todo], jobs,
              "finetune-bench cells", quiet, name=lambda args: cell_name(args[0], args[1]))
     results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
     bench = summarise(results, methods, tasks, budget)

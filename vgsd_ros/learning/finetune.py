@@ -120,6 +120,21 @@ def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, 
     return learner.eval_skills()[max(range(len(scores)), key=scores.__getitem__)]
 
 
+def exploration_episode(learner: SkillLearner, env: Env, scheme: str, explorers: list[int],
+                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``explorers``
+    (skills) acting with the exploration noise; ``skill_paths`` a path of them, each held
+    1..seed_hold_max steps as the random commands are."""
+    if scheme == "random":
+        return collect_episode(env, learner, explorers[0], explore=True, rng=rng, uniform=True)
+    if scheme == "skills":
+        return collect_episode(env, learner, int(rng.choice(explorers)), explore=True, rng=rng)
+    if scheme == "skill_paths":
+        path = held_draws(env.episode_length, learner.cfg.seed_hold_max, rng, lambda: rng.choice(explorers)).astype(int)
+        return collect_episode(env, learner, explorers[0], explore=True, rng=rng, skill_path=path)
+    raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills or skill_paths")
+
+
 def finetune(
     learner: SkillLearner,
     env: Env,
@@ -134,8 +149,10 @@ def finetune(
     skill: int | None = None,
 ) -> dict:
     """Finetune ``learner`` in place; returns the skill used and the learning curve
-    (success rate of noise-free episodes every ``eval_every`` steps, from step 0). ``skill``: the
-    one to finetune (a goal-conditioned learner's goal); None: ``best_skill``'s choice."""
+    (success rate of noise-free episodes every ``eval_every`` steps, from step 0), and the step
+    at which the first episode earning task reward began (None if none did: the task was never
+    found). ``skill``: the one to finetune (a goal-conditioned learner's goal); None:
+    ``best_skill``'s choice."""
     cfg = learner.cfg
     # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps
     # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
@@ -158,7 +175,7 @@ def finetune(
     seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
     explorers = learner.eval_skills()  # the skills the seed phase may act by
-    step = 0
+    step, first_reward = 0, None
     while step < steps:
         # Skills as exploration: a pretrained learner's other skills go where the prior went, and
         # from their paths a target beside them is a few noisy steps away; held random commands
@@ -167,14 +184,14 @@ def finetune(
         # With ``skill_paths`` an episode chains several skills, each held a while, as the seed
         # phase holds its random commands: from where one skill's path leads another sets off,
         # so the episodes reach what lies between and beyond the prior's modes.
-        by_skill = fresh_critic and cfg.finetune_seed != "random" and step < seed_frames and step // env.episode_length % 2 == 1
-        acting, path = skill, None
-        if by_skill and cfg.finetune_seed == "skill_paths":
-            path = held_draws(env.episode_length, cfg.seed_hold_max, rng, lambda: rng.choice(explorers)).astype(int)
-        elif by_skill:
-            acting = int(rng.choice(explorers))
-        obs, act = collect_episode(env, learner, acting, explore=True, rng=rng, uniform=step < seed_frames and not by_skill, skill_path=path)
+        if step < seed_frames:
+            by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
+            obs, act = exploration_episode(learner, env, cfg.finetune_seed if by_skill else "random", explorers, rng)
+        else:
+            obs, act = collect_episode(env, learner, skill, explore=True, rng=rng)
         replay.add_episode(obs, act, skill)
+        if first_reward is None and bool((task.reward(torch.as_tensor(obs[1:])) > 0).any()):
+            first_reward = step  # the episode that began here earned task reward: exploration found the task
         step += env.episode_length
         if progress:
             progress(env.episode_length)
@@ -189,7 +206,8 @@ def finetune(
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
     learner.ddpg.learn_actor = True
-    return {"task": task.name, "skill": int(skill), "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE)}
+    return {"task": task.name, "skill": int(skill), "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE),
+            "first_reward_step": first_reward}
 
 
 def steps_to(curve: list[tuple[int, float]], rate: float) -> int | None:

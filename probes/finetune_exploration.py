@@ -1,0 +1,54 @@
+"""How often each seed-phase scheme's episodes find finetune-bench's tasks, before any learning.
+
+    OMP_NUM_THREADS=1 python probes/finetune_exploration.py CACHE --method vgsd --seed 0 [--episodes 200]
+
+From ``method``'s skills (trained or taken from CACHE as ``probes/finetune_variants.py`` does),
+runs ``--episodes`` episodes of each seed-phase scheme (``finetune.exploration_episode``: held
+random commands, one skill an episode, a path of skills) and prints, per task, the fraction of
+episodes that earn any task reward and the fraction that succeed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills
+    from vgsd_ros.learning.finetune import exploration_episode, parse_task
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cache")
+    ap.add_argument("--method", default="vgsd")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--schemes", default="random,skills,skill_paths")
+    args = ap.parse_args(argv)
+    from pathlib import Path
+
+    learner, env, _ = trained_skills(args.method, args.seed, FULL, Path(args.cache), 1)
+    learner.ddpg.stddev = learner.cfg.stddev  # the noise phase 3's seed phase acts with (finetune_keep: actor)
+    tasks = {name: parse_task(spec) for name, spec in TASKS.items()}
+    for scheme in args.schemes.split(","):
+        rng = np.random.default_rng(args.seed)
+        torch.manual_seed(args.seed)
+        paths = [torch.as_tensor(exploration_episode(learner, env, scheme, learner.eval_skills(), rng)[0]) for _ in range(args.episodes)]
+        row = {"method": args.method, "seed": args.seed, "scheme": scheme}
+        for name, task in tasks.items():
+            rewarded = np.mean([bool((task.reward(p[1:]) > 0).any()) for p in paths])
+            succeeded = np.mean([task.success(p.numpy()) for p in paths])
+            row[name] = {"rewarded": round(float(rewarded), 3), "success": round(float(succeeded), 3)}
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
