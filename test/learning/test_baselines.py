@@ -170,6 +170,8 @@ def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
     env = make_env("pointmass")
     assert best_skill(Straight(), env, parse_task("reach:0,0.95,r=0.1")) == 1  # north ends at the wall by the target
     assert best_skill(Straight(), env, parse_task("reach:-0.3,-0.2,r=0.05")) == 2  # none reaches it: west ends nearest
+    # north crosses a disc to avoid on its way: its return is below zero, but it ends by the target
+    assert best_skill(Straight(), env, parse_task("reach:0,0.98,r=0.05;avoid:0,0.4,r=0.3")) == 1
 
 
 def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():
@@ -186,7 +188,7 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
 
 
-@pytest.mark.parametrize("seed_phase", ["random", "skills", "skill_paths"])
+@pytest.mark.parametrize("seed_phase", ["random", "skills", "skill_paths", "springboard"])
 def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_episode(seed_phase):
     torch.manual_seed(0)
     learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed=seed_phase), line_prior(), 2)
@@ -199,6 +201,8 @@ def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_e
     # 8 seed episodes of 50 steps, then 2 by the finetuned skill
     if seed_phase == "random":
         assert explored == [2] * 100  # held random commands throughout the seed phase
+    elif seed_phase == "springboard":  # the finetuned skill for a random start of 4 episodes, then held random commands
+        assert set(explored) == {2} and 100 < len(explored) < 100 + 4 * 50
     else:
         seed_skills = explored[:-100]
         assert len(seed_skills) == 4 * 50 and set(seed_skills) - {2} and explored[-100:] == [2] * 100

@@ -108,31 +108,38 @@ def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, e
 
 def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
     """The skill whose ``trials`` rollouts, with the exploration noise finetuning acts with, earn
-    the most task reward; where none earns any (a sparse task off every skill's path), the one
-    whose rollouts end nearest the target. No labels: only the task's own reward and target."""
+    the most task reward; where none earns any (a sparse task off every skill's path, or one whose
+    only reward on them is a penalty), the one whose rollouts end nearest the target. No labels:
+    only the task's own reward and target."""
     rng = np.random.default_rng(seed)
     scores = []
     for z in learner.eval_skills():
         paths = [torch.as_tensor(collect_episode(env, learner, z, explore=True, rng=rng)[0]) for _ in range(trials)]
         ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
         end = float(np.mean([(p[-1, :len(task.target)] - torch.as_tensor(task.target, dtype=p.dtype)).norm().item() for p in paths]))
-        scores.append((ret, -end))
+        scores.append((max(ret, 0.0), -end))  # penalties alone earn nothing: then the nearest end decides
     return learner.eval_skills()[max(range(len(scores)), key=scores.__getitem__)]
 
 
-def exploration_episode(learner: SkillLearner, env: Env, scheme: str, explorers: list[int],
+def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: list[int],
                         rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``explorers``
-    (skills) acting with the exploration noise; ``skill_paths`` a path of them, each held
-    1..seed_hold_max steps as the random commands are."""
+    """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``skills``
+    acting with the exploration noise; ``skill_paths`` a path of them, each held
+    1..seed_hold_max steps as the random commands are; ``springboard`` the first of ``skills``
+    for a random number of steps (0..T), then held random commands."""
+    T = env.episode_length
     if scheme == "random":
-        return collect_episode(env, learner, explorers[0], explore=True, rng=rng, uniform=True)
+        return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True)
     if scheme == "skills":
-        return collect_episode(env, learner, int(rng.choice(explorers)), explore=True, rng=rng)
+        return collect_episode(env, learner, int(rng.choice(skills)), explore=True, rng=rng)
     if scheme == "skill_paths":
-        path = held_draws(env.episode_length, learner.cfg.seed_hold_max, rng, lambda: rng.choice(explorers)).astype(int)
-        return collect_episode(env, learner, explorers[0], explore=True, rng=rng, skill_path=path)
-    raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills or skill_paths")
+        path = held_draws(T, learner.cfg.seed_hold_max, rng, lambda: rng.choice(skills)).astype(int)
+        return collect_episode(env, learner, skills[0], explore=True, rng=rng, skill_path=path)
+    if scheme == "springboard":
+        switch = int(rng.integers(0, T + 1))
+        path = np.array([skills[0]] * switch + [-1] * (T - switch))  # -1: the held random command
+        return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True, skill_path=path)
+    raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard")
 
 
 def finetune(
@@ -183,10 +190,14 @@ def finetune(
         # finetuned skill: the task reward reads states only, so it is that skill's data too.
         # With ``skill_paths`` an episode chains several skills, each held a while, as the seed
         # phase holds its random commands: from where one skill's path leads another sets off,
-        # so the episodes reach what lies between and beyond the prior's modes.
+        # so the episodes reach what lies between and beyond the prior's modes. With
+        # ``springboard`` the finetuned skill carries the episode along its path for a while and
+        # held random commands go on from there: the skills hold to their paths through the
+        # noise, so this is what explores past a mode's end.
         if step < seed_frames:
             by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
-            obs, act = exploration_episode(learner, env, cfg.finetune_seed if by_skill else "random", explorers, rng)
+            scheme = cfg.finetune_seed if by_skill else "random"
+            obs, act = exploration_episode(learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng)
         else:
             obs, act = collect_episode(env, learner, skill, explore=True, rng=rng)
         replay.add_episode(obs, act, skill)

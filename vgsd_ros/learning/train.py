@@ -100,7 +100,7 @@ def collect_episode(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
     seed phase's held random actions instead of the policy's; ``skill_path``: a skill for each
-    step instead, T of them; ``observe(env)`` is called after the reset and after every step, to record
+    step instead, T of them, where with ``uniform`` a negative one takes the held random action; ``observe(env)`` is called after the reset and after every step, to record
     more than the observations)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     if observe:
@@ -109,7 +109,7 @@ def collect_episode(
     history = agent.act_history  # a policy that reads recent states gets them
     seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
     for t in range(env.episode_length):
-        if seed_actions is not None:
+        if seed_actions is not None and (skill_path is None or skill_path[t] < 0):
             a = seed_actions[t]
         else:
             z = skill if skill_path is None else int(skill_path[t])
