@@ -29,6 +29,7 @@ def test_summary_counts_never_as_the_budget_and_finds_a_collapse():
     text = markdown(bench)
     assert "| vgsd | 0, 1000 | 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
     assert "| scratch | > 3000 | 3000 | 0.4 | – | – |" in text
+    assert "| task | vgsd | scratch |" in text and "| `off` | 500 | 3000 |" in text  # the means, a row per task
 
 
 def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):

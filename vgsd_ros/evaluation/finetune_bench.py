@@ -203,6 +203,12 @@ def markdown(bench: dict) -> str:
              f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
              f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
              "first rewarded episode: the step at which the first episode earning task reward began (–: none did).", ""]
+    methods = list(next(iter(bench["tasks"].values()), {}))
+    lines.extend([f"Mean steps to success over seeds (\"> {steps}\" counted as {steps}):", "",
+                  "| task | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)])
+    for name, runs in bench["tasks"].items():
+        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in methods) + " |")
+    lines.append("")
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
                       "| method | steps to success, per seed | mean | final success | lowest after success | first rewarded episode |",
