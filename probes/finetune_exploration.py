@@ -4,8 +4,9 @@
 
 From ``method``'s skills (trained or taken from CACHE as ``probes/finetune_variants.py`` does),
 runs ``--episodes`` episodes of each seed-phase scheme (``finetune.exploration_episode``: held
-random commands, one skill an episode, a path of skills) and prints, per task, the fraction of
-episodes that earn any task reward and the fraction that succeed.
+random commands, one skill an episode, a path of skills, the skill finetuning would pick then
+held random commands) and prints, per task, the fraction of episodes that earn any task reward
+and the fraction that succeed.
 """
 
 from __future__ import annotations
@@ -23,29 +24,31 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills
-    from vgsd_ros.learning.finetune import exploration_episode, parse_task
+    from vgsd_ros.learning.finetune import best_skill, exploration_episode, parse_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cache")
     ap.add_argument("--method", default="vgsd")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--schemes", default="random,skills,skill_paths")
+    ap.add_argument("--schemes", default="random,skills,skill_paths,springboard")
     args = ap.parse_args(argv)
     from pathlib import Path
 
     learner, env, _ = trained_skills(args.method, args.seed, FULL, Path(args.cache), 1)
     learner.ddpg.stddev = learner.cfg.stddev  # the noise phase 3's seed phase acts with (finetune_keep: actor)
-    tasks = {name: parse_task(spec) for name, spec in TASKS.items()}
-    for scheme in args.schemes.split(","):
-        rng = np.random.default_rng(args.seed)
-        torch.manual_seed(args.seed)
-        paths = [torch.as_tensor(exploration_episode(learner, env, scheme, learner.eval_skills(), rng)[0]) for _ in range(args.episodes)]
-        row = {"method": args.method, "seed": args.seed, "scheme": scheme}
-        for name, task in tasks.items():
+    for name, spec in TASKS.items():
+        task = parse_task(spec)
+        chosen = best_skill(learner, env, task, args.seed)  # the one finetune picks: springboard's
+        row = {"method": args.method, "seed": args.seed, "task": name, "skill": chosen}
+        for scheme in args.schemes.split(","):
+            rng = np.random.default_rng(args.seed)
+            torch.manual_seed(args.seed)
+            skills = [chosen] if scheme == "springboard" else learner.eval_skills()
+            paths = [torch.as_tensor(exploration_episode(learner, env, scheme, skills, rng)[0]) for _ in range(args.episodes)]
             rewarded = np.mean([bool((task.reward(p[1:]) > 0).any()) for p in paths])
             succeeded = np.mean([task.success(p.numpy()) for p in paths])
-            row[name] = {"rewarded": round(float(rewarded), 3), "success": round(float(succeeded), 3)}
+            row[scheme] = {"rewarded": round(float(rewarded), 3), "success": round(float(succeeded), 3)}
         print(json.dumps(row), flush=True)
     return 0
 

@@ -49,9 +49,12 @@ class BenchBudget:
     # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
     # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
     finetune_keep: str = "actor"
-    # its seed phase by held random commands, as scratch's: the cardinal skills hold to their
-    # paths through the noise, so their episodes find none of these tasks (docs/results.md)
-    finetune_seed: str = "random"
+    # its seed phase: every other episode is carried along the finetuned skill's path for a
+    # while, then goes on by held random commands (the rest all held random commands, as
+    # scratch's). The cardinal skills hold to their paths through the noise, so episodes by
+    # skills alone find none of these tasks; from along the chosen path the random commands
+    # find `beyond` and `around` (docs/results.md, probes/finetune_exploration.py)
+    finetune_seed: str = "springboard"
     finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
