@@ -46,8 +46,16 @@ def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
     bench = json.loads((out / "finetune.json").read_text())
     assert bench["budget"]["finetune_seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
     assert skills.stat().st_mtime_ns == trained_at
-    cell = json.loads((out / "finetune" / "cells" / "gcrl_s0.json").read_text())
+    cell_file = out / "finetune" / "cells" / "gcrl_s0.json"
+    cell = json.loads(cell_file.read_text())
     assert cell["train_seconds"] > 0 and cell["skills_code"]
+    # a cell written before a budget field (None by default) existed is still this budget's
+    del cell["budget"]["finetune_actor_lr"]
+    cell_file.write_text(json.dumps(cell))
+    written = cell_file.stat().st_mtime_ns
+    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out),
+                 "--set", "finetune_seed_frames=100", "--set", "steps=200"]) == 0
+    assert cell_file.stat().st_mtime_ns == written
     assert (out / "finetune.png").stat().st_size > 10_000 and "`around`" in (out / "finetune.md").read_text()
     assert main(["finetune-bench", "--quick", "--tasks", "nowhere", "--out", str(out)]) == 2
     assert "unknown ['nowhere']" in capsys.readouterr().err

@@ -177,7 +177,7 @@ def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
 def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():
     torch.manual_seed(0)
     prior = line_prior()
-    learner = make_baseline("diayn", small_cfg(finetune_keep="actor"), prior, 2)
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5), prior, 2)
     actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
     critic = learner.ddpg.critic
     out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1)
@@ -186,6 +186,7 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     assert all(p.requires_grad for p in learner.ddpg.critic.parameters())
     moved = learner.ddpg.actor.state_dict()
     assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
+    assert [g["lr"] for g in learner.ddpg.actor_opt.param_groups] == [1e-5]  # finetune_actor_lr
 
 
 @pytest.mark.parametrize("seed_phase", ["random", "skills", "skill_paths", "springboard"])

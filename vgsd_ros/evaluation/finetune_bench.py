@@ -56,6 +56,7 @@ class BenchBudget:
     # find `beyond` and `around` (docs/results.md, probes/finetune_exploration.py)
     finetune_seed: str = "springboard"
     finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
+    finetune_actor_lr: float | None = None  # phase 3's actor learning rate (None: actor_lr)
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
@@ -68,7 +69,8 @@ class BenchBudget:
 
     def overrides(self) -> dict[str, Any]:
         out = {"finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
-               "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames}
+               "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames,
+               "finetune_actor_lr": self.finetune_actor_lr}
         return self.training() | {k: v for k, v in out.items() if v is not None}
 
 
@@ -160,7 +162,10 @@ def _done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
         result = json.loads(path.read_text())
     except (OSError, ValueError):
         return False
-    return result.get("budget") == asdict(budget) and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks
+    stored, current = result.get("budget") or {}, asdict(budget)
+    # a field added since the cell was written reads as its default, None: "as before"
+    same = set(stored) <= set(current) and all(stored.get(k) == v for k, v in current.items() if k in stored or v is not None)
+    return same and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks
 
 
 def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float | None:

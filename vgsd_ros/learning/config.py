@@ -116,6 +116,7 @@ class VGSDConfig:
     finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev, no warm-up), from the learned actor (docs/results.md)
     finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise | skill_paths: ... by a path of random live skills, each held 1..seed_hold_max steps as the random commands are | springboard: ... by the finetuned skill for a random 0..T steps, then held random commands (finetune.finetune)
     finetune_seed_frames: int = 0  # phase 3's seed phase (from scratch, or with finetune_keep actor): env steps before the first update; 0: seed_frames
+    finetune_actor_lr: float = 0.0  # phase 3: the actor's learning rate; 0: actor_lr
     finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
@@ -164,6 +165,8 @@ class VGSDConfig:
                 raise ValueError(f"config: {key} must be one of {', '.join(allowed)}, got {getattr(self, key)!r}")
         if self.encoder != "efficientnet-lite0" and not (self.encoder.startswith("r3m:") and len(self.encoder) > 4):
             raise ValueError(f"config: encoder must be efficientnet-lite0 or r3m:PATH, got {self.encoder!r}")
+        if not self.finetune_actor_lr >= 0.0:  # also refuses NaN
+            raise ValueError(f"config: finetune_actor_lr must be >= 0, got {self.finetune_actor_lr}")
         if not self.finetune_stddev >= 0.0:  # also refuses NaN
             raise ValueError(f"config: finetune_stddev must be >= 0, got {self.finetune_stddev}")
         if not 0.0 <= self.skill_relabel <= 1.0:

@@ -178,6 +178,8 @@ def finetune(
         skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
     if fresh_critic:
         learner.ddpg.reset_critic()
+    for group in learner.ddpg.actor_opt.param_groups:
+        group["lr"] = cfg.finetune_actor_lr or cfg.actor_lr
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
     seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
