@@ -149,3 +149,12 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     assert "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()  # no spread of one seed
     assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
     assert "unknown methods ['bc']" in capsys.readouterr().err
+
+
+def test_set_reads_values_as_yaml_and_an_exponent_as_a_number():
+    from vgsd_ros.cli import parse_overrides
+
+    got = parse_overrides(["actor_lr=1e-4", "stddev=0.2", "window_fill=true", "env=pointmass", "seed=3", "x=2.5E+3"])
+    assert got == {"actor_lr": 1e-4, "stddev": 0.2, "window_fill": True, "env": "pointmass", "seed": 3, "x": 2500.0}
+    with pytest.raises(ValueError, match="expected KEY=VALUE"):
+        parse_overrides(["actor_lr"])

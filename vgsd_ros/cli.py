@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -54,8 +55,12 @@ def add_set_option(parser: argparse.ArgumentParser, help: str) -> None:
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help=help)
 
 
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
 def parse_overrides(pairs: list[str] | None) -> dict:
-    """``--set KEY=VALUE`` items as a dict, each value read as YAML (so 0.05, true, [a, b])."""
+    """``--set KEY=VALUE`` items as a dict, each value read as YAML (so 0.05, true, [a, b]);
+    1e-4 is a number too (YAML 1.1 reads an exponent without a decimal point as a string)."""
     import yaml
 
     out = {}
@@ -63,7 +68,8 @@ def parse_overrides(pairs: list[str] | None) -> dict:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        out[key] = float(parsed) if isinstance(parsed, str) and _EXPONENT_FLOAT.match(parsed) else parsed
     return out
 
 
