@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import sys
 from pathlib import Path
 
@@ -55,21 +54,19 @@ def add_set_option(parser: argparse.ArgumentParser, help: str) -> None:
     parser.add_argument("--set", action="append", metavar="KEY=VALUE", help=help)
 
 
-_EXPONENT_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
-
-
 def parse_overrides(pairs: list[str] | None) -> dict:
     """``--set KEY=VALUE`` items as a dict, each value read as YAML (so 0.05, true, [a, b]);
     1e-4 is a number too (YAML 1.1 reads an exponent without a decimal point as a string)."""
     import yaml
+
+    from vgsd_ros.learning.config import exponent_number
 
     out = {}
     for item in pairs or []:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--set: expected KEY=VALUE, got {item!r}")
-        parsed = yaml.safe_load(value)
-        out[key] = float(parsed) if isinstance(parsed, str) and _EXPONENT_FLOAT.match(parsed) else parsed
+        out[key] = exponent_number(yaml.safe_load(value))
     return out
 
 

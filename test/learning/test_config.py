@@ -92,3 +92,13 @@ def test_config_rejects_unknown_choices():
     # the DDPG nets take policy_hidden where it is set, the shared hidden width otherwise
     assert VGSDConfig(hidden=64).policy_width == 64 and VGSDConfig(hidden=64, policy_hidden=32).policy_width == 32
     assert VGSDAgent(small_cfg(policy_hidden=16), 2, 2).ddpg.actor.net[0].out_features == 16
+
+
+def test_an_exponent_without_a_decimal_point_is_a_number_in_a_parameter_file(tmp_path):
+    # PyYAML (YAML 1.1) reads 1e-4 as a string; the config reads it as the number it spells
+    path = tmp_path / "params.yaml"
+    path.write_text("trainer_node:\n  ros__parameters:\n    actor_lr: 1e-4\n    critic_lr: 3.0e-4\n")
+    cfg = load_config(path)
+    assert cfg.actor_lr == 1e-4 and cfg.critic_lr == 3e-4
+    with pytest.raises(ValueError, match="actor_lr must be a number, got 'fast'"):
+        load_config(None, {"actor_lr": "fast"})

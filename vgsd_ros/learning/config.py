@@ -7,6 +7,7 @@ the nodes declare their parameters from these fields, and ``vgsd`` reads the sam
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -203,6 +204,15 @@ class VGSDConfig:
         return dataclasses.asdict(self)
 
 
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+def exponent_number(value: Any) -> Any:
+    """``value``, or the number it spells where it is a string like 1e-4: YAML 1.1 (PyYAML)
+    reads an exponent without a decimal point as a string, in parameter files and ``--set``."""
+    return float(value) if isinstance(value, str) and _EXPONENT_FLOAT.match(value) else value
+
+
 def _typed(key: str, default: Any, value: Any) -> Any:
     """``value`` as the type of the field's ``default``, or a ValueError naming ``key``."""
     def wrong(expected: str) -> ValueError:
@@ -217,6 +227,7 @@ def _typed(key: str, default: Any, value: Any) -> Any:
             raise wrong("a whole number")
         return int(value)
     if isinstance(default, float):
+        value = exponent_number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise wrong("a number")
         return float(value)
