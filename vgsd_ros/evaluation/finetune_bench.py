@@ -56,7 +56,9 @@ class BenchBudget:
     # find `beyond` and `around` (docs/results.md, probes/finetune_exploration.py)
     finetune_seed: str = "springboard"
     finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
-    finetune_actor_lr: float | None = None  # phase 3's actor learning rate (None: actor_lr)
+    # phase 3's actor learning rate, a third of phase 2's: with a fresh critic the actor followed
+    # its early errors and lost skills that solved a task (GCRL's goal on most tasks; docs/results.md)
+    finetune_actor_lr: float | None = 1e-4
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
