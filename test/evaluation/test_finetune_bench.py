@@ -1,12 +1,13 @@
 """vgsd finetune-bench: the summary and table on hand-made cells, and one cell end to end."""
 
 import json
+from dataclasses import asdict
 
 from vgsd_ros.cli import main
 import pytest
 
-from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, lowest_after_success, markdown, mean_steps, summarise,
-                                                with_settings)
+from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, cell_done, lowest_after_success, markdown, mean_steps,
+                                                summarise, with_settings)
 
 
 def cell(method: str, seed: int, curve: list) -> dict:
@@ -46,16 +47,8 @@ def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
     bench = json.loads((out / "finetune.json").read_text())
     assert bench["budget"]["finetune_seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
     assert skills.stat().st_mtime_ns == trained_at
-    cell_file = out / "finetune" / "cells" / "gcrl_s0.json"
-    cell = json.loads(cell_file.read_text())
+    cell = json.loads((out / "finetune" / "cells" / "gcrl_s0.json").read_text())
     assert cell["train_seconds"] > 0 and cell["skills_code"]
-    # a cell written before a budget field (None by default) existed is still this budget's
-    del cell["budget"]["finetune_actor_lr"]
-    cell_file.write_text(json.dumps(cell))
-    written = cell_file.stat().st_mtime_ns
-    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out),
-                 "--set", "finetune_seed_frames=100", "--set", "steps=200"]) == 0
-    assert cell_file.stat().st_mtime_ns == written
     assert (out / "finetune.png").stat().st_size > 10_000 and "`around`" in (out / "finetune.md").read_text()
     assert main(["finetune-bench", "--quick", "--tasks", "nowhere", "--out", str(out)]) == 2
     assert "unknown ['nowhere']" in capsys.readouterr().err
@@ -69,3 +62,14 @@ def test_settings_are_the_budgets_fields_checked_by_the_config():
         with_settings(QUICK, {"finetune_seed": "sometimes"})
     with pytest.raises(ValueError, match="eval_every must be a positive whole number"):
         with_settings(QUICK, {"eval_every": 0})
+
+
+def test_a_cell_written_before_a_budget_field_existed_counts_where_the_field_is_none(tmp_path):
+    budget, tasks = BenchBudget(finetune_actor_lr=None), {"off": "reach:-0.4,0.3"}
+    stored = asdict(budget)
+    del stored["finetune_actor_lr"]  # the field did not exist when the cell was written
+    cell = tmp_path / "vgsd_s0.json"
+    cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3"}}}))
+    assert cell_done(cell, budget, tasks)
+    assert not cell_done(cell, BenchBudget(finetune_actor_lr=1e-4), tasks)  # a value it was not run with
+    assert not cell_done(cell, BenchBudget(finetune_actor_lr=None, steps=100), tasks)

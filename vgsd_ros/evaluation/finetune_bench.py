@@ -159,7 +159,8 @@ def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str,
     return result
 
 
-def _done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
+def cell_done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
+    """Whether the cell file ``path`` was run with ``budget`` on ``tasks`` (so it is not run again)."""
     try:
         result = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -286,7 +287,7 @@ def run_bench(out: str | Path = "results", methods: Sequence[str] = METHODS, see
     cell_dir = out / "finetune" / "cells"
     cell_dir.mkdir(parents=True, exist_ok=True)
     cells = [(m, s) for m in methods for s in seeds]
-    todo = [c for c in cells if force or not _done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
+    todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
     todo.sort(key=lambda c: c[0] != "vgsd")  # the longest first
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
