@@ -3,9 +3,9 @@
 import json
 from dataclasses import asdict
 
-from vgsd_ros.cli import main
 import pytest
 
+from vgsd_ros.cli import main
 from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, cell_done, lowest_after_success, markdown, mean_steps,
                                                 summarise, with_settings)
 
