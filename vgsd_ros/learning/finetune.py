@@ -186,16 +186,13 @@ def finetune(
     explorers = learner.eval_skills()  # the skills the seed phase may act by
     step, first_reward = 0, None
     while step < steps:
-        # Skills as exploration: a pretrained learner's other skills go where the prior went, and
-        # from their paths a target beside them is a few noisy steps away; held random commands
-        # in between keep the rest of the box covered. Each such episode is stored under the
-        # finetuned skill: the task reward reads states only, so it is that skill's data too.
-        # With ``skill_paths`` an episode chains several skills, each held a while, as the seed
-        # phase holds its random commands: from where one skill's path leads another sets off,
-        # so the episodes reach what lies between and beyond the prior's modes. With
-        # ``springboard`` the finetuned skill carries the episode along its path for a while and
-        # held random commands go on from there: the skills hold to their paths through the
-        # noise, so this is what explores past a mode's end.
+        # The seed phase, with a fresh critic and ``finetune_seed`` other than random: every other
+        # episode explores by the learned skills (``exploration_episode``), the rest by held
+        # random commands. Each is stored under the finetuned skill: the task reward reads states
+        # only, so it is that skill's data too. Skills alone (``skills``, ``skill_paths``) hold to
+        # the prior's paths through the noise and find little off them; ``springboard`` carries
+        # the episode along the finetuned skill's path, and random commands go on from there,
+        # which finds targets past a mode's end (probes/finetune_exploration.py).
         if step < seed_frames:
             by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
             scheme = cfg.finetune_seed if by_skill else "random"
