@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -27,15 +28,14 @@ def main(argv: list[str] | None = None) -> int:
     from vgsd_ros.learning.finetune import best_skill, exploration_episode, parse_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cache")
+    ap.add_argument("cache", type=Path)
     ap.add_argument("--method", default="vgsd")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--schemes", default="random,skills,skill_paths,springboard")
     args = ap.parse_args(argv)
-    from pathlib import Path
 
-    learner, env, _ = trained_skills(args.method, args.seed, FULL, Path(args.cache), 1)
+    learner, env, _ = trained_skills(args.method, args.seed, FULL, args.cache, 1)
     learner.ddpg.stddev = learner.cfg.stddev  # the noise phase 3's seed phase acts with (finetune_keep: actor)
     for name, spec in TASKS.items():
         task = parse_task(spec)

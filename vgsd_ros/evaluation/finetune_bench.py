@@ -113,15 +113,13 @@ def trained_skills(method: str, seed: int, budget: BenchBudget, cache: Path, thr
 
     run = cache / cell_name(method, seed)
     key = {"method": method, "seed": seed, "training": budget.training()}
-    meta = None
+    meta: dict[str, Any] = {}
     if not force and (run / "model.pt").is_file():
         try:
             learner, meta = load_learner(run)
         except ValueError:  # unreadable, or of an older layout: trained again below
-            meta = None
-        if meta is not None and meta.get("skills") != key:
-            meta = None
-    if meta is None:
+            meta = {}
+    if meta.get("skills") != key:
         t0 = time.perf_counter()
         learner, _, _ = trained_learner(method, seed, budget.overrides(), prior_bag(PRIOR), threads)
         meta = {"skills": key, "code": code_version(), "seconds": round(time.perf_counter() - t0, 1)}
@@ -214,11 +212,11 @@ def markdown(bench: dict) -> str:
              f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
              f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
              "first rewarded episode: the step at which the first episode earning task reward began (–: none did).", ""]
-    methods = list(next(iter(bench["tasks"].values()), {}))
+    names = list(next(iter(bench["tasks"].values()), {}))  # the methods, as every task lists them
     lines.extend([f"Mean steps to success over seeds (\"> {steps}\" counted as {steps}):", "",
-                  "| task | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)])
+                  "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
     for name, runs in bench["tasks"].items():
-        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in methods) + " |")
+        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in names) + " |")
     lines.append("")
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
@@ -228,7 +226,7 @@ def markdown(bench: dict) -> str:
             per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
-            found = ", ".join("–" if v is None else str(v) for v in r.get("first_reward_step", []))
+            found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
             lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} |")
         lines.append("")
     return "\n".join(lines)
