@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         out = finetune(learner, env, task, budget.steps, pretrained=args.method != "scratch", eval_every=budget.eval_every,
                        eval_episodes=budget.eval_episodes, seed=args.seed, skill=skill)
         print(json.dumps({"method": args.method, "seed": args.seed, "task": name, "set": overrides,
-                          "steps_to_success": out["steps_to_success"], "skill": out["skill"],
+                          "steps_to_success": out["steps_to_success"], "skill": out["skill"], "code": out["code"],
                           "curve": [round(r, 1) for _, r in out["curve"]], "seconds": round(time.perf_counter() - t1)}), flush=True)
     return 0
 

@@ -174,10 +174,72 @@ def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
     assert best_skill(Straight(), env, parse_task("reach:0,0.98,r=0.05;avoid:0,0.4,r=0.3")) == 1
 
 
+def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
+    torch.manual_seed(0)
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_critic_warmup=100), line_prior(), 2)
+    actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
+    finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 200, pretrained=True, eval_every=200, eval_episodes=1, skill=1)
+    # seed phase 0..100, then the critic alone to 200: the actor has not moved
+    assert all(torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
+    finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 300, pretrained=True, eval_every=300, eval_episodes=1, skill=1)
+    assert any(not torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
+
+
+def test_skill_code_grid_mixes_two_skills_nearest_the_first_first():
+    from vgsd_ros.learning.finetune import CODE_WEIGHTS, skill_code_grid
+
+    codes = skill_code_grid(2, 0, 4)
+    assert len(codes) == len(CODE_WEIGHTS) ** 2 - 2  # not nothing, nor the plain second skill
+    assert all(c[1] == 0 and c[3] == 0 for c in codes)
+    assert {(c[2].item(), c[0].item()) for c in codes}.isdisjoint({(0.0, 0.0), (0.0, 1.0)})
+    near = [(c - torch.tensor([0.0, 0.0, 1.0, 0.0])).norm().item() for c in codes]
+    assert near == sorted(near) and near[0] == 0 and near[1] == 0.25  # the first skill itself first
+
+
+def test_code_search_acts_as_the_best_scoring_code_tried():
+    """Each search episode acts by the next code, without noise; the skill then acts as whichever
+    code scored best so far (the first, the plain skill, until another scores higher)."""
+    from vgsd_ros.learning.finetune import CODE_WEIGHTS, CodeSearch, episode_score, rank_skills
+
+    torch.manual_seed(0)
+    learner = make_baseline("diayn", small_cfg(), line_prior(), 2)
+    env, task = make_env("pointmass"), parse_task("reach:0.1,0.1,r=0.3")
+    ranked = rank_skills(learner, env, task)
+    search = CodeSearch.over(learner.ddpg.actor, ranked)
+    first = ranked[0][0]
+    columns = learner.ddpg.actor.skill_columns()
+    tried = []
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        code = search.codes[0]
+        obs, _ = search.episode(learner, env, task, rng)
+        tried.append((episode_score(task, [obs]), code))
+    best = max(tried, key=lambda t: t[0])[1]
+    assert torch.equal(search.best, best) and len(search.codes) == len(CODE_WEIGHTS) ** 2 - 2 - 6
+    assert torch.equal(tried[0][1], torch.nn.functional.one_hot(torch.tensor(first), len(best)).float())
+    x = torch.randn(5, learner.ddpg.actor.net[0].in_features - len(best))
+    acts = learner.ddpg.actor(x, torch.full((5,), first))
+    learner.ddpg.actor.set_skill_code(first, best, columns)  # what it should already be
+    torch.testing.assert_close(acts, learner.ddpg.actor(x, torch.full((5,), first)))
+    assert search.found() == {z: round(float(w), 3) for z, w in enumerate(best) if w}
+
+
+def test_finetune_seed_search_tries_codes_in_the_seed_phase_then_finetunes_the_best():
+    torch.manual_seed(0)
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2)
+    learner.cfg = learner.cfg.updated({"seed_frames": 400})
+    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0.3"), 500, pretrained=True, eval_every=500, eval_episodes=1)
+    assert out["code"] and set(out["code"]) <= set(learner.eval_skills()) and out["skill"] in out["code"]
+    # a skill given (GCRL's goal, or --skill) is finetuned as it is: nothing to mix
+    given = finetune(make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2),
+                     make_env("pointmass"), parse_task("reach:0.3,0.3"), 100, pretrained=True, eval_every=100, eval_episodes=1, skill=1)
+    assert given["code"] is None and given["skill"] == 1
+
+
 def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():
     torch.manual_seed(0)
     prior = line_prior()
-    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5), prior, 2)
+    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5, finetune_critic_warmup=0), prior, 2)
     actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
     critic = learner.ddpg.critic
     out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1)

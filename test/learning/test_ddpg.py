@@ -39,3 +39,29 @@ def test_td3_bc_actor_step_imitates_the_demonstrations():
         torch.testing.assert_close(ddpg.actor(*demos[:2]).mean(0), torch.tensor([-0.5, 0.5]), atol=0.05, rtol=0)
     # imitate_alpha 0 (demo_bc 0): the demonstrations feed the critic only
     assert "imitation_loss" not in ddpg.update(obs, skill, torch.zeros(64, 2), torch.ones(64, 1), obs, imitate=demos, imitate_alpha=0.0)
+
+
+def test_a_skill_set_to_a_code_acts_as_that_input_would():
+    """``set_skill_code``: skill 1 then acts exactly as the actor fed the K weights ``code`` in
+    place of a one-hot; the other skills, and the observation's weights, are untouched."""
+    import copy
+
+    import pytest
+
+    from vgsd_ros.learning.ddpg import Actor
+
+    torch.manual_seed(0)
+    actor = Actor(3, 4, 2, 32)
+    before = copy.deepcopy(actor)
+    obs, code = torch.randn(16, 3), torch.tensor([0.0, 0.75, 0.5, 0.0])
+    actor.set_skill_code(1, code, actor.skill_columns())
+    torch.testing.assert_close(actor(obs, torch.ones(16, dtype=torch.long)), torch.tanh(before.net(torch.cat([obs, code.expand(16, 4)], -1))))
+    for z in (0, 2, 3):
+        torch.testing.assert_close(actor(obs, torch.full((16,), z)), before(obs, torch.full((16,), z)))
+    # from the same columns, a second code replaces the first rather than mixing with it
+    actor.set_skill_code(1, torch.tensor([0.0, 1.0, 0.0, 0.0]), before.skill_columns())
+    torch.testing.assert_close(actor(obs, torch.ones(16, dtype=torch.long)), before(obs, torch.ones(16, dtype=torch.long)))
+    with pytest.raises(ValueError, match="4 weights"):
+        actor.set_skill_code(1, torch.zeros(3), actor.skill_columns())
+    with pytest.raises(ValueError, match="skill_heads"):
+        Actor(3, 4, 2, 32, skill_heads=True).set_skill_code(1, code, actor.skill_columns())

@@ -49,16 +49,21 @@ class BenchBudget:
     # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
     # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
     finetune_keep: str = "actor"
-    # its seed phase: every other episode is carried along the finetuned skill's path for a
-    # while, then goes on by held random commands (the rest all held random commands, as
-    # scratch's). The cardinal skills hold to their paths through the noise, so episodes by
-    # skills alone find none of these tasks; from along the chosen path the random commands
-    # find `beyond` and `around` (docs/results.md, probes/finetune_exploration.py)
-    finetune_seed: str = "springboard"
+    # its seed phase: every other episode first tries one code mixing the two best-ranked
+    # skills (finetune.CodeSearch: the finetuned skill acts as the best so far), then, every
+    # code tried, is carried along the best one's path for a while and goes on by held random
+    # commands (the rest all held random commands, as scratch's). The cardinal skills hold to
+    # their paths through the noise, so episodes by skills alone find none of these tasks; their
+    # mixes go between and past them, and from along the chosen path the random commands find
+    # `around` (docs/results.md, probes/finetune_exploration.py)
+    finetune_seed: str = "search"
     finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
     # phase 3's actor learning rate, a third of phase 2's: with a fresh critic the actor followed
     # its early errors and lost skills that solved a task (GCRL's goal on most tasks; docs/results.md)
     finetune_actor_lr: float | None = 1e-4
+    # steps after the seed phase in which the fresh critic learns alone: an actor that already
+    # solves the task (a code the search found) followed the untrained critic to 0.0 at once
+    finetune_critic_warmup: int | None = 1000
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
     seed_frames: int | None = None
@@ -72,7 +77,7 @@ class BenchBudget:
     def overrides(self) -> dict[str, Any]:
         out = {"finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
                "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames,
-               "finetune_actor_lr": self.finetune_actor_lr}
+               "finetune_actor_lr": self.finetune_actor_lr, "finetune_critic_warmup": self.finetune_critic_warmup}
         return self.training() | {k: v for k, v in out.items() if v is not None}
 
 
@@ -96,7 +101,8 @@ def with_settings(budget: BenchBudget, settings: dict[str, Any]) -> BenchBudget:
 
 FULL = BenchBudget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
-QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, finetune_seed_frames=50, train_steps=150, pretrain_steps=10, seed_frames=100)
+QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, finetune_seed_frames=50, finetune_critic_warmup=0, train_steps=150,
+                    pretrain_steps=10, seed_frames=100)
 
 
 def cell_name(method: str, seed: int) -> str:
@@ -195,6 +201,7 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
                 "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
                 "first_reward_step": [c["tasks"][name].get("first_reward_step") for c in runs],
                 "skill": [c["tasks"][name]["skill"] for c in runs],
+                "code": [c["tasks"][name].get("code") for c in runs],  # the code the skill acted as (finetune_seed: search)
                 "curves": curves,
             }
     return out
@@ -205,13 +212,21 @@ def mean_steps(steps: Sequence[int | None], budget: int) -> float:
     return float(np.mean([budget if s is None else s for s in steps]))
 
 
+def skill_text(skill: int, code: dict | None) -> str:
+    """``3`` for a plain skill, ``3×0.75 + 1×0.75`` for one acting as a code of two."""
+    if not code or code == {str(skill): 1.0} or code == {skill: 1.0}:
+        return str(skill)
+    return " + ".join(f"{z}×{w:g}" for z, w in code.items())
+
+
 def markdown(bench: dict) -> str:
     steps, rate = bench["budget"]["steps"], bench["success_rate"]
     lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
              f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "
              f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
              f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
-             "first rewarded episode: the step at which the first episode earning task reward began (–: none did).", ""]
+             "first rewarded episode: the step at which the first episode earning task reward began (–: none did); "
+             "skill: the one finetuned, as `skill×weight + …` where it acted as a mix of two (the seed phase's code search).", ""]
     names = list(next(iter(bench["tasks"].values()), {}))  # the methods, as every task lists them
     lines.extend([f"Mean steps to success over seeds (\"> {steps}\" counted as {steps}):", "",
                   "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
@@ -220,14 +235,15 @@ def markdown(bench: dict) -> str:
     lines.append("")
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
-                      "| method | steps to success, per seed | mean | final success | lowest after success | first rewarded episode |",
-                      "|---|---|---|---|---|---|"])
+                      "| method | steps to success, per seed | mean | final success | lowest after success | first rewarded episode | skill |",
+                      "|---|---|---|---|---|---|---|"])
         for m, r in methods.items():
             per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
             found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
-            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} |")
+            skills = ", ".join(skill_text(z, code) for z, code in zip(r.get("skill", []), r.get("code") or [None] * len(r.get("skill", []))))
+            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} | {skills} |")
         lines.append("")
     return "\n".join(lines)
 

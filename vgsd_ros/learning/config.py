@@ -23,7 +23,7 @@ CHOICES = {
     "skill_pairs": ("episode", "future"),
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
-    "finetune_seed": ("random", "skills", "skill_paths", "springboard"),
+    "finetune_seed": ("random", "skills", "skill_paths", "springboard", "search"),
     "demo_actions": ("controller", "inverse_dynamics"),
 }
 
@@ -114,11 +114,11 @@ class VGSDConfig:
     stddev_final: float = 0.1  # ...falling linearly to this at its end, the target smoothing's too (train.exploration_stddev)
     stddev_clip: float = 0.3
     finetune_stddev: float = 0.0  # phase 3 from learned skills: the exploration noise; 0: stddev_final (PointMass's commands snap to levels 0.5 apart, so 0.1 hardly ever changes one: finetune_bench uses 0.3)
-    finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev, no warm-up), from the learned actor (docs/results.md)
-    finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise | skill_paths: ... by a path of random live skills, each held 1..seed_hold_max steps as the random commands are | springboard: ... by the finetuned skill for a random 0..T steps, then held random commands (finetune.finetune)
+    finetune_keep: str = "actor_and_critic"  # phase 3 from learned skills keeps the actor and critic | actor: a fresh critic and scratch's schedule (seed phase, stddev), from the learned actor (docs/results.md)
+    finetune_seed: str = "random"  # phase 3's seed phase with finetune_keep actor: held random commands | skills: every other episode by a random live skill's actor with the exploration noise | skill_paths: ... by a path of random live skills, each held 1..seed_hold_max steps as the random commands are | springboard: ... by the finetuned skill for a random 0..T steps, then held random commands | search: ... by mixtures of the two best-ranked skills' codes, the finetuned skill acting as the best so far, then springboards from it (finetune.CodeSearch)
     finetune_seed_frames: int = 0  # phase 3's seed phase (from scratch, or with finetune_keep actor): env steps before the first update; 0: seed_frames
     finetune_actor_lr: float = 0.0  # phase 3: the actor's learning rate; 0: actor_lr
-    finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps in which only the critic learns the task (finetune.finetune)
+    finetune_critic_warmup: int = 2000  # phase 3 from learned skills: env steps from the first update (with finetune_keep actor: after the seed phase) in which only the critic learns the task (finetune.finetune)
     action_l2: float = 1.0  # penalty on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
     checkpoint_every: int = 5000  # vgsd train saves the model and the replay every this many env steps (a stopped run continues from there); 0: at the end only
     seed_frames: int = 4000

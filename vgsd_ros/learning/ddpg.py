@@ -50,6 +50,21 @@ class Actor(nn.Module):
     def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.pre_tanh(obs, skill))
 
+    def skill_columns(self) -> torch.Tensor:
+        """A copy of the first layer's weights on the one-hot skill input (hidden × K)."""
+        return self.net[0].weight[:, -self.num_skills:].detach().clone()
+
+    @torch.no_grad()
+    def set_skill_code(self, skill: int, code: torch.Tensor, columns: torch.Tensor) -> None:
+        """Make ``skill`` act as the input ``code`` (K weights, one per skill, in place of its
+        one-hot) would under the first-layer skill weights ``columns`` (``skill_columns``).
+        Exact: the skill input enters the network through that one linear layer only."""
+        if self.skill_heads:
+            raise ValueError("set_skill_code: an actor with skill_heads picks its output head by the skill; a code of several skills has none")
+        if code.shape != (self.num_skills,):
+            raise ValueError(f"set_skill_code: expected {self.num_skills} weights, got shape {tuple(code.shape)}")
+        self.net[0].weight[:, self.net[0].in_features - self.num_skills + skill] = columns @ code.to(columns.dtype)
+
 
 class Critic(nn.Module):
     """Twin Q heads; the target is the minimum of the two."""

@@ -4,7 +4,8 @@ Following URLB's finetuning: the pretrained actor and critic are kept, the skill
 the whole phase (here the one whose noise-free rollout earns the most task reward), and DDPG
 continues on the task reward alone. A learner from scratch gets the seed phase of held random
 actions first, as in phase 2; a pretrained one acts with its policy from the first step, and its
-critic learns the task alone for ``finetune_critic_warmup`` steps before the actor follows it.
+critic learns the task alone for ``finetune_critic_warmup`` steps before the actor follows it
+(with ``finetune_keep: actor``, a fresh critic, those steps follow the seed phase).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import torch
 
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
+from vgsd_ros.learning.ddpg import Actor
 from vgsd_ros.learning.train import SkillLearner, collect_episode, held_draws
 
 Logger = Callable[[str, dict[str, float], int], None]
@@ -106,19 +108,51 @@ def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, e
     return float(np.mean([task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]))
 
 
-def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
-    """The skill whose ``trials`` rollouts, with the exploration noise finetuning acts with, earn
-    the most task reward; where none earns any (a sparse task off every skill's path, or one whose
-    only reward on them is a penalty), the one whose rollouts end nearest the target. No labels:
-    only the task's own reward and target."""
+def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> list[tuple[int, tuple[float, float]]]:
+    """The learner's skills, best first, each with its score: the mean task reward of ``trials``
+    rollouts with the exploration noise finetuning acts with, then, to break ties (a sparse task
+    off every skill's path, or one whose only reward on them is a penalty), the nearness of their
+    ends to the target. No labels: only the task's own reward and target."""
     rng = np.random.default_rng(seed)
-    scores = []
-    for z in learner.eval_skills():
-        paths = [torch.as_tensor(collect_episode(env, learner, z, explore=True, rng=rng)[0]) for _ in range(trials)]
-        ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
-        end = float(np.mean([(p[-1, :len(task.target)] - torch.as_tensor(task.target, dtype=p.dtype)).norm().item() for p in paths]))
-        scores.append((max(ret, 0.0), -end))  # penalties alone earn nothing: then the nearest end decides
-    return learner.eval_skills()[max(range(len(scores)), key=scores.__getitem__)]
+    scored = [(z, episode_score(task, [collect_episode(env, learner, z, explore=True, rng=rng)[0] for _ in range(trials)]))
+              for z in learner.eval_skills()]
+    return sorted(scored, key=lambda zs: zs[1], reverse=True)
+
+
+def episode_score(task: ReachTask, paths: list[np.ndarray]) -> tuple[float, float]:
+    """(mean task reward, minus the mean distance of the ends to the target) of ``paths``;
+    penalties alone earn nothing, so then the nearest end decides."""
+    paths = [torch.as_tensor(p) for p in paths]
+    target = torch.as_tensor(task.target)
+    ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
+    end = float(np.mean([(p[-1, :len(task.target)] - target.to(p.dtype)).norm().item() for p in paths]))
+    return max(ret, 0.0), -end
+
+
+def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
+    """The skill ``rank_skills`` puts first."""
+    return rank_skills(learner, env, task, seed, trials)[0][0]
+
+
+CODE_WEIGHTS = (0.0, 0.5, 0.75, 1.0, 1.25)  # the weights ``skill_code_grid`` gives each of two skills
+
+
+def skill_code_grid(first: int, second: int, num_skills: int) -> list[torch.Tensor]:
+    """Skill codes (K weights in place of a one-hot input) mixing two skills: every pair of
+    ``CODE_WEIGHTS`` on ``first`` and ``second`` but nothing and the plain ``second``, nearest
+    ``first``'s own code first (so the first is ``first`` itself). Between two skills' codes the
+    actor goes between their paths, and past 1 further along them (docs/results.md)."""
+    codes = []
+    for a in CODE_WEIGHTS:
+        for b in CODE_WEIGHTS:
+            if (a, b) in {(0.0, 0.0), (0.0, 1.0)}:
+                continue
+            code = torch.zeros(num_skills)
+            code[first], code[second] = a, b
+            codes.append(code)
+    own = torch.zeros(num_skills)
+    own[first] = 1.0
+    return sorted(codes, key=lambda c: (c - own).norm().item())
 
 
 def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: list[int],
@@ -140,6 +174,45 @@ def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: li
         path = np.array([skills[0]] * switch + [-1] * (T - switch))  # -1: the held random command
         return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True, skill_path=path)
     raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard")
+
+
+@dataclass
+class CodeSearch:
+    """``finetune_seed: search``: the seed phase's skill episodes try the codes of
+    ``skill_code_grid`` in turn, one noise-free episode each (as evaluation acts), and ``skill``
+    acts as the best-scoring code so far (``episode_score``; a later code must score higher):
+    the search needs no steps beyond the seed phase's, and no gradient step, for a task between
+    two skills' paths. Scored with the noise, one lucky episode could displace a code that
+    succeeds (seen: success 1.0 → 0.0 before any update)."""
+
+    actor: Actor
+    skill: int
+    codes: list[torch.Tensor]
+    best: torch.Tensor
+    best_score: tuple[float, float]
+    columns: torch.Tensor  # the actor's skill weights before any code was set
+
+    @classmethod
+    def over(cls, actor: Actor, ranked: list[tuple[int, tuple[float, float]]]) -> CodeSearch:
+        """The search over the two best-ranked skills' mixtures."""
+        (first, _), (second, _) = ranked[:2]
+        codes = skill_code_grid(first, second, actor.num_skills)
+        return cls(actor, first, codes, codes[0], (-np.inf, -np.inf), actor.skill_columns())
+
+    def episode(self, learner: SkillLearner, env: Env, task: ReachTask, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One episode by the next untried code; then the skill acts as the best code so far."""
+        code = self.codes.pop(0)
+        self.actor.set_skill_code(self.skill, code, self.columns)
+        obs, act = collect_episode(env, learner, self.skill, explore=False, rng=rng)
+        score = episode_score(task, [obs])
+        if score > self.best_score:
+            self.best, self.best_score = code, score
+        self.actor.set_skill_code(self.skill, self.best, self.columns)
+        return obs, act
+
+    def found(self) -> dict[int, float]:
+        """The best code's weights, by skill (the plain skill: {skill: 1.0})."""
+        return {int(z): round(float(w), 3) for z, w in enumerate(self.best) if w != 0}
 
 
 def finetune(
@@ -169,19 +242,27 @@ def finetune(
     fresh_critic = pretrained and cfg.finetune_keep == "actor"
     as_scratch = not pretrained or fresh_critic
     learner.ddpg.stddev = cfg.stddev if as_scratch else (cfg.finetune_stddev or cfg.stddev_final)
-    # The pretrained critic values the intrinsic reward: the actor ascending it before it has
-    # learnt the task's values drops the skill it started from (success 1.0 → 0.0 within 500 steps).
-    warmup = 0 if as_scratch else cfg.finetune_critic_warmup
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
-    if skill is None:
-        skill = best_skill(learner, env, task, seed) if pretrained else learner.eval_skills()[0]
+    search = None
+    if skill is None and pretrained:
+        ranked = rank_skills(learner, env, task, seed)
+        skill = ranked[0][0]
+        if fresh_critic and cfg.finetune_seed == "search" and len(ranked) > 1:
+            search = CodeSearch.over(learner.ddpg.actor, ranked)
+    elif skill is None:
+        skill = learner.eval_skills()[0]
     if fresh_critic:
         learner.ddpg.reset_critic()
     for group in learner.ddpg.actor_opt.param_groups:
         group["lr"] = cfg.finetune_actor_lr or cfg.actor_lr
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
     seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
+    # The pretrained critic values the intrinsic reward, a fresh one nothing yet: the actor
+    # ascending either before it has learnt the task's values drops the skill it started from
+    # (success 1.0 → 0.0 within 500 steps), so it waits ``finetune_critic_warmup`` steps from the
+    # first update on.
+    warmup = seed_frames + cfg.finetune_critic_warmup if pretrained else 0
     curve = [(0, success_rate(learner, env, task, skill, eval_episodes, seed + 1000))]
     explorers = learner.eval_skills()  # the skills the seed phase may act by
     step, first_reward = 0, None
@@ -196,7 +277,11 @@ def finetune(
         if step < seed_frames:
             by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
             scheme = cfg.finetune_seed if by_skill else "random"
-            obs, act = exploration_episode(learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng)
+            if scheme == "search" and search is not None and search.codes:
+                obs, act = search.episode(learner, env, task, rng)
+            else:
+                scheme = "springboard" if scheme == "search" else scheme  # every code tried (or none to mix): from the best
+                obs, act = exploration_episode(learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng)
         else:
             obs, act = collect_episode(env, learner, skill, explore=True, rng=rng)
         replay.add_episode(obs, act, skill)
@@ -216,7 +301,7 @@ def finetune(
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
     learner.ddpg.learn_actor = True
-    return {"task": task.name, "skill": int(skill), "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE),
+    return {"task": task.name, "skill": int(skill), "code": search.found() if search else None, "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE),
             "first_reward_step": first_reward}
 
 
