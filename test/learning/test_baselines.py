@@ -221,7 +221,27 @@ def test_code_search_acts_as_the_best_scoring_code_tried():
     acts = learner.ddpg.actor(x, torch.full((5,), first))
     learner.ddpg.actor.set_skill_code(first, best, columns)  # what it should already be
     torch.testing.assert_close(acts, learner.ddpg.actor(x, torch.full((5,), first)))
-    assert search.found() == {z: round(float(w), 3) for z, w in enumerate(best) if w}
+    assert search.found() == {z: round(float(w), 4) for z, w in enumerate(best) if w}
+
+
+def test_code_search_refines_the_best_code_by_a_compass_search_once_the_grid_is_tried():
+    from vgsd_ros.learning.ddpg import Actor
+    from vgsd_ros.learning.finetune import REFINE_EPISODES, REFINE_STEP, CodeSearch
+
+    actor = Actor(2, 4, 2, 16)
+    best = torch.tensor([0.5, 0.0, 0.75, 0.0])
+    search = CodeSearch(actor, 0, (0, 2), [], actor.skill_columns(), best)
+    assert search.live  # the grid is empty: the best code's four neighbours are queued
+    h = REFINE_STEP
+    assert sorted(c.tolist() for c in search.codes) == sorted([[0.5 + h, 0, 0.75, 0], [0.5 - h, 0, 0.75, 0], [0.5, 0, 0.75 + h, 0], [0.5, 0, 0.75 - h, 0]])
+    search.tried |= {tuple(c.tolist()) for c in search.codes}
+    search.codes.clear()  # none scored higher: the next round halves the step
+    assert search.live and search.step == h / 2
+    assert sorted(c.tolist() for c in search.codes)[0] == [0.5 - h / 2, 0, 0.75, 0]
+    search.solved = True  # a code that succeeds ends the search
+    assert not search.live
+    spent = CodeSearch(actor, 0, (0, 2), [], actor.skill_columns(), best, refine_left=0)
+    assert not spent.live and REFINE_EPISODES > 0
 
 
 def test_finetune_seed_search_tries_codes_in_the_seed_phase_then_finetunes_the_best():

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -176,43 +176,79 @@ def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: li
     raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard")
 
 
+REFINE_STEP = 0.125  # the compass search's first step on a weight: half the grid's spacing
+REFINE_EPISODES = 12  # at most this many episodes refine the grid's best (the rest of the seed phase springboards)
+
+
 @dataclass
 class CodeSearch:
     """``finetune_seed: search``: the seed phase's skill episodes try the codes of
-    ``skill_code_grid`` in turn, one noise-free episode each (as evaluation acts), and ``skill``
-    acts as the best-scoring code so far (``episode_score``; a later code must score higher):
-    the search needs no steps beyond the seed phase's, and no gradient step, for a task between
-    two skills' paths. Scored with the noise, one lucky episode could displace a code that
-    succeeds (seen: success 1.0 → 0.0 before any update)."""
+    ``skill_code_grid`` in turn, then refine the best one by a compass search on its two
+    weights (steps of ``REFINE_STEP``, halved when no neighbour scores higher; at most
+    ``REFINE_EPISODES``), one noise-free episode a code (as evaluation acts); ``skill`` acts as
+    the best-scoring code so far (``episode_score``; a later code must score higher), and the
+    search ends once that code's episode succeeds. It needs no steps beyond the seed phase's,
+    and no gradient step, for a task between or past two skills' paths. Scored with the noise,
+    one lucky episode displaced a code that succeeds (success 1.0 → 0.0 before any update)."""
 
     actor: Actor
     skill: int
-    codes: list[torch.Tensor]
-    best: torch.Tensor
-    best_score: tuple[float, float]
+    pair: tuple[int, int]
+    codes: list[torch.Tensor]  # still to try
     columns: torch.Tensor  # the actor's skill weights before any code was set
+    best: torch.Tensor
+    best_score: tuple[float, float] = (-np.inf, -np.inf)
+    solved: bool = False
+    refine_left: int = REFINE_EPISODES
+    step: float = REFINE_STEP
+    round_start: torch.Tensor | None = None
+    tried: set[tuple[float, ...]] = field(default_factory=set)
 
     @classmethod
     def over(cls, actor: Actor, ranked: list[tuple[int, tuple[float, float]]]) -> CodeSearch:
         """The search over the two best-ranked skills' mixtures."""
         (first, _), (second, _) = ranked[:2]
         codes = skill_code_grid(first, second, actor.num_skills)
-        return cls(actor, first, codes, codes[0], (-np.inf, -np.inf), actor.skill_columns())
+        return cls(actor, first, (first, second), codes, actor.skill_columns(), codes[0])
+
+    @property
+    def live(self) -> bool:
+        """Whether a code is left to try: none has succeeded, and the grid or the refinement goes on."""
+        return not self.solved and (bool(self.codes) or self._refine())
+
+    def _refine(self) -> bool:
+        """Queue the best code's untried neighbours, a step up and down on either weight."""
+        while self.refine_left > 0 and self.step >= REFINE_STEP / 4:
+            if self.round_start is not None and torch.equal(self.round_start, self.best):
+                self.step /= 2  # the last round found nothing better: a finer step
+            self.round_start = self.best.clone()
+            for z in self.pair:
+                for sign in (1.0, -1.0):
+                    code = self.best.clone()
+                    code[z] = max(0.0, float(code[z]) + sign * self.step)
+                    if tuple(code.tolist()) not in self.tried and code.any():
+                        self.codes.append(code)
+            if self.codes:
+                return True
+        return False
 
     def episode(self, learner: SkillLearner, env: Env, task: ReachTask, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One episode by the next untried code; then the skill acts as the best code so far."""
         code = self.codes.pop(0)
+        if self.round_start is not None:
+            self.refine_left -= 1
+        self.tried.add(tuple(code.tolist()))
         self.actor.set_skill_code(self.skill, code, self.columns)
         obs, act = collect_episode(env, learner, self.skill, explore=False, rng=rng)
         score = episode_score(task, [obs])
         if score > self.best_score:
-            self.best, self.best_score = code, score
+            self.best, self.best_score, self.solved = code, score, task.success(obs)
         self.actor.set_skill_code(self.skill, self.best, self.columns)
         return obs, act
 
     def found(self) -> dict[int, float]:
         """The best code's weights, by skill (the plain skill: {skill: 1.0})."""
-        return {int(z): round(float(w), 3) for z, w in enumerate(self.best) if w != 0}
+        return {int(z): round(float(w), 4) for z, w in enumerate(self.best) if w != 0}
 
 
 def finetune(
@@ -277,7 +313,7 @@ def finetune(
         if step < seed_frames:
             by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
             scheme = cfg.finetune_seed if by_skill else "random"
-            if scheme == "search" and search is not None and search.codes:
+            if scheme == "search" and search is not None and search.live:
                 obs, act = search.episode(learner, env, task, rng)
             else:
                 scheme = "springboard" if scheme == "search" else scheme  # every code tried (or none to mix): from the best
