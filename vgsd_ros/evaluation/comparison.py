@@ -31,12 +31,29 @@ def run_pool(fn: Callable[..., Any], calls: Sequence[tuple], jobs: int, desc: st
             return
         import multiprocessing
 
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=exit_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(fn, *args): args for args in calls}
             for f in as_completed(futures):
                 f.result()
                 bar.set_postfix_str(name(futures[f]))
                 bar.update(1)
+
+
+def exit_with_parent(parent: int, poll_s: float = 0.5) -> None:
+    """A pool worker's initializer: end this process once ``parent`` is gone. A parent killed
+    outright (SIGTERM, SIGKILL) cannot shut its pool down, and its workers would otherwise go on
+    with their cells for minutes, writing cell files beside a rerun's (seen: a restarted bench's
+    cells mixed with the killed one's)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str | os.PathLike, threads: int):
