@@ -185,6 +185,22 @@ def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
     assert any(not torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
 
 
+def test_a_path_that_ends_in_the_target_scores_above_one_that_passes_through_it():
+    from vgsd_ros.learning.finetune import episode_score
+
+    task = parse_task("reach:0.5,0")
+    through = np.stack([np.linspace(0, 1, 21), np.zeros(21)], 1)  # 4 steps inside, ends outside
+    late = np.stack([np.r_[np.zeros(19), 0.45, 0.5], np.zeros(21)], 1)  # 2 steps inside, ends there
+    assert episode_score(task, [through])[1] > episode_score(task, [late])[1]
+    assert episode_score(task, [late]) > episode_score(task, [through])
+    assert episode_score(task, [late, through])[0] == 0.5
+    # nothing earned: the nearer end decides; a penalty earns nothing
+    near, far = np.array([[0, 0], [0.3, 0]]), np.array([[0, 0], [-0.3, 0]])
+    assert episode_score(task, [near]) > episode_score(task, [far])
+    avoid = parse_task("reach:0.5,0;avoid:-0.3,0,r=0.1")
+    assert episode_score(avoid, [far])[1] == 0.0
+
+
 def test_skill_code_grid_mixes_two_skills_nearest_the_first_first():
     from vgsd_ros.learning.finetune import CODE_WEIGHTS, skill_code_grid
 

@@ -108,25 +108,31 @@ def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, e
     return float(np.mean([task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]))
 
 
-def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> list[tuple[int, tuple[float, float]]]:
-    """The learner's skills, best first, each with its score: the mean task reward of ``trials``
-    rollouts with the exploration noise finetuning acts with, then, to break ties (a sparse task
-    off every skill's path, or one whose only reward on them is a penalty), the nearness of their
-    ends to the target. No labels: only the task's own reward and target."""
+Score = tuple[float, float, float]  # episode_score's: success rate, task reward, nearness of the ends
+
+
+def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> list[tuple[int, Score]]:
+    """The learner's skills, best first, each with its ``episode_score`` over ``trials`` rollouts
+    with the exploration noise finetuning acts with. No labels: only the task's own success,
+    reward and target."""
     rng = np.random.default_rng(seed)
     scored = [(z, episode_score(task, [collect_episode(env, learner, z, explore=True, rng=rng)[0] for _ in range(trials)]))
               for z in learner.eval_skills()]
     return sorted(scored, key=lambda zs: zs[1], reverse=True)
 
 
-def episode_score(task: ReachTask, paths: list[np.ndarray]) -> tuple[float, float]:
-    """(mean task reward, minus the mean distance of the ends to the target) of ``paths``;
-    penalties alone earn nothing, so then the nearest end decides."""
+def episode_score(task: ReachTask, paths: list[np.ndarray]) -> Score:
+    """(the fraction of ``paths`` that succeed, their mean task reward, minus the mean distance of
+    their ends to the target), compared in that order: success first, since a path that passes
+    through the target earns more reward than one that arrives late and stays, and fails;
+    penalties alone earn nothing, so where nothing is earned the nearest end decides (a sparse
+    task off every path, or one whose only reward on them is a penalty)."""
     paths = [torch.as_tensor(p) for p in paths]
     target = torch.as_tensor(task.target)
+    success = float(np.mean([task.success(p.numpy()) for p in paths]))
     ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
     end = float(np.mean([(p[-1, :len(task.target)] - target.to(p.dtype)).norm().item() for p in paths]))
-    return max(ret, 0.0), -end
+    return success, max(ret, 0.0), -end
 
 
 def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
@@ -197,7 +203,7 @@ class CodeSearch:
     codes: list[torch.Tensor]  # still to try
     columns: torch.Tensor  # the actor's skill weights before any code was set
     best: torch.Tensor
-    best_score: tuple[float, float] = (-np.inf, -np.inf)
+    best_score: Score = (-np.inf, -np.inf, -np.inf)
     solved: bool = False
     refine_left: int = REFINE_EPISODES
     step: float = REFINE_STEP
@@ -205,7 +211,7 @@ class CodeSearch:
     tried: set[tuple[float, ...]] = field(default_factory=set)
 
     @classmethod
-    def over(cls, actor: Actor, ranked: list[tuple[int, tuple[float, float]]]) -> CodeSearch:
+    def over(cls, actor: Actor, ranked: list[tuple[int, Score]]) -> CodeSearch:
         """The search over the two best-ranked skills' mixtures."""
         (first, _), (second, _) = ranked[:2]
         codes = skill_code_grid(first, second, actor.num_skills)
@@ -242,7 +248,7 @@ class CodeSearch:
         obs, act = collect_episode(env, learner, self.skill, explore=False, rng=rng)
         score = episode_score(task, [obs])
         if score > self.best_score:
-            self.best, self.best_score, self.solved = code, score, task.success(obs)
+            self.best, self.best_score, self.solved = code, score, score[0] == 1.0
         self.actor.set_skill_code(self.skill, self.best, self.columns)
         return obs, act
 
