@@ -73,3 +73,11 @@ def test_a_cell_written_before_a_budget_field_existed_counts_where_the_field_is_
     assert cell_done(cell, budget, tasks)
     assert not cell_done(cell, BenchBudget(finetune_actor_lr=1e-4), tasks)  # a value it was not run with
     assert not cell_done(cell, BenchBudget(finetune_actor_lr=None, steps=100), tasks)
+
+
+def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():
+    from vgsd_ros.evaluation.finetune_bench import skill_text
+
+    assert skill_text(3, None) == "3" and skill_text(3, {"3": 1.0}) == "3"  # a plain skill
+    assert skill_text(3, {"3": 0.75, "5": 0.75}) == "3×0.75 + 5×0.75"
+    assert skill_text(6, {"6": 1.25}) == "6×1.25"  # past the skill's own path

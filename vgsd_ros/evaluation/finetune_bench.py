@@ -226,7 +226,8 @@ def markdown(bench: dict) -> str:
              f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
              f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
              "first rewarded episode: the step at which the first episode earning task reward began (–: none did); "
-             "skill: the one finetuned, as `skill×weight + …` where it acted as a mix of two (the seed phase's code search).", ""]
+             "skill: the one finetuned, per seed, as `skill×weight + …` where it acted as a code mixing two "
+             "(the seed phase's code search).", ""]
     names = list(next(iter(bench["tasks"].values()), {}))  # the methods, as every task lists them
     lines.extend([f"Mean steps to success over seeds (\"> {steps}\" counted as {steps}):", "",
                   "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
@@ -242,7 +243,8 @@ def markdown(bench: dict) -> str:
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
             found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
-            skills = ", ".join(skill_text(z, code) for z, code in zip(r.get("skill", []), r.get("code") or [None] * len(r.get("skill", []))))
+            codes = r.get("code") or [None] * len(r.get("skill", []))
+            skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(skill_text(z, c) for z, c in zip(r.get("skill", []), codes))
             lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} | {skills} |")
         lines.append("")
     return "\n".join(lines)

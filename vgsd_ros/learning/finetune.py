@@ -315,7 +315,8 @@ def finetune(
         # only, so it is that skill's data too. Skills alone (``skills``, ``skill_paths``) hold to
         # the prior's paths through the noise and find little off them; ``springboard`` carries
         # the episode along the finetuned skill's path, and random commands go on from there,
-        # which finds targets past a mode's end (probes/finetune_exploration.py).
+        # which finds targets past a mode's end (probes/finetune_exploration.py); ``search`` tries
+        # codes mixing two skills first (``CodeSearch``), which go between and past their paths.
         if step < seed_frames:
             by_skill = fresh_critic and cfg.finetune_seed != "random" and step // env.episode_length % 2 == 1
             scheme = cfg.finetune_seed if by_skill else "random"
