@@ -1,7 +1,8 @@
 """Phase 3: finetune learned skills to an extrinsic task.
 
 Following URLB's finetuning: the pretrained actor and critic are kept, the skill is fixed for
-the whole phase (here the one whose noise-free rollout earns the most task reward), and DDPG
+the whole phase (here the one ``rank_skills`` puts first by its trial rollouts; with
+``finetune_seed: search``, the code mixing two skills that ``CodeSearch`` finds), and DDPG
 continues on the task reward alone. A learner from scratch gets the seed phase of held random
 actions first, as in phase 2; a pretrained one acts with its policy from the first step, and its
 critic learns the task alone for ``finetune_critic_warmup`` steps before the actor follows it
