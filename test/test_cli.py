@@ -117,6 +117,25 @@ def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint
     assert "expected 'reach:X,Y'" in capsys.readouterr().err
 
 
+def test_finetune_takes_the_benchs_phase3_settings_and_refuses_others(tmp_path, shipped_checkpoint, capsys):
+    from vgsd_ros.evaluation.finetune_bench import FULL
+
+    out = tmp_path / "ft"
+    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0.57,0.57", "--steps", "200", "--out", str(out),
+                 "--quiet", "--bench-settings", "--set", "finetune_seed_frames=100"]) == 0
+    result = json.loads((out / "finetune.json").read_text())
+    # the seed phase's one skill episode tried the first code of the search: the chosen skill itself
+    assert result["code"] == {str(result["skill"]): 1.0}
+    agent, meta = load_checkpoint(out)
+    assert meta["finetune_settings"] == FULL.phase3() | {"finetune_seed_frames": 100}
+    assert agent.cfg.finetune_seed == "search" and agent.cfg.finetune_keep == "actor"
+    assert f"finetuned skill {result['skill']} on reach:0.57,0.57" in capsys.readouterr().out
+    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--out", str(out), "--set", "hidden=3"]) == 2
+    assert "not phase 3's" in capsys.readouterr().err
+    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--out", str(out), "--set", "finetune_seed=often"]) == 2
+    assert "finetune_seed" in capsys.readouterr().err
+
+
 def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     # every method and ablation on the finetuning's prior: the other priors are only other data for
     # the same code (the report's columns are tested on hand-made cells, test/evaluation/test_table1_report.py)

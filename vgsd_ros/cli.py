@@ -121,9 +121,17 @@ def _cmd_skills(args: argparse.Namespace) -> int:
 def _cmd_finetune(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import finetune_run
 
-    result = finetune_run(args.run, args.task, steps=args.steps, out=args.out, quiet=args.quiet)
+    settings = {}
+    if args.bench_settings:
+        from vgsd_ros.evaluation.finetune_bench import FULL
+
+        settings = FULL.phase3()
+    result = finetune_run(args.run, args.task, steps=args.steps, out=args.out, quiet=args.quiet,
+                          settings=settings | parse_overrides(args.set))
     curve = ", ".join(f"{s}:{r:.2f}" for s, r in result["curve"])
-    print(f"finetuned skill {result['skill']} on {result['task']} → {result['out']}")
+    from vgsd_ros.learning.finetune import skill_text
+
+    print(f"finetuned skill {skill_text(result['skill'], result['code'])} on {result['task']} → {result['out']}")
     print(f"  success rate by step: {curve}")
     print(f"  steps to {result['success_rate_target']:.0%} success: {result['steps_to_success'] or 'not reached'}")
     return 0
@@ -248,6 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "then ;avoid:X,Y,r=R (any number): never enter those discs")
     ft.add_argument("--steps", type=int, default=10000)
     ft.add_argument("--out", help="run directory for the finetuned model (default RUN/finetune)")
+    ft.add_argument("--bench-settings", action="store_true",
+                    help="phase 3 as vgsd finetune-bench runs it (a fresh critic, the seed phase's code search, ...)")
+    ft.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a phase-3 setting of the config (finetune_keep, finetune_seed, finetune_stddev, ...), after --bench-settings")
     ft.set_defaults(func=_cmd_finetune)
 
     t1 = sub.add_parser("table1", help="PointMass: all methods x prior distributions, several seeds")

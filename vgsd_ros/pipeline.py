@@ -273,16 +273,22 @@ def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, b
 
 def finetune_run(
     run: str | Path, task: str, steps: int = 10000, out: str | Path | None = None, quiet: bool = False,
+    settings: dict[str, Any] | None = None,
 ) -> dict:
     """Phase 3: finetune a trained run's best skill for ``task`` into ``out`` (default RUN/finetune),
     a run directory of its own (the pretrained run is left as it was); the learning curve goes to
-    ``out/finetune.json`` and ``out/finetune.png``."""
+    ``out/finetune.json`` and ``out/finetune.png``. ``settings``: the config's phase-3 fields
+    (``finetune_*``) to finetune with instead of the run's."""
     from vgsd_ros.evaluation.plots import plot_finetune
     from vgsd_ros.learning.finetune import SUCCESS_RATE, finetune, parse_task
 
     reach = parse_task(task)
+    settings = dict(settings or {})
+    if other := sorted(k for k in settings if not k.startswith("finetune_")):
+        raise ValueError(f"finetune settings: {other} are not phase 3's; expected finetune_* fields of the config")
     run = Path(run)
     agent, meta = load_checkpoint(run, run_settings(run))
+    agent.cfg = agent.cfg.updated(settings)  # the config's own checks name a bad value
     env = make_env(agent.cfg.env)
     if len(reach.target) > agent.obs_dim:
         raise ValueError(f"task {task!r}: {len(reach.target)} target values for {agent.obs_dim}-dimensional observations")
@@ -293,7 +299,8 @@ def finetune_run(
     with _bar(steps, "finetune", quiet) as bar:
         result = finetune(agent, env, reach, steps, pretrained=True, seed=agent.cfg.seed, log=log, progress=bar.update)
     log.close()
-    meta.update(phase="finetune", task=reach.name, finetune_skill=result["skill"], finetune_steps=steps,
+    meta.update(phase="finetune", task=reach.name, finetune_skill=result["skill"], finetune_code=result["code"],
+                finetune_settings=settings, finetune_steps=steps,
                 finetune_seconds=round(time.perf_counter() - t0, 1), pretrained_run=str(run))
     save_checkpoint(out, agent, meta)
     result |= {"out": str(out), "success_rate_target": SUCCESS_RATE}

@@ -76,8 +76,9 @@ def test_a_cell_written_before_a_budget_field_existed_counts_where_the_field_is_
 
 
 def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():
-    from vgsd_ros.evaluation.finetune_bench import skill_text
+    from vgsd_ros.learning.finetune import skill_text
 
     assert skill_text(3, None) == "3" and skill_text(3, {"3": 1.0}) == "3"  # a plain skill
     assert skill_text(3, {"3": 0.75, "5": 0.75}) == "3×0.75 + 5×0.75"
     assert skill_text(6, {"6": 1.25}) == "6×1.25"  # past the skill's own path
+    assert skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"  # as finetune returns it

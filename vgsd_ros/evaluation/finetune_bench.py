@@ -74,11 +74,15 @@ class BenchBudget:
         out = {"train_steps": self.train_steps, "pretrain_steps": self.pretrain_steps, "seed_frames": self.seed_frames}
         return {k: v for k, v in out.items() if v is not None}
 
-    def overrides(self) -> dict[str, Any]:
+    def phase3(self) -> dict[str, Any]:
+        """The config's phase-3 settings the bench finetunes with (``vgsd finetune --bench-settings``)."""
         out = {"finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
                "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames,
                "finetune_actor_lr": self.finetune_actor_lr, "finetune_critic_warmup": self.finetune_critic_warmup}
-        return self.training() | {k: v for k, v in out.items() if v is not None}
+        return {k: v for k, v in out.items() if v is not None}
+
+    def overrides(self) -> dict[str, Any]:
+        return self.training() | self.phase3()
 
 
 def with_settings(budget: BenchBudget, settings: dict[str, Any]) -> BenchBudget:
@@ -212,14 +216,9 @@ def mean_steps(steps: Sequence[int | None], budget: int) -> float:
     return float(np.mean([budget if s is None else s for s in steps]))
 
 
-def skill_text(skill: int, code: dict | None) -> str:
-    """``3`` for a plain skill, ``3×0.75 + 1×0.75`` for one acting as a code of two."""
-    if not code or code == {str(skill): 1.0} or code == {skill: 1.0}:
-        return str(skill)
-    return " + ".join(f"{z}×{w:g}" for z, w in code.items())
-
-
 def markdown(bench: dict) -> str:
+    from vgsd_ros.learning.finetune import skill_text
+
     steps, rate = bench["budget"]["steps"], bench["success_rate"]
     lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
              f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "

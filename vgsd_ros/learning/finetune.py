@@ -183,6 +183,14 @@ def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: li
     raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard")
 
 
+def skill_text(skill: int, code: dict | None) -> str:
+    """``3`` for a plain skill, ``3×0.75 + 1×0.75`` for one acting as a code (``CodeSearch.found``;
+    its keys ints, or strings as JSON gives them back)."""
+    if not code or {str(z): w for z, w in code.items()} == {str(skill): 1.0}:
+        return str(skill)
+    return " + ".join(f"{z}×{w:g}" for z, w in code.items())
+
+
 REFINE_STEP = 0.125  # the compass search's first step on a weight: half the grid's spacing
 REFINE_EPISODES = 12  # at most this many episodes refine the grid's best (the rest of the seed phase springboards)
 
