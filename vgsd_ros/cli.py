@@ -133,7 +133,8 @@ def _cmd_finetune(args: argparse.Namespace) -> int:
 
     print(f"finetuned skill {skill_text(result['skill'], result['code'])} on {result['task']} → {result['out']}")
     print(f"  success rate by step: {curve}")
-    print(f"  steps to {result['success_rate_target']:.0%} success: {result['steps_to_success'] or 'not reached'}")
+    print(f"  steps to {result['success_rate_target']:.0%} success: {'not reached' if result['steps_to_success'] is None else result['steps_to_success']}"
+          + (f" (after {result['selection_steps']} steps of trial rollouts choosing the skill)" if result["selection_steps"] else ""))
     return 0
 
 

@@ -10,27 +10,33 @@ from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, cell_done, l
                                                 summarise, with_settings)
 
 
-def cell(method: str, seed: int, curve: list) -> dict:
+def cell(method: str, seed: int, curve: list, selection: int = 0) -> dict:
     steps = next((s for s, r in curve if r >= 0.8), None)
     return {"method": method, "seed": seed, "seconds": 1.0, "code": "x",
-            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3}}}
+            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3, "selection_steps": selection}}}
 
 
-def test_summary_counts_never_as_the_budget_and_finds_a_collapse():
+def test_summary_counts_the_skill_choice_and_never_as_the_budget_and_finds_a_collapse():
     budget = BenchBudget(steps=3000)
-    cells = [cell("vgsd", 1, [[0, 0.0], [1000, 0.9], [2000, 0.5], [3000, 0.9]]), cell("vgsd", 0, [[0, 0.9], [1000, 1.0], [2000, 1.0], [3000, 1.0]]),
+    cells = [cell("vgsd", 1, [[0, 0.0], [1000, 0.9], [2000, 0.5], [3000, 0.9]], 500),
+             cell("vgsd", 0, [[0, 0.9], [1000, 1.0], [2000, 1.0], [3000, 1.0]], 500),
+             cell("diayn", 0, [[0, 0.0], [2500, 0.0], [3000, 0.9]], 1000),  # past the budget with its choice's steps
              cell("scratch", 0, [[0, 0.0], [1000, 0.1], [2000, 0.3], [3000, 0.4]])]
-    bench = summarise(cells, ["vgsd", "scratch"], {"off": "reach:-0.4,0.3"}, budget)
+    bench = summarise(cells, ["vgsd", "diayn", "scratch"], {"off": "reach:-0.4,0.3"}, budget)
     vgsd = bench["tasks"]["off"]["vgsd"]
-    assert vgsd["seeds"] == [0, 1] and vgsd["steps_to_success"] == [0, 1000]
+    # the skill choice's 500 trial steps come first: every step on the task counts
+    assert vgsd["seeds"] == [0, 1] and vgsd["steps_to_success"] == [500, 1500] and vgsd["finetune_steps_to_success"] == [0, 1000]
+    assert vgsd["curves"][1][:2] == [[500, 0.0], [1500, 0.9]] and vgsd["selection_steps"] == [500, 500]
+    assert bench["tasks"]["off"]["diayn"]["steps_to_success"] == [None]
     assert vgsd["lowest_after_success"] == [0.9, 0.5]  # seed 1 fell to 0.5 after reaching 0.8
     assert bench["tasks"]["off"]["scratch"]["final_success"] == [0.4]
-    assert mean_steps(vgsd["steps_to_success"], 3000) == 500 and mean_steps([None, 1000], 3000) == 2000
+    assert mean_steps(vgsd["steps_to_success"], 3000) == 1000 and mean_steps([None, 1000], 3000) == 2000
     assert lowest_after_success([[0, 0.1]], 0.8) is None
     text = markdown(bench)
-    assert "| vgsd | 0, 1000 | 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
-    assert "| scratch | > 3000 | 3000 | 0.4 | – | – |" in text
-    assert "| task | vgsd | scratch |" in text and "| `off` | 500 | 3000 |" in text  # the means, a row per task
+    assert "| vgsd | 500, 1500 | 1000 | 500, 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
+    assert "| scratch | > 3000 | 3000 | 0 | 0.4 | – | – |" in text
+    assert "| task | vgsd | diayn | scratch |" in text and "| `off` | 1000 | 3000 | 3000 |" in text  # the means, a row per task
+    assert "| `off` | 500 | 3000 | 3000 |" in text  # and from finetuning's first step
 
 
 def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
@@ -69,10 +75,12 @@ def test_a_cell_written_before_a_budget_field_existed_counts_where_the_field_is_
     stored = asdict(budget)
     del stored["finetune_actor_lr"]  # the field did not exist when the cell was written
     cell = tmp_path / "vgsd_s0.json"
-    cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3"}}}))
+    cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3", "selection_steps": 0}}}))
     assert cell_done(cell, budget, tasks)
     assert not cell_done(cell, BenchBudget(finetune_actor_lr=1e-4), tasks)  # a value it was not run with
     assert not cell_done(cell, BenchBudget(finetune_actor_lr=None, steps=100), tasks)
+    cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3"}}}))
+    assert not cell_done(cell, budget, tasks)  # from before the skill choice's steps were recorded: run again
 
 
 def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():

@@ -261,15 +261,19 @@ def test_code_search_refines_the_best_code_by_a_compass_search_once_the_grid_is_
 
 
 def test_finetune_seed_search_tries_codes_in_the_seed_phase_then_finetunes_the_best():
+    from vgsd_ros.learning.finetune import SELECTION_TRIALS
+
     torch.manual_seed(0)
     learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2)
     learner.cfg = learner.cfg.updated({"seed_frames": 400})
-    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0.3"), 500, pretrained=True, eval_every=500, eval_episodes=1)
+    env = make_env("pointmass")
+    out = finetune(learner, env, parse_task("reach:0.3,0.3"), 500, pretrained=True, eval_every=500, eval_episodes=1)
     assert out["code"] and set(out["code"]) <= set(learner.eval_skills()) and out["skill"] in out["code"]
+    assert out["selection_steps"] == len(learner.eval_skills()) * SELECTION_TRIALS * env.episode_length  # the choice's rollouts
     # a skill given (GCRL's goal, or --skill) is finetuned as it is: nothing to mix
     given = finetune(make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2),
                      make_env("pointmass"), parse_task("reach:0.3,0.3"), 100, pretrained=True, eval_every=100, eval_episodes=1, skill=1)
-    assert given["code"] is None and given["skill"] == 1
+    assert given["code"] is None and given["skill"] == 1 and given["selection_steps"] == 0
 
 
 def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():

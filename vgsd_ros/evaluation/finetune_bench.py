@@ -176,7 +176,9 @@ def cell_done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
     stored, current = result.get("budget") or {}, asdict(budget)
     # a field added since the cell was written reads as its default, None: "as before"
     same = set(stored) <= set(current) and all(stored.get(k) == v for k, v in current.items() if k in stored or v is not None)
-    return same and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks
+    # a cell from before the skill choice's steps were recorded would count them as none
+    return same and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks and \
+        all("selection_steps" in t for t in result["tasks"].values())
 
 
 def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float | None:
@@ -188,7 +190,9 @@ def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float
 
 def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], budget: BenchBudget) -> dict:
     """``{"tasks": {TASK: {METHOD: {steps_to_success, final_success, lowest_after_success, curves}}}}``,
-    lists over seeds (ordered by seed)."""
+    lists over seeds (ordered by seed). Steps count every env step on the task: the skill
+    choice's trial rollouts (``selection_steps``) and then finetuning's, so the curves start at
+    the former; a success later than the budget's ``steps`` counts as none."""
     from vgsd_ros.learning.finetune import SUCCESS_RATE
 
     out: dict[str, Any] = {"prior": PRIOR, "success_rate": SUCCESS_RATE, "budget": asdict(budget), "specs": dict(tasks),
@@ -197,13 +201,18 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
         out["tasks"][name] = {}
         for m in methods:
             runs = sorted((c for c in cells if c["method"] == m), key=lambda c: c["seed"])
-            curves = [c["tasks"][name]["curve"] for c in runs]
+            chosen = [c["tasks"][name].get("selection_steps", 0) for c in runs]
+            curves = [[[s + sel, r] for s, r in c["tasks"][name]["curve"]] for c, sel in zip(runs, chosen)]
+            after = [c["tasks"][name]["steps_to_success"] for c in runs]  # from finetuning's first step
             out["tasks"][name][m] = {
                 "seeds": [c["seed"] for c in runs],
-                "steps_to_success": [c["tasks"][name]["steps_to_success"] for c in runs],
+                "steps_to_success": [None if s is None or s + sel > budget.steps else s + sel for s, sel in zip(after, chosen)],
+                "selection_steps": chosen,
+                "finetune_steps_to_success": after,
                 "final_success": [float(curve[-1][1]) for curve in curves],
                 "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
-                "first_reward_step": [c["tasks"][name].get("first_reward_step") for c in runs],
+                "first_reward_step": [None if (f := c["tasks"][name].get("first_reward_step")) is None else f + sel
+                                      for c, sel in zip(runs, chosen)],
                 "skill": [c["tasks"][name]["skill"] for c in runs],
                 "code": [c["tasks"][name].get("code") for c in runs],  # the code the skill acted as (finetune_seed: search)
                 "curves": curves,
@@ -222,9 +231,11 @@ def markdown(bench: dict) -> str:
     steps, rate = bench["budget"]["steps"], bench["success_rate"]
     lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
              f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "
-             f"{bench['seeds']}; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate at "
-             f"the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
-             "first rewarded episode: the step at which the first episode earning task reward began (–: none did); "
+             f"{bench['seeds']}, counting every env step on the task: the trial rollouts that choose the skill to finetune "
+             "(choice: 3 of each skill, before finetuning's first step; none for GCRL, given its goal, and scratch) and "
+             f"finetuning's own; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate "
+             f"at the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
+             "first rewarded episode: the step at which the first episode of finetuning earning task reward began (–: none did); "
              "skill: the one finetuned, per seed, as `skill×weight + …` where it acted as a code mixing two "
              "(the seed phase's code search).", ""]
     names = list(next(iter(bench["tasks"].values()), {}))  # the methods, as every task lists them
@@ -232,11 +243,16 @@ def markdown(bench: dict) -> str:
                   "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
     for name, runs in bench["tasks"].items():
         lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in names) + " |")
+    lines.extend(["", "The same from finetuning's first step (the skill choice's trials not counted):", "",
+                  "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
+    for name, runs in bench["tasks"].items():
+        after = {m: runs[m].get("finetune_steps_to_success", runs[m]["steps_to_success"]) for m in names}
+        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(after[m], steps):.0f}" for m in names) + " |")
     lines.append("")
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
-                      "| method | steps to success, per seed | mean | final success | lowest after success | first rewarded episode | skill |",
-                      "|---|---|---|---|---|---|---|"])
+                      "| method | steps to success, per seed | mean | choice | final success | lowest after success | first rewarded episode | skill |",
+                      "|---|---|---|---|---|---|---|---|"])
         for m, r in methods.items():
             per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
@@ -244,7 +260,8 @@ def markdown(bench: dict) -> str:
             found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
             codes = r.get("code") or [None] * len(r.get("skill", []))
             skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(skill_text(z, c) for z, c in zip(r.get("skill", []), codes))
-            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {final} | {low} | {found} | {skills} |")
+            choice = ", ".join(str(v) for v in r.get("selection_steps", [0] * len(r["steps_to_success"])))
+            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {choice} | {final} | {low} | {found} | {skills} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -269,7 +286,7 @@ def plot_bench(path: Path, bench: dict) -> None:
             ax.fill_between(steps, rates.min(0), rates.max(0), color=colour, alpha=0.15, lw=0)
         ax.axhline(bench["success_rate"], color="0.5", ls=":", lw=1)
         ax.set_title(f"{name}: {bench['specs'][name]}", fontsize=8)
-        ax.set_xlabel("finetuning env steps", fontsize=8)
+        ax.set_xlabel("env steps on the task (the skill choice's included)", fontsize=8)
         ax.tick_params(labelsize=7)
     axes[0, 0].set_ylabel("success rate (mean, range over seeds)", fontsize=8)
     legend = {}  # every method once, from whichever panel has its curve

@@ -112,7 +112,10 @@ def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, e
 Score = tuple[float, float, float]  # episode_score's: success rate, task reward, nearness of the ends
 
 
-def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> list[tuple[int, Score]]:
+SELECTION_TRIALS = 3  # rollouts of each skill that choose the one to finetune (rank_skills)
+
+
+def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> list[tuple[int, Score]]:
     """The learner's skills, best first, each with its ``episode_score`` over ``trials`` rollouts
     with the exploration noise finetuning acts with. No labels: only the task's own success,
     reward and target."""
@@ -136,7 +139,7 @@ def episode_score(task: ReachTask, paths: list[np.ndarray]) -> Score:
     return success, max(ret, 0.0), -end
 
 
-def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = 3) -> int:
+def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> int:
     """The skill ``rank_skills`` puts first."""
     return rank_skills(learner, env, task, seed, trials)[0][0]
 
@@ -279,11 +282,13 @@ def finetune(
     progress: Callable[[int], None] | None = None,
     skill: int | None = None,
 ) -> dict:
-    """Finetune ``learner`` in place; returns the skill used and the learning curve
-    (success rate of noise-free episodes every ``eval_every`` steps, from step 0), and the step
-    at which the first episode earning task reward began (None if none did: the task was never
-    found). ``skill``: the one to finetune (a goal-conditioned learner's goal); None:
-    ``best_skill``'s choice."""
+    """Finetune ``learner`` in place; returns the skill used (and the code it acted as, with
+    ``finetune_seed: search``), the learning curve (success rate of noise-free episodes every
+    ``eval_every`` steps, from step 0), the step at which the first episode earning task reward
+    began (None if none did: the task was never found) and ``selection_steps``, the env steps
+    on the task that choosing the skill took before step 0 (``rank_skills``' rollouts; 0 where
+    ``skill`` is given or there is nothing to choose). ``skill``: the one to finetune (a
+    goal-conditioned learner's goal); None: ``rank_skills``' first."""
     cfg = learner.cfg
     # From scratch phase 3 explores as phase 2 starts (``stddev``); from learned skills it keeps
     # the noise phase 2 ended on (``stddev_final``): with 0.4 the critic learns the returns of a
@@ -295,10 +300,11 @@ def finetune(
     learner.ddpg.stddev = cfg.stddev if as_scratch else (cfg.finetune_stddev or cfg.stddev_final)
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
-    search = None
+    search, selection_steps = None, 0
     if skill is None and pretrained:
         ranked = rank_skills(learner, env, task, seed)
         skill = ranked[0][0]
+        selection_steps = len(ranked) * SELECTION_TRIALS * env.episode_length  # env steps on the task, before step 0
         if fresh_critic and cfg.finetune_seed == "search" and len(ranked) > 1:
             search = CodeSearch.over(learner.ddpg.actor, ranked)
     elif skill is None:
@@ -353,8 +359,8 @@ def finetune(
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
     learner.ddpg.learn_actor = True
-    return {"task": task.name, "skill": int(skill), "code": search.found() if search else None, "curve": curve, "steps_to_success": steps_to(curve, SUCCESS_RATE),
-            "first_reward_step": first_reward}
+    return {"task": task.name, "skill": int(skill), "code": search.found() if search else None, "curve": curve,
+            "steps_to_success": steps_to(curve, SUCCESS_RATE), "first_reward_step": first_reward, "selection_steps": selection_steps}
 
 
 def steps_to(curve: list[tuple[int, float]], rate: float) -> int | None:
