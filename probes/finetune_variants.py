@@ -6,7 +6,8 @@
 Trains ``method``'s skills on finetune-bench's prior with the bench's budget (the learner is
 saved under CACHE and reused by later calls, and by ``vgsd finetune-bench --out OUT`` where CACHE
 is OUT/finetune/skills), then finetunes a copy on each task with the bench's
-settings plus ``--set`` and prints one JSON line per task: steps to success and the curve.
+settings plus ``--set`` and prints one JSON line per task: steps to success (from finetuning's
+first step; the skill choice's trial steps beside them), the skill or code, and the curve.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         out = finetune(learner, env, task, budget.steps, pretrained=args.method != "scratch", eval_every=budget.eval_every,
                        eval_episodes=budget.eval_episodes, seed=args.seed, skill=skill)
         print(json.dumps({"method": args.method, "seed": args.seed, "task": name, "set": overrides,
-                          "steps_to_success": out["steps_to_success"], "skill": out["skill"], "code": out["code"],
+                          "steps_to_success": out["steps_to_success"], "selection_steps": out["selection_steps"], "skill": out["skill"], "code": out["code"],
                           "curve": [round(r, 1) for _, r in out["curve"]], "seconds": round(time.perf_counter() - t1)}), flush=True)
     return 0
 

@@ -119,6 +119,7 @@ def _cmd_skills(args: argparse.Namespace) -> int:
 
 
 def _cmd_finetune(args: argparse.Namespace) -> int:
+    from vgsd_ros.learning.finetune import skill_text
     from vgsd_ros.pipeline import finetune_run
 
     settings = {}
@@ -129,8 +130,6 @@ def _cmd_finetune(args: argparse.Namespace) -> int:
     result = finetune_run(args.run, args.task, steps=args.steps, out=args.out, quiet=args.quiet,
                           settings=settings | parse_overrides(args.set))
     curve = ", ".join(f"{s}:{r:.2f}" for s, r in result["curve"])
-    from vgsd_ros.learning.finetune import skill_text
-
     print(f"finetuned skill {skill_text(result['skill'], result['code'])} on {result['task']} → {result['out']}")
     print(f"  success rate by step: {curve}")
     print(f"  steps to {result['success_rate_target']:.0%} success: {'not reached' if result['steps_to_success'] is None else result['steps_to_success']}"
