@@ -28,6 +28,7 @@ BAD_SETTINGS = [
     ({"encoder": "r3m:"}, "encoder must be efficientnet-lite0 or r3m:PATH, got 'r3m:'"),
     ({"feature_dim": -1}, "feature_dim must be >= 0, got -1"),
     ({"obs_scaling": "global"}, "obs_scaling must be one of per_dimension, shared"),
+    ({"finetune_seed": "search", "skill_heads": True}, "finetune_seed search mixes the skills' one-hot inputs"),
 ]
 
 

@@ -170,6 +170,9 @@ class VGSDConfig:
             raise ValueError(f"config: finetune_actor_lr must be >= 0, got {self.finetune_actor_lr}")
         if not self.finetune_stddev >= 0.0:  # also refuses NaN
             raise ValueError(f"config: finetune_stddev must be >= 0, got {self.finetune_stddev}")
+        if self.finetune_seed == "search" and self.skill_heads:
+            raise ValueError("config: finetune_seed search mixes the skills' one-hot inputs, and with skill_heads each skill "
+                             "acts by its own output head, which no mix picks; use springboard, or skill_heads false")
         if not 0.0 <= self.skill_relabel <= 1.0:
             raise ValueError(f"config: skill_relabel must be in [0, 1], got {self.skill_relabel}")
         if not 0.0 <= self.demo_fraction < 1.0:
