@@ -246,7 +246,7 @@ def test_code_search_refines_the_best_code_by_a_compass_search_once_the_grid_is_
 
     actor = Actor(2, 4, 2, 16)
     best = torch.tensor([0.5, 0.0, 0.75, 0.0])
-    search = CodeSearch(actor, 0, (0, 2), [], actor.skill_columns(), best)
+    search = CodeSearch(actor, (0, 2), [], actor.skill_columns(), best)
     assert search.live  # the grid is empty: the best code's four neighbours are queued
     h = REFINE_STEP
     assert sorted(c.tolist() for c in search.codes) == sorted([[0.5 + h, 0, 0.75, 0], [0.5 - h, 0, 0.75, 0], [0.5, 0, 0.75 + h, 0], [0.5, 0, 0.75 - h, 0]])
@@ -256,7 +256,7 @@ def test_code_search_refines_the_best_code_by_a_compass_search_once_the_grid_is_
     assert sorted(c.tolist() for c in search.codes)[0] == [0.5 - h / 2, 0, 0.75, 0]
     search.solved = True  # a code that succeeds ends the search
     assert not search.live
-    spent = CodeSearch(actor, 0, (0, 2), [], actor.skill_columns(), best, refine_left=0)
+    spent = CodeSearch(actor, (0, 2), [], actor.skill_columns(), best, refine_left=0)
     assert not spent.live and REFINE_EPISODES > 0
 
 

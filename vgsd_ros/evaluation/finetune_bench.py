@@ -2,9 +2,10 @@
 
 For each method and seed the skills are trained once on the cardinal prior (VGSD, DIAYN; GCRL
 learns to reach goals; "scratch" trains nothing), then a copy is finetuned on each task with the
-task reward alone. The skill to finetune is picked without labels (``finetune.best_skill``: the
-one whose trial rollouts earn the most task reward, else end nearest the target); GCRL is given
-the task's target as its goal, a reference with more information than the others. Cells (one a
+task reward alone. The skill to finetune is picked without labels (``finetune.rank_skills``: the
+one whose trial rollouts succeed most, else earn the most task reward, else end nearest the
+target; the seed phase then searches codes mixing it with the second, ``finetune.CodeSearch``);
+GCRL is given the task's target as its goal, a reference with more information than the others. Cells (one a
 method and seed) are written as they finish, and each cell's trained skills are kept beside them
 (``finetune/skills/``), so an interrupted bench resumes and a bench that changes only phase 3's
 settings trains nothing again.
@@ -246,8 +247,7 @@ def markdown(bench: dict) -> str:
     lines.extend(["", "The same from finetuning's first step (the skill choice's trials not counted):", "",
                   "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
     for name, runs in bench["tasks"].items():
-        after = {m: runs[m].get("finetune_steps_to_success", runs[m]["steps_to_success"]) for m in names}
-        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(after[m], steps):.0f}" for m in names) + " |")
+        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['finetune_steps_to_success'], steps):.0f}" for m in names) + " |")
     lines.append("")
     for name, methods in bench["tasks"].items():
         lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
@@ -258,9 +258,8 @@ def markdown(bench: dict) -> str:
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
             found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
-            codes = r.get("code") or [None] * len(r.get("skill", []))
-            skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(skill_text(z, c) for z, c in zip(r.get("skill", []), codes))
-            choice = ", ".join(str(v) for v in r.get("selection_steps", [0] * len(r["steps_to_success"])))
+            skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(skill_text(z, c) for z, c in zip(r["skill"], r["code"]))
+            choice = ", ".join(str(v) for v in r["selection_steps"])
             lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {choice} | {final} | {low} | {found} | {skills} |")
         lines.append("")
     return "\n".join(lines)

@@ -210,8 +210,7 @@ class CodeSearch:
     one lucky episode displaced a code that succeeds (success 1.0 → 0.0 before any update)."""
 
     actor: Actor
-    skill: int
-    pair: tuple[int, int]
+    pair: tuple[int, int]  # the skills mixed; the first is the one finetuned, which acts as the code
     codes: list[torch.Tensor]  # still to try
     columns: torch.Tensor  # the actor's skill weights before any code was set
     best: torch.Tensor
@@ -227,7 +226,11 @@ class CodeSearch:
         """The search over the two best-ranked skills' mixtures."""
         (first, _), (second, _) = ranked[:2]
         codes = skill_code_grid(first, second, actor.num_skills)
-        return cls(actor, first, (first, second), codes, actor.skill_columns(), codes[0])
+        return cls(actor, (first, second), codes, actor.skill_columns(), codes[0])
+
+    @property
+    def skill(self) -> int:
+        return self.pair[0]
 
     @property
     def live(self) -> bool:
