@@ -29,81 +29,75 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch  # noqa: E402
+
+from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills  # noqa: E402
+from vgsd_ros.learning import finetune as ft  # noqa: E402
 
 END_STATE_TASKS = ("between", "beyond", "off")
 
 
-def model_search(base):
-    """``base`` (a ``CodeSearch``) turned into the quadratic-model search of the docstring."""
-    import torch
-
-    class ModelSearch(type(base)):
-        def episode(self, learner, env, task, rng):
-            code = self.codes[0].clone()
-            obs, act = super().episode(learner, env, task, rng)
-            end = np.linalg.norm(obs[-1, :len(task.target)] - np.asarray(task.target))
-            self.ends.append(((float(code[self.pair[0]]), float(code[self.pair[1]])), float(end)))
-            return obs, act
-
-        def _refine(self):
-            w = self._proposal()
-            if w is not None and self.proposals < 20 and w not in {c for c, _ in self.ends} and any(w):
-                code = torch.zeros(self.actor.num_skills)
-                code[self.pair[0]], code[self.pair[1]] = w
-                self.codes.append(code)
-                self.proposals += 1
-                return True
-            return super()._refine()
-
-        def _proposal(self):
-            """The minimum of the least-squares quadratic in the two weights (None: too few
-            codes tried, or the fit has no minimum), on a 1/32 lattice in [0, 2]²."""
-            if len(self.ends) < 6:
-                return None
-            X = np.array([[1.0, a, b, a * a, a * b, b * b] for (a, b), _ in self.ends])
-            coef = np.linalg.lstsq(X, np.array([d * d for _, d in self.ends]), rcond=None)[0]
-            hessian = np.array([[2 * coef[3], coef[4]], [coef[4], 2 * coef[5]]])
-            if np.linalg.eigvalsh(hessian).min() <= 1e-6:
-                return None
-            w = np.clip(np.linalg.solve(hessian, -coef[1:3]), 0.0, 2.0)
-            return tuple(float(v) for v in np.round(w * 32) / 32)
-
-    search = ModelSearch(base.actor, base.pair, [], base.columns, base.best)
-    search.ends, search.proposals, search.refine_left, search.step = [], 0, 60, 0.25
-    own = torch.zeros(base.actor.num_skills)
-    own[base.pair[0]] = 1.0
-    for a in (0.0, 0.5, 1.0):
-        for b in (0.0, 0.5, 1.0):
-            if (a, b) != (0.0, 0.0):
-                code = torch.zeros(base.actor.num_skills)
-                code[base.pair[0]], code[base.pair[1]] = a, b
-                search.codes.append(code)
-    search.codes.sort(key=lambda c: (c - own).norm().item())
-    search.best = search.codes[0]
-    return search
+def pair_code(num_skills: int, pair: tuple[int, int], weights: tuple[float, float]) -> torch.Tensor:
+    code = torch.zeros(num_skills)
+    code[pair[0]], code[pair[1]] = weights
+    return code
 
 
-def ranked_search(learner, env, task, seed: int, design: str, step: float):
-    import torch
+class ModelSearch(ft.CodeSearch):
+    """The ``model`` design: the codes of weights {0, 0.5, 1}, then each next one the minimum of
+    a least-squares quadratic in the two weights fitted to the squared distances of the ends so
+    far to the target; the compass search (first step 0.25) where the fit has none."""
 
-    from vgsd_ros.learning import finetune as ft
+    @classmethod
+    def after(cls, base: ft.CodeSearch) -> ModelSearch:
+        own = pair_code(base.actor.num_skills, base.pair, (1.0, 0.0))
+        codes = [pair_code(base.actor.num_skills, base.pair, (a, b)) for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0) if a or b]
+        codes.sort(key=lambda c: (c - own).norm().item())
+        search = cls(base.actor, base.pair, codes, base.columns, codes[0], refine_left=60, step=0.25)
+        search.ends, search.proposals = [], 0
+        return search
 
+    def episode(self, learner, env, task, rng):
+        weights = (float(self.codes[0][self.pair[0]]), float(self.codes[0][self.pair[1]]))
+        obs, act = super().episode(learner, env, task, rng)
+        self.ends.append((weights, float(np.linalg.norm(obs[-1, :len(task.target)] - np.asarray(task.target)))))
+        return obs, act
+
+    def _refine(self) -> bool:
+        w = self._proposal()
+        if w is not None and self.proposals < 20 and w not in {c for c, _ in self.ends} and any(w):
+            self.codes.append(pair_code(self.actor.num_skills, self.pair, w))
+            self.proposals += 1
+            return True
+        return super()._refine()
+
+    def _proposal(self) -> tuple[float, float] | None:
+        """The fit's minimum on a 1/32 lattice in [0, 2]² (None: fewer than 6 codes tried, or no minimum)."""
+        if len(self.ends) < 6:
+            return None
+        X = np.array([[1.0, a, b, a * a, a * b, b * b] for (a, b), _ in self.ends])
+        coef = np.linalg.lstsq(X, np.array([d * d for _, d in self.ends]), rcond=None)[0]
+        hessian = np.array([[2 * coef[3], coef[4]], [coef[4], 2 * coef[5]]])
+        if np.linalg.eigvalsh(hessian).min() <= 1e-6:
+            return None
+        w = np.round(np.clip(np.linalg.solve(hessian, -coef[1:3]), 0.0, 2.0) * 32) / 32
+        return float(w[0]), float(w[1])
+
+
+def ranked_search(learner, env, task, seed: int, design: str, step: float) -> ft.CodeSearch:
+    """The search ``design`` over the two skills ``rank_skills`` puts first, as ``finetune`` ranks them."""
     torch.manual_seed(seed + 11)  # as finetune seeds the choice's exploration noise
     search = ft.CodeSearch.over(learner.ddpg.actor, ft.rank_skills(learner, env, task, seed))
     if design == "compass":
         search.codes, search.step, search.refine_left = search.codes[:1], step, 60
     elif design == "model":
-        search = model_search(search)
+        search = ModelSearch.after(search)
     return search
 
 
 def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
-
-    from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills
-    from vgsd_ros.learning import finetune as ft
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cache", type=Path)
     ap.add_argument("--design", default="grid", choices=("grid", "compass", "model"))
@@ -128,9 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         for a in weights:
             cells = []
             for b in weights:
-                code = torch.zeros(learner.ddpg.actor.num_skills)
-                code[first], code[second] = a, b
-                learner.ddpg.actor.set_skill_code(first, code, search.columns)
+                learner.ddpg.actor.set_skill_code(first, pair_code(learner.ddpg.actor.num_skills, search.pair, (a, b)), search.columns)
                 obs, _ = ft.collect_episode(env, learner, first, explore=False, rng=np.random.default_rng(0))
                 cells.append(f"{obs[-1, 0]:+.2f},{obs[-1, 1]:+.2f}{'*' if task.success(obs) else ' '}")
             print(f"{a:5.3f} " + " ".join(cells), flush=True)
