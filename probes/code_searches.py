@@ -35,14 +35,9 @@ import torch  # noqa: E402
 
 from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills  # noqa: E402
 from vgsd_ros.learning import finetune as ft  # noqa: E402
+from vgsd_ros.learning.finetune import pair_code  # noqa: E402
 
 END_STATE_TASKS = ("between", "beyond", "off")
-
-
-def pair_code(num_skills: int, pair: tuple[int, int], weights: tuple[float, float]) -> torch.Tensor:
-    code = torch.zeros(num_skills)
-    code[pair[0]], code[pair[1]] = weights
-    return code
 
 
 class ModelSearch(ft.CodeSearch):

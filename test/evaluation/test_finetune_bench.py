@@ -13,7 +13,8 @@ from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, cell_done, l
 def cell(method: str, seed: int, curve: list, selection: int = 0) -> dict:
     steps = next((s for s, r in curve if r >= 0.8), None)
     return {"method": method, "seed": seed, "seconds": 1.0, "code": "x",
-            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3, "selection_steps": selection}}}
+            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3, "code": None, "first_reward_step": None,
+                             "selection_steps": selection}}}
 
 
 def test_summary_counts_the_skill_choice_and_never_as_the_budget_and_finds_a_collapse():

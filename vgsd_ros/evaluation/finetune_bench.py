@@ -202,7 +202,7 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
         out["tasks"][name] = {}
         for m in methods:
             runs = sorted((c for c in cells if c["method"] == m), key=lambda c: c["seed"])
-            chosen = [c["tasks"][name].get("selection_steps", 0) for c in runs]
+            chosen = [c["tasks"][name]["selection_steps"] for c in runs]  # every cell has them (cell_done)
             curves = [[[s + sel, r] for s, r in c["tasks"][name]["curve"]] for c, sel in zip(runs, chosen)]
             after = [c["tasks"][name]["steps_to_success"] for c in runs]  # from finetuning's first step
             out["tasks"][name][m] = {
@@ -212,10 +212,10 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
                 "finetune_steps_to_success": after,
                 "final_success": [float(curve[-1][1]) for curve in curves],
                 "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
-                "first_reward_step": [None if (f := c["tasks"][name].get("first_reward_step")) is None else f + sel
+                "first_reward_step": [None if (f := c["tasks"][name]["first_reward_step"]) is None else f + sel
                                       for c, sel in zip(runs, chosen)],
                 "skill": [c["tasks"][name]["skill"] for c in runs],
-                "code": [c["tasks"][name].get("code") for c in runs],  # the code the skill acted as (finetune_seed: search)
+                "code": [c["tasks"][name]["code"] for c in runs],  # the code the skill acted as (finetune_seed: search)
                 "curves": curves,
             }
     return out

@@ -147,21 +147,21 @@ def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, 
 CODE_WEIGHTS = (0.0, 0.5, 0.75, 1.0, 1.25)  # the weights ``skill_code_grid`` gives each of two skills
 
 
+def pair_code(num_skills: int, pair: tuple[int, int], weights: tuple[float, float]) -> torch.Tensor:
+    """The skill code (K weights in place of a one-hot input) with ``weights`` on the two skills of ``pair``."""
+    code = torch.zeros(num_skills)
+    code[pair[0]], code[pair[1]] = weights
+    return code
+
+
 def skill_code_grid(first: int, second: int, num_skills: int) -> list[torch.Tensor]:
-    """Skill codes (K weights in place of a one-hot input) mixing two skills: every pair of
-    ``CODE_WEIGHTS`` on ``first`` and ``second`` but nothing and the plain ``second``, nearest
-    ``first``'s own code first (so the first is ``first`` itself). Between two skills' codes the
-    actor goes between their paths, and past 1 further along them (docs/results.md)."""
-    codes = []
-    for a in CODE_WEIGHTS:
-        for b in CODE_WEIGHTS:
-            if (a, b) in {(0.0, 0.0), (0.0, 1.0)}:
-                continue
-            code = torch.zeros(num_skills)
-            code[first], code[second] = a, b
-            codes.append(code)
-    own = torch.zeros(num_skills)
-    own[first] = 1.0
+    """Skill codes mixing two skills: every pair of ``CODE_WEIGHTS`` on ``first`` and ``second``
+    but nothing and the plain ``second``, nearest ``first``'s own code first (so the first is
+    ``first`` itself). Between two skills' codes the actor goes between their paths, and past 1
+    further along them (docs/results.md)."""
+    pair = (first, second)
+    codes = [pair_code(num_skills, pair, (a, b)) for a in CODE_WEIGHTS for b in CODE_WEIGHTS if (a, b) not in {(0.0, 0.0), (0.0, 1.0)}]
+    own = pair_code(num_skills, pair, (1.0, 0.0))
     return sorted(codes, key=lambda c: (c - own).norm().item())
 
 
