@@ -10,6 +10,7 @@
     publish_images: true
     camera: default      # a free view of the whole workspace; or left_cap / right_cap
     fast_render: true    # shadows, reflections and multisampling off
+    lean_geometry: true  # the arm's visual meshes decimated, coarser cylinders: a 4x cheaper frame, same physics
 
 # `vgsd pretrain --config config/kitchen.yaml --prior bags/kitchen_prior --out RUN`: skills and
 # the value model from the prior video, on the frozen encoder's features (docs/kitchen.md)

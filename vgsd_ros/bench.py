@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -117,8 +119,9 @@ def bench_learning() -> dict[str, float]:
 
 
 def bench_kitchen() -> dict[str, float]:
-    """A video run's phase-2 step in the kitchen, split: physics, rendering, encoding, the actor,
-    a DDPG update; and the env steps a second they allow (one update every ``update_every`` steps)."""
+    """A video run's phase-2 step in the kitchen, split (physics, rendering, encoding, the actor, a
+    DDPG update), today's way and the way before: full visual geometry and the encoder's modules.
+    Then phase 2 itself, measured (``kitchen_phase2_rates``)."""
     import torch
 
     from vgsd_ros.data.replay import EpisodeReplay
@@ -132,7 +135,7 @@ def bench_kitchen() -> dict[str, float]:
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
     cfg = load_config(shipped_path("config/kitchen.yaml"))
-    env = Kitchen()
+    env, full = Kitchen(), Kitchen(lean_geometry=False)
     env.reset(seed=0)
     frames = []
     for _ in range(cfg.feature_dim + 8):  # a projection of the right size, fitted on frames of this kitchen
@@ -148,16 +151,69 @@ def bench_kitchen() -> dict[str, float]:
                            rng.uniform(-1, 1, (env.episode_length, 9)), int(rng.integers(cfg.num_skills)))
     a, frame = np.zeros(9), frames[-1]
     recent = np.zeros((agent.act_history, obs_dim))
+    size = f"{encoder.name}, {cfg.encoder_size or 84} px"
+
+    def encode_eager():
+        encoder.folded = False
+        try:
+            return observer(frame)
+        finally:
+            encoder.folded = True
+
     out = {
         "kitchen physics step ms": timeit(lambda: env.step(a)) * 1e3,
-        "kitchen render 84x84 ms": timeit(lambda: env.render(84, 84)) * 1e3,
-        f"kitchen encode + project ms ({encoder.name}, {cfg.encoder_size or 84} px)": timeit(lambda: observer(frame)) * 1e3,
+        "kitchen render 84x84 ms (full visual geometry: before)": timeit(lambda: full.render(84, 84)) * 1e3,
+        "kitchen render 84x84 ms (lean visual geometry)": timeit(lambda: env.render(84, 84)) * 1e3,
+        f"kitchen encode + project ms ({size}, modules: before)": timeit(encode_eager) * 1e3,
+        f"kitchen encode + project ms ({size}, batch norms folded)": timeit(lambda: observer(frame)) * 1e3,
         f"kitchen act ms (actor, {obs_dim} x {agent.act_history} inputs)": timeit(lambda: agent.act(recent, 0)) * 1e3,
         "kitchen ddpg update ms": timeit(lambda: agent.update(replay, rng)) * 1e3,
     }
     env.close()
-    step = sum(out.values()) - out["kitchen ddpg update ms"] + out["kitchen ddpg update ms"] / cfg.update_every
-    out["kitchen phase-2 env steps/s"] = 1e3 / step
+    full.close()
+    return out | kitchen_phase2_rates()
+
+
+#: the ways phase 2 is measured: (label, lean visual geometry and folded encoder, actor process)
+PHASE2_PATHS = (("before: one process, full geometry, encoder modules", False, False),
+                ("one process, lean geometry, folded encoder", True, False),
+                ("now: actor process, lean geometry, folded encoder", True, True))
+
+
+def kitchen_phase2_rates(steps: int = 600) -> dict[str, float]:
+    """``vgsd train``'s phase 2 on a copy of the shipped kitchen run (past its seed phase, so
+    every episode is followed by its updates, the prior's demonstrations in every batch), env
+    steps a second, for each of ``PHASE2_PATHS`` one after the other in this process; and the
+    ratio of now to before. The actor process's start (a second or two) is not counted."""
+    import shutil
+    import tempfile
+
+    from vgsd_ros.learning.encoders import encoder_for
+    from vgsd_ros.learning.train import train_skills
+    from vgsd_ros.paths import resolve_shipped, shipped_path
+    from vgsd_ros.pipeline import phase2_of
+
+    source = shipped_path("checkpoints/kitchen")
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, lean, split in PHASE2_PATHS:
+            run = Path(tmp) / "run"
+            shutil.rmtree(run, ignore_errors=True)
+            shutil.copytree(source, run, ignore=shutil.ignore_patterns("tb", "log.jsonl"))
+            prior = [resolve_shipped(p) for p in json.loads((run / "run.json").read_text())["prior"]]
+            p = phase2_of(run, steps, prior, lean_geometry=lean)
+            encoder = encoder_for(p.agent.cfg)
+            encoder.folded = lean
+            try:
+                with p.actor_process() if split else contextlib.nullcontext() as actor:
+                    t = time.perf_counter()
+                    train_skills(p.agent, p.env, p.prior, steps, start_step=p.start, replay=p.replay, actor=actor)
+                    out[f"kitchen phase-2 env steps/s ({label})"] = steps / (time.perf_counter() - t)
+            finally:
+                encoder.folded = True
+                p.env.close()
+    rates = list(out.values())
+    out["kitchen phase-2 speed-up (now / before, measured side by side)"] = rates[-1] / rates[0]
     return out
 
 

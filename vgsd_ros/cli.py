@@ -83,7 +83,8 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import train_run
 
-    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set))
+    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set),
+                    actor=args.actor)
     print(f"trained {run}")
     return 0
 
@@ -229,10 +230,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_set_option(pt, "override one parameter")
     pt.set_defaults(func=_cmd_pretrain)
 
-    tr = sub.add_parser("train", help="phase 2: skill acquisition in process")
+    tr = sub.add_parser("train", help="phase 2: skill acquisition")
     tr.add_argument("--run", required=True)
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
+    tr.add_argument("--actor", choices=("auto", "process", "inline"), default="auto",
+                    help="act in a second process while this one learns (auto: for video runs, whose steps render and encode)")
     add_set_option(tr, "override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 
@@ -298,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # One torch thread unless OMP_NUM_THREADS says otherwise, as the nodes do (torch_threads):
+    # on this project's 2-core machines two threads beside other work made phase 2 5x slower
+    # (0.7 env steps/s against 3.6). Read by torch at import, which comes after this.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

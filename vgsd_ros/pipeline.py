@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
+from dataclasses import dataclass
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,6 +24,9 @@ from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.prior_demos import give_prior_demos
 from vgsd_ros.learning.train import train_skills
+
+if TYPE_CHECKING:
+    from vgsd_ros.learning.agent import VGSDAgent
 
 REPLAY_FILE = "replay.npz"  # a run's phase-2 replay, saved at each checkpoint for `vgsd train` to continue
 
@@ -87,10 +93,11 @@ def observed_prior(cfg: VGSDConfig, run: str | Path, priors: Sequence[str | Path
     return data.mapped(FrameObserver.for_run(run, cfg).projection)
 
 
-def run_env(cfg: VGSDConfig, run: str | Path, meta: dict[str, Any]):
-    """The env a run's policy acts in; for a video run, seen through the camera as the prior
-    was (its frame size) and through the run's encoder (``CameraEnv``)."""
-    env = make_env(cfg.env)
+def run_env(cfg: VGSDConfig, run: str | Path, meta: dict[str, Any], **env_options):
+    """The env a run's policy acts in (``env_options`` to its constructor); for a video run,
+    seen through the camera as the prior was (its frame size) and through the run's encoder
+    (``CameraEnv``)."""
+    env = make_env(cfg.env, **env_options)
     if meta.get("observation") != "features":
         return env
     from vgsd_ros.learning.camera_env import CameraEnv
@@ -149,40 +156,96 @@ def _prior_paths(meta: dict[str, Any], override: Sequence[str | Path] | None) ->
     return paths
 
 
+def agent_like(cfg: VGSDConfig, obs_dim: int, action_dim: int, reward_dim: int) -> "VGSDAgent":
+    """A fresh VGSD agent of these shapes (an actor process builds its copy of the learner so)."""
+    from vgsd_ros.learning.agent import VGSDAgent
+
+    return VGSDAgent(cfg, obs_dim, action_dim, reward_dim)
+
+
+ACTOR_MODES = ("auto", "process", "inline")
+
+
+def uses_actor_process(mode: str, meta: dict[str, Any]) -> bool:
+    """Whether phase 2 acts in a process of its own: ``process``, ``inline``, or ``auto`` — for a
+    video run, whose step renders and encodes a frame (tens of milliseconds the learner can
+    spend updating on the other core), not for a state run, whose step takes microseconds."""
+    if mode not in ACTOR_MODES:
+        raise ValueError(f"actor: expected one of {', '.join(ACTOR_MODES)}, got {mode!r}")
+    return mode == "process" or (mode == "auto" and meta.get("observation") == "features")
+
+
+@dataclass
+class Phase2:
+    """A run ready for phase 2: its agent (with the prior's demonstrations), meta data, prior,
+    env, the replay it saved and the env step it continues from."""
+
+    run: Path
+    agent: "VGSDAgent"
+    meta: dict[str, Any]
+    prior: EpisodeIndex
+    env: Any
+    replay: EpisodeReplay | None
+    start: int
+    steps: int  # how many steps this phase 2 takes
+    env_options: dict[str, Any]
+
+    def actor_process(self):
+        """An ``ActorProcess`` acting as this run's agent in an env of its own, as ``env`` is built."""
+        from vgsd_ros.learning.actor_process import ActorProcess
+
+        a, cfg = self.agent, self.agent.cfg
+        return ActorProcess(partial(run_env, cfg, self.run, self.meta, **self.env_options),
+                            partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim))
+
+
+def phase2_of(run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None,
+              overrides: dict[str, Any] | None = None, **env_options) -> Phase2:
+    """Load ``run`` for ``steps`` (default ``train_steps``) more phase-2 steps: settings from its
+    ``config.yaml``, then ``overrides``; ``env_options`` go to the env's constructor."""
+    run = Path(run)
+    # settings missing from an older run's config.yaml keep the checkpoint's values
+    agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
+    steps = agent.cfg.train_steps if steps is None else steps
+    paths = _prior_paths(meta, prior)
+    data = observed_prior(agent.cfg, run, paths)
+    env = run_env(agent.cfg, run, meta, **env_options)
+    start = int(meta.get("env_steps", 0))
+    replay = _saved_replay(run, agent, env, start, steps)
+    give_prior_demos(agent, data, paths, env)
+    return Phase2(run, agent, meta, EpisodeIndex(data.episodes), env, replay, start, steps, env_options)
+
+
 def train_run(
     run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None, quiet: bool = False,
-    overrides: dict[str, Any] | None = None,
+    overrides: dict[str, Any] | None = None, actor: str = "auto",
 ) -> Path:
-    """Phase 2 in process; continues from the run's checkpoint and saves over it.
+    """Phase 2; continues from the run's checkpoint and saves over it. With ``actor`` (see
+    ``uses_actor_process``) the robot acts in a second process while this one learns
+    (learning/actor_process.py).
 
     Hyperparameters come from the run's ``config.yaml`` and then ``overrides``, so phase 2
     settings can be changed between ``vgsd pretrain`` and ``vgsd train``.
     """
     run = Path(run)
-    # settings missing from an older run's config.yaml keep the checkpoint's values
-    agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
-    cfg = agent.cfg
-    steps = cfg.train_steps if steps is None else steps
-    paths = _prior_paths(meta, prior)
-    data = observed_prior(cfg, run, paths)
-    env = run_env(cfg, run, meta)
+    p = phase2_of(run, steps, prior, overrides)
+    agent, meta, steps = p.agent, p.meta, p.steps
     log = RunLog(run)
     t0 = time.perf_counter()
-    start = int(meta.get("env_steps", 0))
     seconds = float(meta.get("train_seconds", 0.0))
-    replay = _saved_replay(run, agent, env, start, steps)
-    give_prior_demos(agent, data, paths, env)
 
     def checkpoint(replay: EpisodeReplay, step: int) -> None:
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
         save_checkpoint(run, agent, meta)  # the model first: a replay newer than its model is never read
         replay.save(run / REPLAY_FILE)
 
-    with _bar(steps, "train", quiet) as bar:
-        replay = train_skills(agent, env, EpisodeIndex(data.episodes), steps, log=log, progress=bar.update, start_step=start,
-                              replay=replay, checkpoint=checkpoint, checkpoint_every=cfg.checkpoint_every)
+    with contextlib.ExitStack() as stack:
+        acting = stack.enter_context(p.actor_process()) if uses_actor_process(actor, meta) else None
+        bar = stack.enter_context(_bar(steps, "train", quiet))
+        replay = train_skills(agent, p.env, p.prior, steps, log=log, progress=bar.update, start_step=p.start,
+                              replay=p.replay, checkpoint=checkpoint, checkpoint_every=agent.cfg.checkpoint_every, actor=acting)
     log.close()
-    checkpoint(replay, start + steps)
+    checkpoint(replay, p.start + steps)
     return run
 
 

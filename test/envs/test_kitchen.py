@@ -33,6 +33,31 @@ def test_start_pose_is_perturbed_per_seed(kitchen):
     assert 0 < np.abs(a - b).max() <= 0.04
 
 
+def test_lean_geometry_changes_the_picture_only(kitchen):
+    """Lean visual geometry: the same physics to the bit (the decimated meshes never collide and
+    the bodies' inertias are the model's own), a frame within a few levels of the full one, and a
+    tenth of the arm's visual faces."""
+    full = Kitchen(lean_geometry=False)
+    try:
+        m, f = kitchen.model, full.model
+        for field in ("body_mass", "body_inertia", "body_ipos", "geom_contype", "geom_conaffinity"):
+            np.testing.assert_array_equal(getattr(m, field), getattr(f, field), err_msg=field)
+        colliding = (f.geom_contype | f.geom_conaffinity) != 0
+        np.testing.assert_array_equal(m.geom_size[colliding], f.geom_size[colliding])
+        np.testing.assert_array_equal(m.geom_pos[colliding], f.geom_pos[colliding])
+        assert m.nmeshface < 0.2 * f.nmeshface
+        rng = np.random.default_rng(0)
+        kitchen.reset(seed=4), full.reset(seed=4)
+        for _ in range(20):
+            a = rng.uniform(-1, 1, 9)
+            np.testing.assert_array_equal(kitchen.step(a), full.step(a))
+        np.testing.assert_array_equal(kitchen.data.qpos, full.data.qpos)
+        diff = np.abs(kitchen.render(84, 84).astype(float) - full.render(84, 84).astype(float))
+        assert 0 < diff.mean() < 2.0  # levels of 255, over every pixel and channel
+    finally:
+        full.close()
+
+
 def test_kitchen_rejects_bad_actions(kitchen):
     with pytest.raises(ValueError, match="expected 9 values"):
         kitchen.step(np.zeros(7))

@@ -138,3 +138,21 @@ def test_encoder_refuses_frames_of_the_wrong_shape():
         enc(np.zeros((2, 84, 84), np.uint8))
     with pytest.raises(ValueError, match="uint8 N x H x W x 3"):
         enc(np.zeros((2, 84, 84, 3), np.float32))
+
+
+def test_folded_encoder_gives_the_networks_features():
+    """The network with its batch norms folded computes what the modules do, at each input size
+    (its padding is worked out per size) and for any batch size."""
+    enc = load_encoder("efficientnet-lite0", size=42)
+    frames = np.random.default_rng(0).integers(0, 255, (5, 84, 84, 3), dtype=np.uint8)
+    folded = enc(frames)
+    enc.folded = False
+    eager = enc(frames)
+    assert np.abs(folded - eager).max() < 1e-4 and np.abs(eager).mean() > 0.1
+    enc.folded = True
+    assert np.abs(enc(frames[:1])[0] - eager[0]).max() < 1e-4
+    other = load_encoder("efficientnet-lite0")  # as recorded: 84 px and 60 px folded apart
+    small = frames[:2, :60, :60]
+    got = other(small)
+    other.folded = False
+    assert np.abs(got - other(small)).max() < 1e-4

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,14 @@ ROBOT_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + (
 # view, distance 2.2 azimuth 70, cuts off the slide cabinet).
 DEFAULT_VIEW = {"distance": 2.8, "azimuth": 90.0, "elevation": -30.0, "lookat": (-0.25, 0.6, 2.05)}
 DEFAULT_FOVY = 45.0  # MuJoCo's free-camera field of view (model.vis.global_.fovy)
+# Lean visual geometry (``lean_geometry``), for rendering only. The Panda's visual meshes are
+# 134k of the scene's 142k faces, and MuJoCo draws each of the kitchen's 117 cylinders and
+# capsules with 28 slices × 16 stacks: on a CPU renderer (llvmpipe) those vertices, not the
+# pixels, are the cost of a frame. A tenth of the Panda's faces and 12 × 6 primitives take an
+# 84 × 84 frame from 24–33 ms to about 6, and change it by under 1/255 a pixel on average
+# (benchmarks/kitchen_render.py).
+LEAN_MESH_REDUCTION = 0.9  # the share of each Panda visual mesh's faces removed (quadric decimation)
+LEAN_SLICES, LEAN_STACKS = 12, 6
 
 
 @dataclass(frozen=True)
@@ -91,15 +100,54 @@ def kitchen_model_path() -> Path:
     return path
 
 
-def _compile_model(arm_damping: float):
+def read_binary_stl(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A binary STL file's vertices (V × 3, shared corners merged) and faces (F × 3 indices)."""
+    raw = path.read_bytes()
+    if len(raw) < 84:
+        raise ValueError(f"{path}: not a binary STL file ({len(raw)} bytes)")
+    count = int(np.frombuffer(raw, np.uint32, 1, 80)[0])
+    record = np.dtype([("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+    if len(raw) != 84 + count * record.itemsize:
+        raise ValueError(f"{path}: not a binary STL file (header says {count} triangles, size is {len(raw)} bytes)")
+    corners = np.frombuffer(raw, record, count, 84)["corners"].reshape(-1, 3)
+    vertices, index = np.unique(corners, axis=0, return_inverse=True)
+    return vertices.astype(np.float64), index.reshape(-1, 3).astype(np.int32)
+
+
+@lru_cache(maxsize=None)
+def decimated_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The STL mesh at ``path`` with LEAN_MESH_REDUCTION of its faces removed by quadric
+    decimation (deterministic; once per process and file)."""
+    import fast_simplification
+
+    vertices, faces = read_binary_stl(path)
+    vertices, faces = fast_simplification.simplify(vertices.astype(np.float32), faces, target_reduction=LEAN_MESH_REDUCTION)
+    return np.asarray(vertices, np.float64).ravel(), np.asarray(faces, np.int32).ravel()
+
+
+def _lean_visual_meshes(spec) -> None:
+    """Replace the Panda's visual meshes (``*_viz`` from ``visual/``) in ``spec`` by decimated
+    copies. They belong to geoms that never collide, and every body's inertia is given in the
+    model, so the physics is the same to the bit (test/envs/test_kitchen.py)."""
+    mesh_dir = kitchen_model_path().parent / spec.meshdir
+    for mesh in spec.meshes:
+        if mesh.name.endswith("_viz") and mesh.file.startswith("visual/"):
+            vertices, faces = decimated_mesh(mesh_dir / mesh.file)
+            mesh.file = ""
+            mesh.uservert, mesh.userface = vertices, faces
+
+
+def _compile_model(arm_damping: float, lean_geometry: bool = True):
     """The kitchen MJCF with three changes to the robot, made on the spec before compiling:
     the big joints' damping (see ARM_DAMPING), gravity compensation on the arm's links, as a real
     Panda's controller does (without it the servos settle centimetres below their targets), and
-    the finger pads' friction (FINGER_FRICTION).
+    the finger pads' friction (FINGER_FRICTION); with ``lean_geometry``, lighter visual meshes.
     """
     import mujoco
 
     spec = mujoco.MjSpec.from_file(str(kitchen_model_path()))
+    if lean_geometry:
+        _lean_visual_meshes(spec)
     for name in ROBOT_JOINTS[:4]:
         spec.joint(name).damping[0] = arm_damping
     for i in range(8):
@@ -125,7 +173,8 @@ class Kitchen(MujocoEnv):
 
     An action is a joint velocity (2 rad/s at 1, D4RL's scale) integrated into the position
     targets of the model's position actuators, clipped to the joint ranges.
-    Rendering is fast by default: shadows, reflections and multisampling off.
+    Rendering is fast by default: shadows, reflections and multisampling off (``fast_render``),
+    and lean visual geometry (``lean_geometry``: the physics is the same either way).
     """
 
     name = "kitchen"
@@ -143,11 +192,14 @@ class Kitchen(MujocoEnv):
         fast_render: bool = True,
         episode_length: int = EPISODE_LENGTH,
         arm_damping: float = ARM_DAMPING,
+        lean_geometry: bool = True,
     ) -> None:
         import mujoco
 
         self._mujoco = mujoco
-        self.model = _compile_model(arm_damping)
+        self.model = _compile_model(arm_damping, lean_geometry)
+        if lean_geometry:
+            self.model.vis.quality.numslices, self.model.vis.quality.numstacks = LEAN_SLICES, LEAN_STACKS
         if fast_render:
             # Shadows, reflections and 8× multisampling off: 36 ms a frame instead of 70–95 on
             # this CPU at 84–224 px (EGL on Mesa; benchmarks/kitchen_sim.py).

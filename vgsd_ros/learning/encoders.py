@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -114,6 +115,79 @@ class EfficientNetLite0(nn.Module):
         return self._fc(self.features(x))
 
 
+    @torch.no_grad()
+    def folded_for(self, height: int, width: int) -> "FoldedConvNet":
+        """``features`` for inputs of ``height`` × ``width``, batch norms folded (``FoldedConvNet``)."""
+        size = [height, width]
+
+        def conv(c: SameConv2d, bn: nn.BatchNorm2d, clamp: bool) -> FoldedConv:
+            op = FoldedConv.of(c, bn, clamp, size)
+            size[:] = [math.ceil(n / c.stride[0]) for n in size]
+            return op
+
+        stem = conv(self._conv_stem, self._bn0, True)
+        blocks = []
+        for b in self._blocks:
+            ops = [conv(b._expand_conv, b._bn0, True)] if b.expand else []
+            ops += [conv(b._depthwise_conv, b._bn1, True), conv(b._project_conv, b._bn2, False)]
+            blocks.append((ops, b.residual))
+        return FoldedConvNet(stem, blocks, conv(self._conv_head, self._bn1, True))
+
+
+def same_padding(size: int, kernel: int, stride: int) -> tuple[int, int]:
+    """TensorFlow's "SAME" padding of one axis: (before, after), the extra one after."""
+    total = max((math.ceil(size / stride) - 1) * stride + kernel - size, 0)
+    return total // 2, total - total // 2
+
+
+@dataclass(frozen=True)
+class FoldedConv:
+    """A convolution with its batch norm folded in (w·γ/σ, β − μ·γ/σ), its input's "SAME"
+    padding fixed for one input size, and ReLU6 after it where ``clamp``."""
+
+    weight: torch.Tensor
+    bias: torch.Tensor
+    stride: int
+    groups: int
+    pad: tuple[int, int, int, int] | None  # F.pad's (left, right, top, bottom)
+    clamp: bool
+
+    @classmethod
+    def of(cls, conv: nn.Conv2d, bn: nn.BatchNorm2d, clamp: bool, size: list[int]) -> "FoldedConv":
+        scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+        (top, bottom), (left, right) = (same_padding(n, k, s) for n, k, s in zip(size, conv.kernel_size, conv.stride))
+        pad = (left, right, top, bottom)
+        return cls((conv.weight * scale.view(-1, 1, 1, 1)).contiguous(), (bn.bias - bn.running_mean * scale).contiguous(),
+                   conv.stride[0], conv.groups, pad if any(pad) else None, clamp)
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if self.pad is not None:
+            x = F.pad(x, self.pad)
+        x = F.conv2d(x, self.weight, self.bias, self.stride, 0, 1, self.groups)
+        return x.clamp_(0.0, 6.0) if self.clamp else x
+
+
+@dataclass(frozen=True)
+class FoldedConvNet:
+    """EfficientNet-Lite0's ``features`` as folded convolutions: a stem, inverted residual blocks
+    (their convolutions, and whether the input is added back), a head, then the spatial mean."""
+
+    stem: FoldedConv
+    blocks: list[tuple[list[FoldedConv], bool]]
+    head: FoldedConv
+
+    @torch.no_grad()
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        # channels last: oneDNN's convolutions run about twice as fast on it here as on NCHW
+        x = self.stem(x.contiguous(memory_format=torch.channels_last))
+        for convs, residual in self.blocks:
+            y = x
+            for conv in convs:
+                y = conv(y)
+            x = x + y if residual else y
+        return self.head(x).mean((-2, -1))
+
+
 # ----- ResNet-18/34/50 with torchvision's parameter names (R3M's convnet) -----
 
 class BasicBlock(nn.Module):
@@ -206,12 +280,21 @@ def resnet_depth(state: dict[str, torch.Tensor]) -> int:
 
 class FrameEncoder:
     """A frozen network with its input scaling: ``encoder(frames)`` maps N × H × W × 3 uint8
-    (RGB) frames to N × ``dim`` float32 features, in batches, without gradients."""
+    (RGB) frames to N × ``dim`` float32 features, in batches, without gradients.
+
+    ``folded_for(h, w)``, where the network offers one, gives the same network for inputs of
+    one size with its batch norms folded into the convolutions and the padding worked out once;
+    with ``folded`` (the default) it runs instead of the modules (EfficientNet-Lite0 at 42 px on
+    one core, with channels-last tensors: 8 → 4.4 ms a frame, 1.8 → 0.9 ms in batches of 64; a
+    feature changes by under 1e-4, test/learning/test_encoders.py)."""
 
     def __init__(self, name: str, features: Callable[[torch.Tensor], torch.Tensor], dim: int, *,
                  mean: tuple[float, ...], std: tuple[float, ...], scale: float, size: int | None,
-                 crop: int | None, weights_digest: str) -> None:
+                 crop: int | None, weights_digest: str,
+                 folded_for: Callable[[int, int], Callable[[torch.Tensor], torch.Tensor]] | None = None) -> None:
         self.name, self.dim, self._features = name, dim, features
+        self._folded_for, self.folded = folded_for, folded_for is not None
+        self._folded: dict[tuple[int, int], Callable[[torch.Tensor], torch.Tensor]] = {}
         self._mean = torch.tensor(mean).view(1, 3, 1, 1) * scale
         self._std = torch.tensor(std).view(1, 3, 1, 1) * scale
         self.size, self.crop = size, crop
@@ -235,13 +318,22 @@ class FrameEncoder:
             x = x[..., top:top + self.crop, left:left + self.crop]
         return (x - self._mean) / self._std
 
+    def network(self, x: torch.Tensor) -> torch.Tensor:
+        """The features of preprocessed input ``x`` (N × 3 × h × w)."""
+        if not (self.folded and self._folded_for):
+            return self._features(x)
+        key = (int(x.shape[-2]), int(x.shape[-1]))
+        if key not in self._folded:
+            self._folded[key] = self._folded_for(*key)
+        return self._folded[key](x)
+
     @torch.no_grad()
     def __call__(self, frames: np.ndarray, batch: int = 64,
                  progress: Callable[[int], None] | None = None) -> np.ndarray:
         out = np.empty((len(frames), self.dim), dtype=np.float32)
         for i in range(0, len(frames), batch):
             chunk = frames[i:i + batch]
-            out[i:i + len(chunk)] = self._features(self.preprocess(chunk)).numpy()
+            out[i:i + len(chunk)] = self.network(self.preprocess(chunk)).numpy()
             if progress:
                 progress(len(chunk))
         return out
@@ -287,7 +379,7 @@ def efficientnet_lite0_encoder(size: int | None = None) -> FrameEncoder:
     net.eval().requires_grad_(False)
     # (x − 127) / 128: the scaling of the TF EfficientNet-Lite training, which the stem's
     # batch-norm statistics match
-    return FrameEncoder("efficientnet-lite0", net.features, net.feature_dim, mean=(127 / 255,) * 3,
+    return FrameEncoder("efficientnet-lite0", net.features, net.feature_dim, folded_for=net.folded_for, mean=(127 / 255,) * 3,
                         std=(128 / 255,) * 3, scale=255.0, size=size, crop=None, weights_digest=_digest(path))
 
 

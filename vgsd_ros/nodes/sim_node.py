@@ -32,8 +32,10 @@ class SimNode(Node):
         env_kwargs = {}
         if self.env_name == "kitchen":
             # camera: "default" (a free view of the whole workspace) or a camera of the model;
-            # fast_render: shadows, reflections and multisampling off (several times faster on a CPU).
-            env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value)}
+            # fast_render: shadows, reflections and multisampling off (several times faster on a CPU);
+            # lean_geometry: lighter visual meshes (4x faster again; the physics is the same)
+            env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value),
+                          "lean_geometry": bool(p("lean_geometry", True).value)}
         self.env = make_env(self.env_name, **env_kwargs)
         self.lockstep = bool(p("lockstep", False).value)
         self.rate_hz = declare_ranged(self, "rate_hz", 1.0 / self.env.control_period, 1e-3, 1e4, "steps a second in real time")
