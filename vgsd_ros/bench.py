@@ -174,20 +174,24 @@ def bench_kitchen() -> dict[str, float]:
     return out | kitchen_phase2_rates()
 
 
-#: the ways phase 2 is measured: (label, lean visual geometry and folded encoder, actor process)
-PHASE2_PATHS = (("before: one process, full geometry, encoder modules", False, False),
-                ("one process, lean geometry, folded encoder", True, False),
-                ("now: actor process, lean geometry, folded encoder", True, True))
+#: the ways phase 2 is measured: (label, lean visual geometry and folded encoder, actor processes)
+PHASE2_PATHS = (("before: one process, full geometry, encoder modules", False, 0),
+                ("one process, lean geometry, folded encoder", True, 0),
+                ("one actor process, lean geometry, folded encoder", True, 1),
+                ("now: two actor processes, lean geometry, folded encoder", True, 2))
 
 
-def kitchen_phase2_rates(steps: int = 600) -> dict[str, float]:
+def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
     """``vgsd train``'s phase 2 on a copy of the shipped kitchen run (past its seed phase, so
     every episode is followed by its updates, the prior's demonstrations in every batch), env
-    steps a second, for each of ``PHASE2_PATHS`` one after the other in this process; and the
-    ratio of now to before. The actor process's start (a second or two) is not counted."""
+    steps a second over ``steps`` steps, for each of ``PHASE2_PATHS`` one after the other in this
+    process; and the ratio of now to before. Not counted, for every path alike: the actor
+    process's start (a second or two) and a first episode with its updates, which also bring the
+    reward terms of the saved replay's 20 000 states up to date (once per resumed run)."""
     import shutil
     import tempfile
 
+    from vgsd_ros.envs.kitchen import KITCHEN_EPISODE_LENGTH
     from vgsd_ros.learning.encoders import encoder_for
     from vgsd_ros.learning.train import train_skills
     from vgsd_ros.paths import resolve_shipped, shipped_path
@@ -196,18 +200,20 @@ def kitchen_phase2_rates(steps: int = 600) -> dict[str, float]:
     source = shipped_path("checkpoints/kitchen")
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, lean, split in PHASE2_PATHS:
+        for label, lean, processes in PHASE2_PATHS:
             run = Path(tmp) / "run"
             shutil.rmtree(run, ignore_errors=True)
             shutil.copytree(source, run, ignore=shutil.ignore_patterns("tb", "log.jsonl"))
             prior = [resolve_shipped(p) for p in json.loads((run / "run.json").read_text())["prior"]]
-            p = phase2_of(run, steps, prior, lean_geometry=lean)
+            p = phase2_of(run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean)  # room for the warm-up episode
             encoder = encoder_for(p.agent.cfg)
             encoder.folded = lean
             try:
-                with p.actor_process() if split else contextlib.nullcontext() as actor:
+                with p.actor_pool(processes) if processes else contextlib.nullcontext() as actor:
+                    T = p.env.episode_length
+                    replay = train_skills(p.agent, p.env, p.prior, T, start_step=p.start, replay=p.replay, actor=actor)
                     t = time.perf_counter()
-                    train_skills(p.agent, p.env, p.prior, steps, start_step=p.start, replay=p.replay, actor=actor)
+                    train_skills(p.agent, p.env, p.prior, steps, start_step=p.start + T, replay=replay, actor=actor)
                     out[f"kitchen phase-2 env steps/s ({label})"] = steps / (time.perf_counter() - t)
             finally:
                 encoder.folded = True

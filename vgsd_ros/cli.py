@@ -84,7 +84,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import train_run
 
     run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set),
-                    actor=args.actor)
+                    actor=args.actor, actor_processes=args.actor_processes)
     print(f"trained {run}")
     return 0
 
@@ -235,7 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
     tr.add_argument("--actor", choices=("auto", "process", "inline"), default="auto",
-                    help="act in a second process while this one learns (auto: for video runs, whose steps render and encode)")
+                    help="act in processes of their own while this one learns (auto: for video runs, whose steps render and encode)")
+    tr.add_argument("--actor-processes", type=int, metavar="N",
+                    help="with the actor in processes of its own: how many (default 2: on 2 cores a second one fills the learner's waits)")
     add_set_option(tr, "override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 

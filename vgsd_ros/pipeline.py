@@ -19,6 +19,7 @@ from vgsd_ros.data.episodes_bag import write_state_episodes
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
+from vgsd_ros.learning.actor_process import ACTOR_PROCESSES
 from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
@@ -167,7 +168,7 @@ ACTOR_MODES = ("auto", "process", "inline")
 
 
 def uses_actor_process(mode: str, meta: dict[str, Any]) -> bool:
-    """Whether phase 2 acts in a process of its own: ``process``, ``inline``, or ``auto`` — for a
+    """Whether phase 2 acts in processes of its own: ``process``, ``inline``, or ``auto`` — for a
     video run, whose step renders and encodes a frame (tens of milliseconds the learner can
     spend updating on the other core), not for a state run, whose step takes microseconds."""
     if mode not in ACTOR_MODES:
@@ -190,13 +191,13 @@ class Phase2:
     steps: int  # how many steps this phase 2 takes
     env_options: dict[str, Any]
 
-    def actor_process(self):
-        """An ``ActorProcess`` acting as this run's agent in an env of its own, as ``env`` is built."""
-        from vgsd_ros.learning.actor_process import ActorProcess
+    def actor_pool(self, processes: int = ACTOR_PROCESSES):
+        """An ``ActorPool`` acting as this run's agent, each process in an env of its own built as ``env`` is."""
+        from vgsd_ros.learning.actor_process import ActorPool
 
         a, cfg = self.agent, self.agent.cfg
-        return ActorProcess(partial(run_env, cfg, self.run, self.meta, **self.env_options),
-                            partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim))
+        return ActorPool(partial(run_env, cfg, self.run, self.meta, **self.env_options),
+                         partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim), processes)
 
 
 def phase2_of(run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None,
@@ -218,11 +219,11 @@ def phase2_of(run: str | Path, steps: int | None = None, prior: Sequence[str | P
 
 def train_run(
     run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None, quiet: bool = False,
-    overrides: dict[str, Any] | None = None, actor: str = "auto",
+    overrides: dict[str, Any] | None = None, actor: str = "auto", actor_processes: int | None = None,
 ) -> Path:
     """Phase 2; continues from the run's checkpoint and saves over it. With ``actor`` (see
-    ``uses_actor_process``) the robot acts in a second process while this one learns
-    (learning/actor_process.py).
+    ``uses_actor_process``) the robot acts in ``actor_processes`` processes of its own while this
+    one learns (learning/actor_process.py; ``ACTOR_PROCESSES`` where None).
 
     Hyperparameters come from the run's ``config.yaml`` and then ``overrides``, so phase 2
     settings can be changed between ``vgsd pretrain`` and ``vgsd train``.
@@ -240,7 +241,8 @@ def train_run(
         replay.save(run / REPLAY_FILE)
 
     with contextlib.ExitStack() as stack:
-        acting = stack.enter_context(p.actor_process()) if uses_actor_process(actor, meta) else None
+        acting = (stack.enter_context(p.actor_pool(actor_processes or ACTOR_PROCESSES))
+                  if uses_actor_process(actor, meta) else None)
         bar = stack.enter_context(_bar(steps, "train", quiet))
         replay = train_skills(agent, p.env, p.prior, steps, log=log, progress=bar.update, start_step=p.start,
                               replay=p.replay, checkpoint=checkpoint, checkpoint_every=agent.cfg.checkpoint_every, actor=acting)

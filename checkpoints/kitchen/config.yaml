@@ -17,7 +17,7 @@ trainer_node:
     feature_dim: 64
     obs_scaling: shared
     feature_cache: ''
-    seed: 0
+    seed: 2
     num_skills: 8
     hidden: 256
     policy_hidden: 0
@@ -31,6 +31,7 @@ trainer_node:
     pretrain_steps: 3000
     pretrain_batch: 256
     skill_lr: 0.0003
+    skill_fit_lr: 0.003
     value_lr: 0.0003
     value_temperature: 0.1
     noise_negatives: 256
@@ -56,6 +57,8 @@ trainer_node:
     finetune_stddev: 0.0
     finetune_keep: actor_and_critic
     finetune_seed: random
+    finetune_seed_frames: 0
+    finetune_actor_lr: 0.0
     finetune_critic_warmup: 2000
     action_l2: 1.0
     checkpoint_every: 5000
@@ -65,24 +68,12 @@ trainer_node:
     skill_heads: false
     critic_history: false
     actor_history: false
+    window_fill: true
     skill_relabel: 0.5
     demo_fraction: 0.5
     demo_bc: 0.02
     demo_actions: controller
     inverse_dynamics_steps: 3000
-    lookahead: none
-    lookahead_levels: 5
-    act_by: actor
-    teacher_every: 0
-    plan_labels: 0
-    plan_label_capacity: 8000
-    dynamics_warmup: 500
-    plan_horizon: 0
-    plan_switches: 2
-    plan_first_candidates: 5
-    lookahead_batch: 64
-    dynamics_hidden: 64
-    dynamics_lr: 0.0003
     value_weight: 3.0
     match_weight: 1.0
     match_sign: -1.0

@@ -86,7 +86,9 @@ def test_expert_solves_its_task(kitchen, task):
 
 
 def test_left_door_episodes_are_longer_and_steps_override_them(kitchen):
-    assert TASKS["ldoor_open"].episode_length == 60 and kitchen.episode_length == 50
+    # the robot's own episodes are as long as the longest task's, the other tasks keep R3M's 50
+    assert TASKS["ldoor_open"].episode_length == 60 and kitchen.episode_length == 60
+    assert {t.episode_length for n, t in TASKS.items() if n != "ldoor_open"} == {50}
     r = rollout_kitchen_expert(kitchen, "ldoor_open", 0, steps=20)
     assert r["joints"].shape == (21, 9) and not r["success"]  # the door is only ajar by step 20
 

@@ -26,6 +26,14 @@ def test_a_task_is_achieved_when_solved_on_more_than_five_steps():
     assert tasks_achieved(objects_path(None, 0)) == []
 
 
+def test_each_task_is_scored_within_its_own_episode():
+    """A 60-step rollout: the left door's episode is all of it, the other tasks' their first 50."""
+    late = objects_path("sdoor_open", 8, T=61)  # solved on steps 53-60 only
+    assert tasks_achieved(late) == [] and tasks_achieved(late[:51]) == []
+    assert tasks_achieved(objects_path("sdoor_open", 16, T=61)) == ["sdoor_open"]  # from step 45: 6 steps in its 50
+    assert tasks_achieved(objects_path("ldoor_open", 8, T=61)) == ["ldoor_open"]
+
+
 def test_progress_is_how_far_each_object_went_towards_its_goal():
     path = np.zeros((4, len(OBJECT_JOINTS)))
     door = OBJECT_JOINTS.index("slide_cabinet")
@@ -77,7 +85,7 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
         assert set(s["progress"]) == set(TASKS)
     video = read_prior(out / "rollouts", topic="camera/image_raw")
     skills = [s["skill"] for s in metrics["skills"]]
-    assert video.labels == [f"skill:{z}" for z in skills] and all(e.shape == (51, 48, 48, 3) for e in video.episodes)
+    assert video.labels == [f"skill:{z}" for z in skills] and all(e.shape == (61, 48, 48, 3) for e in video.episodes)
     objects = read_prior(out / "rollouts", topic="object_states")
-    assert objects.joint_names == OBJECT_JOINTS and all(len(e) == 51 for e in objects.episodes)
+    assert objects.joint_names == OBJECT_JOINTS and all(len(e) == 61 for e in objects.episodes)
     assert read_prior(out / "rollouts").joint_names[0] == "robot:panda0_joint1"

@@ -13,7 +13,7 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.prior import pointmass_prior_episodes
 from vgsd_ros.envs import make_env
 from vgsd_ros.envs.pointmass import PointMass
-from vgsd_ros.learning.actor_process import ActorProcess, EpisodePlan, module_weights
+from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weights
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import collect_episode, train_skills
@@ -28,8 +28,9 @@ def pointmass_agent():
     return pretrain(cfg, episodes, 2), EpisodeIndex(episodes)
 
 
-def _actor_for(agent) -> ActorProcess:
-    return ActorProcess(partial(make_env, "pointmass"), partial(agent_like, agent.cfg, agent.obs_dim, agent.action_dim, agent.reward_dim))
+def _actor_for(agent, processes: int = 1) -> ActorPool:
+    return ActorPool(partial(make_env, "pointmass"), partial(agent_like, agent.cfg, agent.obs_dim, agent.action_dim, agent.reward_dim),
+                     processes)
 
 
 def _in_process(agent, plan: EpisodePlan) -> tuple[np.ndarray, np.ndarray]:
@@ -42,7 +43,8 @@ def test_actor_process_acts_as_the_learner_with_the_weights_it_was_sent(pointmas
     agent, _ = pointmass_agent
     skill = agent.live_skills[0]
     with _actor_for(agent) as actor:
-        plan = EpisodePlan(skill, False, 0.2, 7, learner_state=module_weights(agent))
+        actor.load_learner(module_weights(agent))
+        plan = EpisodePlan(skill, False, 0.2, 7)
         actor.submit(plan)
         obs, act = actor.receive()
         expected_obs, expected_act = _in_process(agent, plan)
@@ -58,12 +60,13 @@ def test_actor_process_acts_as_the_learner_with_the_weights_it_was_sent(pointmas
         assert actor.busy_seconds > 0
 
 
-def test_phase2_with_an_actor_process_is_the_same_run_after_run(pointmass_agent):
+def test_phase2_with_actor_processes_is_the_same_run_after_run(pointmass_agent):
+    """Two actor processes taking plans in turn: the same episodes, in the order they were planned."""
     agent, index = pointmass_agent
     replays = []
     for _ in range(2):
         learner = copy.deepcopy(agent)  # the same start: weights and optimisers
-        with _actor_for(learner) as actor:
+        with _actor_for(learner, processes=2) as actor:
             replays.append(train_skills(learner, PointMass(), index, 300, actor=actor))
     a, b = replays
     assert a.size == b.size == 6  # the seed phase's 2 episodes, then 4 each followed by updates
@@ -74,7 +77,7 @@ def test_phase2_with_an_actor_process_is_the_same_run_after_run(pointmass_agent)
 
 def test_a_failing_actor_process_is_a_clear_error():
     with pytest.raises(RuntimeError, match="actor process failed:(.|\n)*env: expected one of pointmass, kitchen"):
-        ActorProcess(partial(make_env, "no_such_robot"), partial(agent_like, VGSDConfig(), 2, 2, 2))
+        ActorPool(partial(make_env, "no_such_robot"), partial(agent_like, VGSDConfig(), 2, 2, 2), processes=1)
 
 
 def test_a_killed_actor_process_is_a_clear_error(pointmass_agent):
@@ -83,7 +86,7 @@ def test_a_killed_actor_process_is_a_clear_error(pointmass_agent):
     try:
         actor.kill()
         with pytest.raises(RuntimeError, match="actor process: exited with code -9"):
-            actor.submit(EpisodePlan(agent.live_skills[0], True, 0.2, 1, learner_state=module_weights(agent)))
+            actor.submit(EpisodePlan(agent.live_skills[0], True, 0.2, 1))
             actor.receive()
     finally:
         actor.close()

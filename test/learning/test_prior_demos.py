@@ -58,8 +58,9 @@ def test_demo_observations_pair_each_frame_with_the_joint_reading_of_its_stamp()
     # the joint readings come 1 ns later and one more besides: each frame takes the nearest
     joints = _prior([[[1.0], [2.0], [3.0], [4.0], [5.0]], [[7.0], [8.0]]], [[11, 21, 31, 41, 51], [51, 61]], "state")
     obs = demo_observations(frames, joints, length=3)
-    # the second episode is shorter than a phase-2 episode: left out
-    np.testing.assert_array_equal(obs, [[[0, 1, 1], [2, 3, 2], [4, 5, 3], [6, 7, 4]]])
+    # the second episode is shorter than a phase-2 episode: held at its last state
+    np.testing.assert_array_equal(obs, [[[0, 1, 1], [2, 3, 2], [4, 5, 3], [6, 7, 4]],
+                                        [[0, 0, 7], [0, 0, 8], [0, 0, 8], [0, 0, 8]]])
 
 
 def test_demo_observations_name_what_is_missing():
@@ -69,8 +70,8 @@ def test_demo_observations_name_what_is_missing():
     two = _prior([np.zeros((4, 1)), np.zeros((4, 1))], [[10, 20, 30, 40], [50, 60, 70, 80]], "state")
     with pytest.raises(ValueError, match="1 episodes and its joint_states 2"):
         demo_observations(frames, two, length=3)
-    with pytest.raises(ValueError, match="no episode has the 11 steps"):
-        demo_observations(frames, _prior([np.zeros((4, 1))], [[10, 20, 30, 40]], "state"), length=10)
+    long = demo_observations(frames, _prior([np.ones((4, 1))], [[10, 20, 30, 40]], "state"), length=10)
+    assert long.shape == (1, 11, 3) and (long[0, 4:] == long[0, 3]).all()  # held to the episode's length
 
 
 def test_agent_imitates_the_demonstrations_it_labelled():

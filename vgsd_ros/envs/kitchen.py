@@ -82,6 +82,10 @@ TASKS: dict[str, KitchenTask] = {
     )
 }
 OBJECT_JOINTS = tuple(t.joint for t in TASKS.values())
+# An episode of the robot's own (phase 2, evaluation, sim_node) is as long as the longest task's:
+# a skill's task is not known while it learns, and the left door's needs 60 steps. Evaluation
+# scores each task on its own first ``episode_length`` steps (evaluation/kitchen_eval.py).
+KITCHEN_EPISODE_LENGTH = max(t.episode_length for t in TASKS.values())
 GRIPPER_SITE = "end_effector"  # between the fingers
 EPISODE_SUCCESS_STEPS = 5  # R3M: an episode succeeds when solved on more than 5 steps
 
@@ -169,7 +173,8 @@ def task_by_name(name: str) -> KitchenTask:
 
 
 class Kitchen(MujocoEnv):
-    """9-d joint-velocity actions in [-1, 1] (7 arm joints, 2 fingers), 12.5 Hz, 50 steps.
+    """9-d joint-velocity actions in [-1, 1] (7 arm joints, 2 fingers), 12.5 Hz, 60 steps
+    (``KITCHEN_EPISODE_LENGTH``).
 
     An action is a joint velocity (2 rad/s at 1, D4RL's scale) integrated into the position
     targets of the model's position actuators, clipped to the joint ranges.
@@ -182,7 +187,7 @@ class Kitchen(MujocoEnv):
     object_joint_names = OBJECT_JOINTS
     action_spec = ActionSpec(dim=9)
     control_period = PHYSICS_SUBSTEPS * 0.002
-    episode_length = EPISODE_LENGTH
+    episode_length = KITCHEN_EPISODE_LENGTH
     camera_fovy = DEFAULT_FOVY
 
     def __init__(
@@ -190,7 +195,7 @@ class Kitchen(MujocoEnv):
         seed: int | None = None,
         camera: str = "default",
         fast_render: bool = True,
-        episode_length: int = EPISODE_LENGTH,
+        episode_length: int = KITCHEN_EPISODE_LENGTH,
         arm_damping: float = ARM_DAMPING,
         lean_geometry: bool = True,
     ) -> None:

@@ -49,11 +49,13 @@ def rollout_kitchen_skills(agent: SkillLearner, env: CameraEnv, episodes_per_ski
 
 
 def tasks_achieved(objects: np.ndarray) -> list[str]:
-    """The tasks an episode achieved, from its object joints (T × len(OBJECT_JOINTS))."""
+    """The tasks an episode achieved, from its object joints (T+1 × len(OBJECT_JOINTS), the
+    reset's first), each task within its own episode: its first ``KitchenTask.episode_length``
+    steps (R3M's 50; the left door's 60)."""
     objects = np.asarray(objects)
     done = []
     for name, task in TASKS.items():
-        values = objects[:, OBJECT_JOINTS.index(task.joint)]
+        values = objects[:task.episode_length + 1, OBJECT_JOINTS.index(task.joint)]
         if sum(task.solved(v) for v in values) > EPISODE_SUCCESS_STEPS:
             done.append(name)
     return done

@@ -1,13 +1,17 @@
-"""Phase 2 on both cores: an actor process steps the robot, renders and encodes its camera and
-acts, while the learner's process updates.
+"""Phase 2 on every core: actor processes step the robot, render and encode its camera and act,
+while the learner's process updates.
 
 In one process a kitchen step is physics, a frame, its encoding and an update in a row; here
-the actor collects episode e + 1 while the learner learns from episode e. The learner plans each
-episode (its skill, whether it is a seed-phase episode, the exploration noise and a seed for the
-episode's randomness) and sends it with the actor's newest weights; the actor acts with the
-weights from before the last episode's updates (a lag of one episode, as in any actor-learner
-split). Everything the actor draws comes from the episode's seed, so a run is the same run after
-run (test/learning/test_actor_process.py).
+the actors collect the next episodes while the learner learns from the last. The learner plans
+each episode (its skill, whether it is a seed-phase episode, the exploration noise and a seed for
+the episode's randomness) and sends it with the actor's newest weights; with n actor processes
+an episode is acted with the weights from n episodes of updates before (the lag of any
+actor-learner split). Plans go to the processes in turn and episodes come back in the order they
+were planned, and everything an actor draws comes from its episode's seed, so a run is the same
+run after run (test/learning/test_actor_process.py).
+
+Two actor processes on a 2-core machine: the learner waits for episodes a third of the time with
+one, and a second fills it (kitchen phase 2: 68 → 82 env steps/s, docs/performance.md).
 
 Messages are plain data (numpy arrays, numbers): no code crosses between the processes.
 """
@@ -25,46 +29,52 @@ import torch
 
 from vgsd_ros.envs.base import Env
 
+ACTOR_PROCESSES = 2
+
 
 @dataclass(frozen=True)
 class EpisodePlan:
-    """What the actor process is asked to collect: one episode under ``skill``."""
+    """What an actor process is asked to collect: one episode under ``skill``."""
 
     skill: int
     uniform: bool  # the seed phase's held random actions instead of the policy's
     stddev: float  # the exploration noise (train.exploration_stddev)
     seed: int  # the episode's reset, held actions and exploration noise
-    actor_weights: dict[str, np.ndarray] | None = None  # the learner's newest actor, where it changed
-    learner_state: dict[str, np.ndarray] | None = None  # the whole learner (the first plan): both start equal
+    actor_weights: dict[str, np.ndarray] | None = None  # the learner's newest actor
 
 
 def module_weights(module: torch.nn.Module) -> dict[str, np.ndarray]:
-    """``module``'s state as numpy arrays (copies): what an ``EpisodePlan`` carries."""
+    """``module``'s state as numpy arrays (copies): what plans and ``load_learner`` carry."""
     return {k: v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()}
 
 
+def _load(module: torch.nn.Module, state: dict[str, np.ndarray]) -> None:
+    module.load_state_dict({k: torch.from_numpy(v) for k, v in state.items()})
+
+
 def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int) -> None:
-    """The actor process: builds its env and learner, then collects one episode per plan until
-    it is sent None (or the learner's end of the pipe closes)."""
+    """An actor process: builds its env and learner, then answers ``("learner", state)`` by
+    taking the whole learner's state and each ``EpisodePlan`` by an episode, until it is sent
+    None (or the learner's end of the pipe closes)."""
     from vgsd_ros.learning.train import collect_episode
 
     torch.set_num_threads(threads)
+    env = None
     try:
         env, learner = make_env(), make_learner()
         env.reset(seed=0)  # the renderer and the encoder's first pass are made before the first episode
         conn.send(("ready", env.episode_length))
-        while True:
-            plan = conn.recv()
-            if plan is None:
-                break
-            for target, state in ((learner, plan.learner_state), (learner.ddpg.actor, plan.actor_weights)):
-                if state is not None:
-                    target.load_state_dict({k: torch.from_numpy(v) for k, v in state.items()})
-            learner.ddpg.stddev = plan.stddev
-            torch.manual_seed(plan.seed)
-            rng = np.random.default_rng(plan.seed)
+        while (msg := conn.recv()) is not None:
+            if isinstance(msg, tuple):  # ("learner", state): the whole learner, so both start equal
+                _load(learner, msg[1])
+                continue
+            if msg.actor_weights is not None:
+                _load(learner.ddpg.actor, msg.actor_weights)
+            learner.ddpg.stddev = msg.stddev
+            torch.manual_seed(msg.seed)
             t = time.perf_counter()
-            obs, act = collect_episode(env, learner, plan.skill, explore=True, rng=rng, uniform=plan.uniform)
+            obs, act = collect_episode(env, learner, msg.skill, explore=True, rng=np.random.default_rng(msg.seed),
+                                       uniform=msg.uniform)
             conn.send(("episode", obs, act, time.perf_counter() - t))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass  # the learner is gone: nothing to report to
@@ -74,28 +84,74 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
         except (BrokenPipeError, OSError):
             pass
     finally:
-        close = getattr(locals().get("env"), "close", None)
-        if close:
-            close()
+        if env is not None:
+            env.close()
 
 
-class ActorProcess:
-    """An actor in a process of its own (``spawn``: no renderer or torch state is inherited).
+class _Worker:
+    """One actor process and the learner's end of its pipe."""
 
-    ``make_env`` and ``make_learner`` are picklable callables that build, in the new process,
-    the env to act in and a learner of the same shape as the one that learns; the first plan
-    sends the learner's whole state, so the two start equal. Use as a context manager."""
-
-    def __init__(self, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int = 1,
-                 start_timeout: float = 300.0) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_actor_main, args=(child, make_env, make_learner, threads),
-                                 name="vgsd-actor", daemon=True)
-        self._proc.start()
+    def __init__(self, ctx, make_env, make_learner, threads: int, index: int) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_actor_main, args=(child, make_env, make_learner, threads),
+                                name=f"vgsd-actor-{index}", daemon=True)
+        self.proc.start()
         child.close()
+
+    def send(self, msg) -> None:
         try:
-            self.episode_length = int(self._receive("ready", start_timeout)[0])
+            self.conn.send(msg)
+        except (BrokenPipeError, OSError):
+            raise RuntimeError(f"actor process: exited with code {self.proc.exitcode}; no more episodes from it") from None
+
+    def receive(self, kind: str, timeout: float | None = None) -> tuple:
+        waited = 0.0
+        while not self.conn.poll(1.0):
+            waited += 1.0
+            if not self.proc.is_alive():
+                raise RuntimeError(f"actor process: exited with code {self.proc.exitcode} before sending its {kind}")
+            if timeout is not None and waited >= timeout:
+                raise RuntimeError(f"actor process: no {kind} after {timeout:.0f} s")
+        try:
+            msg = self.conn.recv()
+        except EOFError:
+            raise RuntimeError(f"actor process: closed its pipe before sending its {kind}") from None
+        if msg[0] == "error":
+            raise RuntimeError(f"actor process failed:\n{msg[1]}")
+        if msg[0] != kind:
+            raise RuntimeError(f"actor process: expected its {kind}, got {msg[0]}")
+        return msg[1:]
+
+    def close(self) -> None:
+        try:
+            self.conn.send(None)
+        except (BrokenPipeError, OSError):
+            pass
+        self.proc.join(timeout=10)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(timeout=5)
+        self.conn.close()
+
+
+class ActorPool:
+    """``processes`` actors, each in a process of its own (``spawn``: no renderer or torch state is
+    inherited), taking plans in turn; ``depth`` episodes can be asked for ahead.
+
+    ``make_env`` and ``make_learner`` are picklable callables that build, in each new process,
+    the env to act in and a learner of the same shape as the one that learns; ``load_learner``
+    then makes every actor's learner equal to it. Use as a context manager."""
+
+    def __init__(self, make_env: Callable[[], Env], make_learner: Callable[[], object], processes: int = ACTOR_PROCESSES,
+                 threads: int = 1, start_timeout: float = 300.0) -> None:
+        if processes < 1:
+            raise ValueError(f"actor processes: expected at least 1, got {processes}")
+        ctx = multiprocessing.get_context("spawn")
+        self._workers: list[_Worker] = []
+        try:
+            for i in range(processes):
+                self._workers.append(_Worker(ctx, make_env, make_learner, threads, i))
+            lengths = {int(w.receive("ready", start_timeout)[0]) for w in self._workers}
         except RuntimeError as exc:
             self.close()
             if "failed" in str(exc):
@@ -105,59 +161,42 @@ class ActorProcess:
             raise RuntimeError(f"{exc}. A script that starts phase 2 must do so under `if __name__ == "
                                "'__main__':` (the actor process imports it again), or act inline "
                                "(vgsd train --actor inline)") from None
-        self.in_flight = 0
-        self.busy_seconds = 0.0  # spent collecting the episodes received so far
+        self.episode_length = lengths.pop()
+        self._submitted = self._received = 0
+        self.busy_seconds = 0.0  # the actors' time collecting the episodes received so far
 
-    def _receive(self, kind: str, timeout: float | None = None) -> tuple:
-        waited = 0.0
-        while not self._conn.poll(1.0):
-            waited += 1.0
-            if not self._proc.is_alive():
-                raise RuntimeError(f"actor process: exited with code {self._proc.exitcode} before sending its {kind}")
-            if timeout is not None and waited >= timeout:
-                raise RuntimeError(f"actor process: no {kind} after {timeout:.0f} s")
-        try:
-            msg = self._conn.recv()
-        except EOFError:
-            raise RuntimeError(f"actor process: closed its pipe before sending its {kind}") from None
-        if msg[0] == "error":
-            raise RuntimeError(f"actor process failed:\n{msg[1]}")
-        if msg[0] != kind:
-            raise RuntimeError(f"actor process: expected its {kind}, got {msg[0]}")
-        return msg[1:]
+    @property
+    def depth(self) -> int:
+        """How many episodes are asked for ahead: one per process."""
+        return len(self._workers)
+
+    def load_learner(self, state: dict[str, np.ndarray]) -> None:
+        """Make every actor's learner ``state`` (``module_weights`` of the whole learner)."""
+        for w in self._workers:
+            w.send(("learner", state))
 
     def submit(self, plan: EpisodePlan) -> None:
-        """Ask for one more episode (collected after those already asked for)."""
-        try:
-            self._conn.send(plan)
-        except (BrokenPipeError, OSError):
-            raise RuntimeError(f"actor process: exited with code {self._proc.exitcode}; no more episodes from it") from None
-        self.in_flight += 1
+        """Ask for one more episode (returned after those already asked for)."""
+        self._workers[self._submitted % self.depth].send(plan)
+        self._submitted += 1
 
     def receive(self) -> tuple[np.ndarray, np.ndarray]:
         """The oldest episode asked for: observations (T+1) × D and actions T × A."""
-        obs, act, seconds = self._receive("episode")
-        self.in_flight -= 1
+        obs, act, seconds = self._workers[self._received % self.depth].receive("episode")
+        self._received += 1
         self.busy_seconds += seconds
         return obs, act
 
-    def kill(self) -> None:
-        """End the actor process at once (what a crash looks like to the learner)."""
-        self._proc.kill()
-        self._proc.join(timeout=10)
+    def kill(self, index: int = 0) -> None:
+        """End actor process ``index`` at once (what a crash looks like to the learner)."""
+        self._workers[index].proc.kill()
+        self._workers[index].proc.join(timeout=10)
 
     def close(self) -> None:
-        try:
-            self._conn.send(None)
-        except (BrokenPipeError, OSError):
-            pass
-        self._proc.join(timeout=10)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=5)
-        self._conn.close()
+        for w in self._workers:
+            w.close()
 
-    def __enter__(self) -> "ActorProcess":
+    def __enter__(self) -> "ActorPool":
         return self
 
     def __exit__(self, *exc) -> None:

@@ -71,16 +71,19 @@ class InverseDynamics(nn.Module):
 
 
 def first_steps(episodes: list[np.ndarray], length: int) -> np.ndarray:
-    """Each episode's first ``length``+1 steps, E × ``length``+1 × D (shorter ones are left out)."""
-    out = [e[:length + 1] for e in episodes if len(e) > length]
-    if not out:
-        raise ValueError(f"prior: no episode has the {length + 1} steps a phase-2 episode has")
+    """Each episode's first ``length``+1 steps, E × ``length``+1 × D; a shorter one held at its
+    last state to that length (the behaviour is over and the world stays as it left it: the
+    kitchen's 50-step tasks in its 60-step episodes)."""
+    if not episodes:
+        raise ValueError("prior: no episodes to turn into demonstrations")
+    out = [e[:length + 1] if len(e) > length else np.concatenate([e, np.repeat(e[-1:], length + 1 - len(e), 0)])
+           for e in episodes]
     return np.stack(out).astype(np.float32)
 
 
 def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.ndarray:
     """The policy's observations along each prior episode, ``[features, joints]`` of one stamp:
-    E × ``length``+1 × D, each episode's first ``length``+1 steps (shorter ones are left out).
+    E × ``length``+1 × D, each episode's first ``length``+1 steps (``first_steps``).
 
     ``frames`` and ``joints`` are the same bag read on its camera and joint topics; a frame takes
     the joint reading nearest its stamp. A ValueError where the bag holds no joint readings or

@@ -21,7 +21,7 @@ import torch
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.actor_process import ActorProcess, EpisodePlan, module_weights
+from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weights
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG
 from vgsd_ros.learning.finite import check_finite_metrics
@@ -133,30 +133,34 @@ def train_skills(
     replay: EpisodeReplay | None = None,
     checkpoint: Callable[[EpisodeReplay, int], None] | None = None,
     checkpoint_every: int = 0,
-    actor: ActorProcess | None = None,
+    actor: ActorPool | None = None,
 ) -> EpisodeReplay:
     """Collect episodes under skills from ``init_meta`` (held random actions for the first
     ``seed_frames`` steps), and after each one run the learner's updates.
 
     ``replay`` continues an earlier call's (a run resumed from its run directory); ``checkpoint
     (replay, step)`` is called every ``checkpoint_every`` env steps, so a long run that stops
-    loses at most that much. With ``actor`` (an ``ActorProcess``), episodes are collected there,
-    the next one while the learner learns from the last (``env`` is then read for its shape only)."""
+    loses at most that much. With ``actor`` (an ``ActorPool``), episodes are collected there, the
+    next ones while the learner learns from the last (``env`` is then read for its shape only)."""
     cfg = agent.cfg
     torch.manual_seed(cfg.seed + 1 + start_step)
     rng = np.random.default_rng(cfg.seed + 1 + start_step)  # a resumed run draws afresh, not its first episodes' draws again
     if replay is None:
         replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
     planned: list[int] = []  # the skills of the episodes asked of ``actor``, oldest first
+    T = env.episode_length
 
-    def plan(at: int, **weights) -> EpisodePlan:
+    def submit(at: int) -> None:  # the episode from env step ``at``, with the actor's newest weights
         skill = agent.init_meta(rng)
         planned.append(skill)
-        return EpisodePlan(skill, at < cfg.seed_frames, exploration_stddev(cfg, at), int(rng.integers(2**31)), **weights)
+        actor.submit(EpisodePlan(skill, at < cfg.seed_frames, exploration_stddev(cfg, at), int(rng.integers(2**31)),
+                                 module_weights(agent.ddpg.actor)))
 
     step = 0
     if actor is not None:
-        actor.submit(plan(start_step, learner_state=module_weights(agent)))
+        actor.load_learner(module_weights(agent))
+        for ahead in range(0, min(actor.depth * T, steps), T):
+            submit(start_step + ahead)
     while step < steps:
         if actor is None:
             skill = agent.init_meta(rng)
@@ -166,10 +170,8 @@ def train_skills(
         else:
             obs, act = actor.receive()
             skill = planned.pop(0)
-            if step + env.episode_length < steps:  # the next episode, with the weights learnt so far
-                learnt = start_step + step >= cfg.seed_frames
-                actor.submit(plan(start_step + step + env.episode_length,
-                                  actor_weights=module_weights(agent.ddpg.actor) if learnt else None))
+            if step + actor.depth * T < steps:  # keep ``depth`` episodes asked for ahead
+                submit(start_step + step + actor.depth * T)
         replay.add_episode(obs, act, skill)
         step += env.episode_length
         if progress:
