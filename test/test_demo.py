@@ -42,8 +42,8 @@ def test_kitchen_demo_runs_the_graph_to_the_end(tmp_path, video_run):
     answered = re.search(r"commands answered per state: (\d+)/(\d+)", done.stdout)
     assert answered and int(answered[1]) >= 0.9 * int(answered[2]), done.stdout[-2000:]
     metrics = json.loads((tmp_path / "demo" / "demo_metrics.json").read_text())
-    assert [s["steps"] for s in metrics["skills"]] == [50] * len(metrics["skills"])
+    assert [s["steps"] for s in metrics["skills"]] == [60] * len(metrics["skills"])  # the kitchen's episode length
     assert (tmp_path / "demo" / "contact_sheet.png").stat().st_size > 1000
     bag = tmp_path / "demo" / "demo_bag"
     assert len(read_prior(bag, topic="camera/image_raw").episodes) >= 1
-    assert read_prior(bag, topic="object_states").num_frames >= 50 * len(metrics["skills"])
+    assert read_prior(bag, topic="object_states").num_frames >= 60 * len(metrics["skills"])
