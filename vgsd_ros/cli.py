@@ -234,7 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--run", required=True)
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
-    tr.add_argument("--actor", choices=("auto", "process", "inline"), default="auto",
+    tr.add_argument("--actor", default="auto", metavar="auto|process|inline",
                     help="act in processes of their own while this one learns (auto: for video runs, whose steps render and encode)")
     tr.add_argument("--actor-processes", type=int, metavar="N",
                     help="with the actor in processes of its own: how many (default 2: on 2 cores a second one fills the learner's waits)")

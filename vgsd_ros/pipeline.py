@@ -171,8 +171,6 @@ def uses_actor_process(mode: str, meta: dict[str, Any]) -> bool:
     """Whether phase 2 acts in processes of its own: ``process``, ``inline``, or ``auto`` — for a
     video run, whose step renders and encodes a frame (tens of milliseconds the learner can
     spend updating on the other core), not for a state run, whose step takes microseconds."""
-    if mode not in ACTOR_MODES:
-        raise ValueError(f"actor: expected one of {', '.join(ACTOR_MODES)}, got {mode!r}")
     return mode == "process" or (mode == "auto" and meta.get("observation") == "features")
 
 
@@ -228,6 +226,8 @@ def train_run(
     Hyperparameters come from the run's ``config.yaml`` and then ``overrides``, so phase 2
     settings can be changed between ``vgsd pretrain`` and ``vgsd train``.
     """
+    if actor not in ACTOR_MODES:  # before anything is read or written
+        raise ValueError(f"actor: expected one of {', '.join(ACTOR_MODES)}, got {actor!r}")
     run = Path(run)
     p = phase2_of(run, steps, prior, overrides)
     agent, meta, steps = p.agent, p.meta, p.steps

@@ -63,7 +63,7 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
     try:
         env, learner = make_env(), make_learner()
         env.reset(seed=0)  # the renderer and the encoder's first pass are made before the first episode
-        conn.send(("ready", env.episode_length))
+        conn.send(("ready",))
         while (msg := conn.recv()) is not None:
             if isinstance(msg, tuple):  # ("learner", state): the whole learner, so both start equal
                 _load(learner, msg[1])
@@ -151,7 +151,8 @@ class ActorPool:
         try:
             for i in range(processes):
                 self._workers.append(_Worker(ctx, make_env, make_learner, threads, i))
-            lengths = {int(w.receive("ready", start_timeout)[0]) for w in self._workers}
+            for w in self._workers:
+                w.receive("ready", start_timeout)
         except RuntimeError as exc:
             self.close()
             if "failed" in str(exc):
@@ -161,7 +162,6 @@ class ActorPool:
             raise RuntimeError(f"{exc}. A script that starts phase 2 must do so under `if __name__ == "
                                "'__main__':` (the actor process imports it again), or act inline "
                                "(vgsd train --actor inline)") from None
-        self.episode_length = lengths.pop()
         self._submitted = self._received = 0
         self.busy_seconds = 0.0  # the actors' time collecting the episodes received so far
 
