@@ -50,9 +50,22 @@ def node_lockstep(size: int, steps: int, timeout: float = 300.0) -> dict[str, fl
 
     from vgsd_ros.nodes.common import reliable_qos, sensor_qos
 
-    cmd = [sys.executable, "-m", "vgsd_ros.nodes.sim_node", "--ros-args", "-p", "env:=kitchen",
-           "-p", "lockstep:=true", "-p", f"image_width:={size}", "-p", f"image_height:={size}",
-           "-p", "episode_length:=100000"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vgsd_ros.nodes.sim_node",
+        "--ros-args",
+        "-p",
+        "env:=kitchen",
+        "-p",
+        "lockstep:=true",
+        "-p",
+        f"image_width:={size}",
+        "-p",
+        f"image_height:={size}",
+        "-p",
+        "episode_length:=100000",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     ctx = Context()
     rclpy.init(context=ctx)
@@ -91,7 +104,7 @@ def node_lockstep(size: int, steps: int, timeout: float = 300.0) -> dict[str, fl
         proc.terminate()
         proc.wait(timeout=20)
     # skip the first five (start-up, heartbeat) intervals
-    t = np.array(times[5:steps + 5])
+    t = np.array(times[5 : steps + 5])
     return {"rate": (len(t) - 1) / (t[-1] - t[0]), "images": counts["images"], "states": counts["states"]}
 
 
@@ -116,8 +129,10 @@ def main() -> int:
             "real time (12.5 Hz)": bool(node["rate"] >= 12.5),
             "images received": node["images"],
         }
-        print(f"{size}x{size}: bare {bare:.1f} Hz, sim_node lockstep {node['rate']:.1f} Hz "
-              f"({node['rate'] / bare:.2f}×), {node['images']} images for {node['states']} states")
+        print(
+            f"{size}x{size}: bare {bare:.1f} Hz, sim_node lockstep {node['rate']:.1f} Hz "
+            f"({node['rate'] / bare:.2f}×), {node['images']} images for {node['states']} states"
+        )
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     return 0
 

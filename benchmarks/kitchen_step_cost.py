@@ -38,7 +38,12 @@ def main() -> int:
     args = ap.parse_args()
     run = Path(args.run)
     if not (run / "model.pt").exists():
-        pretrain_run(load_config(ROOT / "config/kitchen.yaml", {"pretrain_steps": 50}), [ROOT / "bags/kitchen_prior"], run, quiet=True)
+        pretrain_run(
+            load_config(ROOT / "config/kitchen.yaml", {"pretrain_steps": 50}),
+            [ROOT / "bags/kitchen_prior"],
+            run,
+            quiet=True,
+        )
     agent, _ = load_checkpoint(run)
     env = CameraEnv(Kitchen(), FrameObserver.for_run(run, agent.cfg))
     rng = np.random.default_rng(0)
@@ -53,9 +58,15 @@ def main() -> int:
         obs = env.step(rng.uniform(-1, 1, 9))
     wall = time.perf_counter() - t0
     split = {k: round(v / args.steps * 1e3, 2) for k, v in env.seconds.items()}
-    report = {"run": str(run), "steps": args.steps, "image": [env.width, env.height], "observation_dim": int(obs.size),
-              "encoder": env.observer.encoder.identity, "ms_per_step": split,
-              "env_steps_per_second": round(args.steps / wall, 2)}
+    report = {
+        "run": str(run),
+        "steps": args.steps,
+        "image": [env.width, env.height],
+        "observation_dim": int(obs.size),
+        "encoder": env.observer.encoder.identity,
+        "ms_per_step": split,
+        "env_steps_per_second": round(args.steps / wall, 2),
+    }
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps(report, indent=2))
     return 0

@@ -29,7 +29,6 @@ def main() -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
-    from vgsd_ros.paths import default_config_path
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.envs import make_env
@@ -38,6 +37,7 @@ def main() -> int:
     from vgsd_ros.learning.config import load_config
     from vgsd_ros.learning.pretrain import pretrain
     from vgsd_ros.learning.train import train_skills
+    from vgsd_ros.paths import default_config_path
 
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS") or 1))
     cfg = load_config(default_config_path(), {"seed": args.seed})
@@ -62,8 +62,10 @@ def main() -> int:
             last[:] = [t, c]
 
     train_skills(learner, env, index, cfg.train_steps, progress=progress)
-    print(f"phase 2 ({args.method} {args.dist} seed {args.seed}, {cfg.train_steps} steps): "
-          f"wall {time.perf_counter() - t1:.1f} s, cpu {time.process_time() - c1:.1f} s")
+    print(
+        f"phase 2 ({args.method} {args.dist} seed {args.seed}, {cfg.train_steps} steps): "
+        f"wall {time.perf_counter() - t1:.1f} s, cpu {time.process_time() - c1:.1f} s"
+    )
     return 0
 
 

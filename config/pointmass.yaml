@@ -28,3 +28,9 @@
     # the DDPG actor's and critic's width, every method's (the skill and value models keep
     # hidden, 256): a 2-D state needs no more, and it halves a DDPG update (docs/results.md, time)
     policy_hidden: 128
+    # TD3+BC's alpha beside the prior's episodes as demonstrations, rehearsed by the robot first
+    # (demo_actions: rehearsal): the critic's term weighs as much as the imitation's. The
+    # default's 0.02 (the kitchen's) makes the actor follow the demonstrations' commands, and
+    # on a prior whose moves PointMass's snapped commands cannot give (a reach along 210°) the
+    # skill then runs along the nearest diagonal; with 1.0 its critic corrects it (docs/results.md)
+    demo_bc: 1.0

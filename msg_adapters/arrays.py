@@ -31,7 +31,9 @@ class JointSelector:
             where = {n: i for i, n in enumerate(names)}
             missing = [n for n in self.joint_names if n not in where]
             if missing:
-                raise ValueError(f"name: expected joints {list(self.joint_names)}, missing {missing} (got {list(names)})")
+                raise ValueError(
+                    f"name: expected joints {list(self.joint_names)}, missing {missing} (got {list(names)})"
+                )
             self._index = np.array([where[n] for n in self.joint_names], dtype=np.intp)
             self._last_names = names
         return self._index
@@ -73,9 +75,7 @@ def array_to_joint_state(
     )
 
 
-def float64_multiarray_to_array(
-    msg: Any, expected_len: int | None = None, name: str = "data"
-) -> np.ndarray:
+def float64_multiarray_to_array(msg: Any, expected_len: int | None = None, name: str = "data") -> np.ndarray:
     """The data of a Float64MultiArray as a flat array, checked for length and NaN."""
     data = field_as_array(msg.data, np.float64)
     if expected_len is not None and data.size != expected_len:

@@ -18,17 +18,19 @@ CHANNELS = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
 def _to_rgb_code(encoding: str) -> int:
     import cv2
 
-    return {"bgr8": cv2.COLOR_BGR2RGB, "rgba8": cv2.COLOR_RGBA2RGB,
-            "bgra8": cv2.COLOR_BGRA2RGB, "mono8": cv2.COLOR_GRAY2RGB}[encoding]
+    return {
+        "bgr8": cv2.COLOR_BGR2RGB,
+        "rgba8": cv2.COLOR_RGBA2RGB,
+        "bgra8": cv2.COLOR_BGRA2RGB,
+        "mono8": cv2.COLOR_GRAY2RGB,
+    }[encoding]
 
 
 def _channels(encoding: str, field: str = "encoding") -> int:
     try:
         return CHANNELS[encoding]
     except KeyError:
-        raise ValueError(
-            f"{field}: expected one of {sorted(CHANNELS)}, got {encoding!r}"
-        ) from None
+        raise ValueError(f"{field}: expected one of {sorted(CHANNELS)}, got {encoding!r}") from None
 
 
 def image_to_array(
@@ -48,8 +50,7 @@ def image_to_array(
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
     if expected_size is not None and (height, width) != tuple(expected_size):
         raise ValueError(
-            f"image size: expected {expected_size[0]}x{expected_size[1]} (height x width), "
-            f"got {height}x{width}"
+            f"image size: expected {expected_size[0]}x{expected_size[1]} (height x width), got {height}x{width}"
         )
     row = width * channels
     if step < row:
@@ -81,9 +82,7 @@ def array_to_image(
     if arr.ndim == 2 and channels == 1:
         arr = arr[:, :, None]
     if arr.ndim != 3 or arr.shape[2] != channels:
-        raise ValueError(
-            f"image array: expected shape (H, W, {channels}) for {encoding}, got {arr.shape}"
-        )
+        raise ValueError(f"image array: expected shape (H, W, {channels}) for {encoding}, got {arr.shape}")
     height, width = arr.shape[:2]
     return types.Image(
         header=make_header(types, stamp_ns, frame_id),

@@ -43,10 +43,19 @@ def rclpy_types() -> MessageTypes:
     )
 
     return MessageTypes(
-        Time=Time, Header=Header, Image=Image, CompressedImage=CompressedImage,
-        CameraInfo=CameraInfo, RegionOfInterest=RegionOfInterest, JointState=JointState,
-        Float64MultiArray=Float64MultiArray, MultiArrayLayout=MultiArrayLayout,
-        MultiArrayDimension=MultiArrayDimension, String=String, Int32=Int32, Float32=Float32,
+        Time=Time,
+        Header=Header,
+        Image=Image,
+        CompressedImage=CompressedImage,
+        CameraInfo=CameraInfo,
+        RegionOfInterest=RegionOfInterest,
+        JointState=JointState,
+        Float64MultiArray=Float64MultiArray,
+        MultiArrayLayout=MultiArrayLayout,
+        MultiArrayDimension=MultiArrayDimension,
+        String=String,
+        Int32=Int32,
+        Float32=Float32,
         rosbags=False,
     )
 
@@ -57,16 +66,20 @@ def rosbags_types(typestore: Any = None) -> MessageTypes:
         typestore = default_typestore()
     t = typestore.types
     return MessageTypes(
-        Time=t["builtin_interfaces/msg/Time"], Header=t["std_msgs/msg/Header"],
-        Image=t["sensor_msgs/msg/Image"], CompressedImage=t["sensor_msgs/msg/CompressedImage"],
+        Time=t["builtin_interfaces/msg/Time"],
+        Header=t["std_msgs/msg/Header"],
+        Image=t["sensor_msgs/msg/Image"],
+        CompressedImage=t["sensor_msgs/msg/CompressedImage"],
         CameraInfo=t["sensor_msgs/msg/CameraInfo"],
         RegionOfInterest=t["sensor_msgs/msg/RegionOfInterest"],
         JointState=t["sensor_msgs/msg/JointState"],
         Float64MultiArray=t["std_msgs/msg/Float64MultiArray"],
         MultiArrayLayout=t["std_msgs/msg/MultiArrayLayout"],
         MultiArrayDimension=t["std_msgs/msg/MultiArrayDimension"],
-        String=t["std_msgs/msg/String"], Int32=t["std_msgs/msg/Int32"],
-        Float32=t["std_msgs/msg/Float32"], rosbags=True,
+        String=t["std_msgs/msg/String"],
+        Int32=t["std_msgs/msg/Int32"],
+        Float32=t["std_msgs/msg/Float32"],
+        rosbags=True,
     )
 
 

@@ -7,20 +7,25 @@
 #   bash probes/behaviour_tests.sh bags/pointmass_stops:0 bags/pointmass_outback:0 ...
 #   SET=window_fill=false bash probes/behaviour_tests.sh ...   # one setting beside the defaults (runs named <bag>_s<seed>_<setting>)
 #   .venv/bin/python probes/unseen_priors.py runs/unseen   # then runs/unseen/three_stops:0 ...
+#   OUT=DIR RUNS=DIR SETTINGS="pretrain_steps=20 train_steps=100" bash probes/behaviour_tests.sh ...
+#     # elsewhere, with settings over the defaults for every run (the smoke test's tiny budget)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=1
-out=results/behaviour
+out=${OUT:-results/behaviour}
+runs=${RUNS:-runs/behaviour}
 mkdir -p "$out"
 one() {
   local bag=${1%:*} seed=${1##*:}
   local name
   name=$(basename "$bag")_s$seed${SET:+_${SET%%=*}}
-  local run=runs/behaviour/$name start
+  local run=$runs/$name start kv
+  local settings=()
+  for kv in ${SETTINGS:-}; do settings+=(--set "$kv"); done
   rm -rf "$run" "$out/$name"
   mkdir -p "$out/$name"
   start=$(date +%s)
-  .venv/bin/vgsd pretrain --prior "$bag" --out "$run" --set seed="$seed" ${SET:+--set "$SET"} --quiet > /dev/null
+  .venv/bin/vgsd pretrain --prior "$bag" --out "$run" --set seed="$seed" ${SET:+--set "$SET"} ${SETTINGS:+"${settings[@]}"} --quiet > /dev/null
   .venv/bin/vgsd train --run "$run" --quiet > /dev/null
   .venv/bin/vgsd eval --run "$run" --out "$out/$name" --quiet > "$out/$name/eval.txt" 2>&1 || true
   rm -rf "$out/$name/rollouts"
@@ -32,7 +37,7 @@ print(f"| {sys.argv[2]} | {reached}/{len(m['modes'])} | {m['coverage']:.2f} | {m
 PY
 }
 export -f one
-export out SET
+export out runs SET SETTINGS
 if [ ! -f "$out/summary.md" ]; then
   echo "| prior, seed | modes reproduced | coverage | consistency | live skills | pretrain + train + eval (s) | commit |" > "$out/summary.md"
   echo "|---|---|---|---|---|---|---|" >> "$out/summary.md"

@@ -33,7 +33,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
 
-from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills  # noqa: E402
+from vgsd_ros.evaluation.finetune_bench import FULL, QUICK, TASKS, trained_skills  # noqa: E402
 from vgsd_ros.learning import finetune as ft  # noqa: E402
 from vgsd_ros.learning.finetune import pair_code  # noqa: E402
 
@@ -48,7 +48,12 @@ class ModelSearch(ft.CodeSearch):
     @classmethod
     def after(cls, base: ft.CodeSearch) -> ModelSearch:
         own = pair_code(base.actor.num_skills, base.pair, (1.0, 0.0))
-        codes = [pair_code(base.actor.num_skills, base.pair, (a, b)) for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0) if a or b]
+        codes = [
+            pair_code(base.actor.num_skills, base.pair, (a, b))
+            for a in (0.0, 0.5, 1.0)
+            for b in (0.0, 0.5, 1.0)
+            if a or b
+        ]
         codes.sort(key=lambda c: (c - own).norm().item())
         search = cls(base.actor, base.pair, codes, base.columns, codes[0], refine_left=60, step=0.25)
         search.ends, search.proposals = [], 0
@@ -57,16 +62,16 @@ class ModelSearch(ft.CodeSearch):
     def episode(self, learner, env, task, rng):
         weights = (float(self.codes[0][self.pair[0]]), float(self.codes[0][self.pair[1]]))
         obs, act = super().episode(learner, env, task, rng)
-        self.ends.append((weights, float(np.linalg.norm(obs[-1, :len(task.target)] - np.asarray(task.target)))))
+        self.ends.append((weights, float(np.linalg.norm(obs[-1, : len(task.target)] - np.asarray(task.target)))))
         return obs, act
 
-    def _refine(self) -> bool:
+    def refine(self) -> bool:
         w = self._proposal()
         if w is not None and self.proposals < 20 and w not in {c for c, _ in self.ends} and any(w):
             self.codes.append(pair_code(self.actor.num_skills, self.pair, w))
             self.proposals += 1
             return True
-        return super()._refine()
+        return super().refine()
 
     def _proposal(self) -> tuple[float, float] | None:
         """The fit's minimum on a 1/32 lattice in [0, 2]² (None: fewer than 6 codes tried, or no minimum)."""
@@ -103,28 +108,39 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="vgsd")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--task", default="off", choices=END_STATE_TASKS)
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the bench's QUICK budget: a few hundred steps, to check the probe runs (its figures mean nothing)",
+    )
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
+    budget = QUICK if args.quick else FULL
     if args.landscape:
-        learner, env, _ = trained_skills(args.method, args.seed, FULL, args.cache, 1)
+        learner, env, _ = trained_skills(args.method, args.seed, budget, args.cache, 1)
         task = ft.parse_task(TASKS[args.task])
         search = ranked_search(learner, env, task, args.seed, "grid", 0.0)
         first, second = search.pair
-        print(f"{args.method} seed {args.seed}, {args.task} {TASKS[args.task]}: rows weight on skill {first}, "
-              f"columns on skill {second}; each the end x,y of a noise-free episode, * where it succeeds")
+        print(
+            f"{args.method} seed {args.seed}, {args.task} {TASKS[args.task]}: rows weight on skill {first}, "
+            f"columns on skill {second}; each the end x,y of a noise-free episode, * where it succeeds"
+        )
         weights = np.arange(0.0, 1.26, 0.125)
         print("      " + " ".join(f"{b:^13.3f}" for b in weights))
         for a in weights:
             cells = []
             for b in weights:
-                learner.ddpg.actor.set_skill_code(first, pair_code(learner.ddpg.actor.num_skills, search.pair, (a, b)), search.columns)
+                learner.ddpg.actor.set_skill_code(
+                    first, pair_code(learner.ddpg.actor.num_skills, search.pair, (a, b)), search.columns
+                )
                 obs, _ = ft.collect_episode(env, learner, first, explore=False, rng=np.random.default_rng(0))
                 cells.append(f"{obs[-1, 0]:+.2f},{obs[-1, 1]:+.2f}{'*' if task.success(obs) else ' '}")
             print(f"{a:5.3f} " + " ".join(cells), flush=True)
         return 0
     for method in args.methods.split(","):
-        for seed in (0, 1, 2):
-            trained, env, _ = trained_skills(method, seed, FULL, args.cache, 1)
+        for seed in map(int, args.seeds.split(",")):
+            trained, env, _ = trained_skills(method, seed, budget, args.cache, 1)
             for name in END_STATE_TASKS:
                 task = ft.parse_task(TASKS[name])
                 learner = copy.deepcopy(trained)
@@ -134,9 +150,21 @@ def main(argv: list[str] | None = None) -> int:
                     search.episode(learner, env, task, rng)
                     episodes += 1
                 rate = ft.success_rate(learner, env, task, search.skill, 10, seed + 1000)
-                print(json.dumps({"method": method, "seed": seed, "task": name, "design": args.design, "episodes": episodes,
-                                  "solved": search.solved, "code": ft.skill_text(search.skill, search.found()),
-                                  "success_rate": rate}), flush=True)
+                print(
+                    json.dumps(
+                        {
+                            "method": method,
+                            "seed": seed,
+                            "task": name,
+                            "design": args.design,
+                            "episodes": episodes,
+                            "solved": search.solved,
+                            "code": ft.skill_text(search.skill, search.found()),
+                            "success_rate": rate,
+                        }
+                    ),
+                    flush=True,
+                )
     return 0
 
 

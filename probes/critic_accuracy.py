@@ -55,13 +55,9 @@ def critic_values(agent, obs: np.ndarray, skill: int, actions: torch.Tensor | No
     """min(Q1, Q2)(window_t, z, a_t) for t = 0..T−1 of one episode (``obs``: T+1 raw states),
     the window being the last ``critic_history`` states, clipped at the start as in training;
     a_t is π(x_t) unless ``actions`` (T × A) are given."""
-    h, T = agent.critic_history, len(obs) - 1
-    x = agent.normalizer(torch.as_tensor(np.asarray(obs), dtype=torch.float32))
-    idx = (torch.arange(T)[:, None] - torch.arange(h - 1, -1, -1)[None]).clamp_min(0)
-    windows = x[idx].flatten(1)
-    z = torch.full((T,), skill)
-    actor_input = windows if agent.policy_history > 1 else x[:T]
-    q1, q2 = agent.ddpg.critic(windows, z, agent.ddpg.actor(actor_input, z) if actions is None else actions)
+    critic_input, actor_input = agent.episode_inputs(obs)
+    z = torch.full((len(obs) - 1,), skill)
+    q1, q2 = agent.ddpg.critic(critic_input, z, agent.ddpg.actor(actor_input, z) if actions is None else actions)
     return torch.min(q1, q2).numpy()
 
 
@@ -73,10 +69,10 @@ def action_value(agent, env, obs: np.ndarray, skill: int, t0: int, a: np.ndarray
     actions[t0] = torch.as_tensor(a, dtype=torch.float32)
     q = critic_values(agent, obs, skill, actions)[t0]
     env.set_position(obs[t0])
-    path, x = list(obs[:t0 + 1]), env.step(a)
+    path, x = list(obs[: t0 + 1]), env.step(a)
     for _ in range(t0 + 1, T):
         path.append(x)
-        x = env.step(agent.act(np.stack(path[-agent.policy_history:]), skill))
+        x = env.step(agent.act(np.stack(path[-agent.policy_history :]), skill))
     path.append(x)
     return float(q), float(discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0])
 
@@ -89,21 +85,32 @@ def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tup
     far = np.linalg.norm(obs[:T] - obs[0], axis=-1) >= radius
     t0 = int(np.argmax(far)) if far.any() else T - 1
     out = (obs[t0] - obs[0]) / max(np.abs(obs[t0] - obs[0]).max(), 1e-9)
-    candidates = {"stop": np.zeros_like(out), "policy": agent.act(obs[max(t0 + 1 - agent.policy_history, 0):t0 + 1], skill), "half out": 0.5 * out, "full out": out}
+    candidates = {
+        "stop": np.zeros_like(out),
+        "policy": agent.act(obs[max(t0 + 1 - agent.policy_history, 0) : t0 + 1], skill),
+        "half out": 0.5 * out,
+        "full out": out,
+    }
     return t0, {name: action_value(agent, env, obs, skill, t0, a) for name, a in candidates.items()}
 
 
 def command_values(agent, env, obs: np.ndarray, skill: int, t0: int) -> dict[tuple[float, ...], tuple[float, float]]:
     """(Q, return) at step ``t0`` for every command PointMass can execute (its snapped levels)."""
     levels = [float(v) for v in np.linspace(-1.0, 1.0, env.action_levels)]
-    return {a: action_value(agent, env, obs, skill, t0, np.array(a)) for a in itertools.product(*[levels] * agent.action_dim)}
+    return {
+        a: action_value(agent, env, obs, skill, t0, np.array(a))
+        for a in itertools.product(*[levels] * agent.action_dim)
+    }
 
 
 def rollout_errors(agent, paths: dict[int, list[np.ndarray]]) -> np.ndarray:
     """Q − return at every step of the first rollout of each skill in ``paths``."""
-    return np.concatenate([
-        critic_values(agent, obs[0], z) - discounted_returns(agent.episode_rewards(obs[0], z), agent.cfg.gamma)
-        for z, obs in paths.items()])
+    return np.concatenate(
+        [
+            critic_values(agent, obs[0], z) - discounted_returns(agent.episode_rewards(obs[0], z), agent.cfg.gamma)
+            for z, obs in paths.items()
+        ]
+    )
 
 
 def evaluate_policy(agent, env, paths: dict[int, list[np.ndarray]], updates: int, episodes: int = 200) -> None:
@@ -123,7 +130,11 @@ def evaluate_policy(agent, env, paths: dict[int, list[np.ndarray]], updates: int
         m = agent.update(replay, rng)
         if u % 1000 == 0 or u == updates:
             err = rollout_errors(agent, paths)
-            print(f"{u:6d} updates: Q − return mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}, critic loss {m['critic_loss']:.2f}", flush=True)
+            print(
+                f"{u:6d} updates: Q − return mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}, critic "
+                f"loss {m['critic_loss']:.2f}",
+                flush=True,
+            )
 
 
 def main() -> int:
@@ -137,8 +148,16 @@ def main() -> int:
     ap.add_argument("--every", type=int, default=5, help="print every this many steps")
     ap.add_argument("--evaluate", type=int, default=0, metavar="N", help="then N critic-only updates (see above)")
     ap.add_argument("--set", action="append", metavar="KEY=VALUE", help="phase-2 setting for --evaluate")
-    ap.add_argument("--actions-at", type=float, default=0.0, metavar="R", help="also compare actions R m out (see action_values)")
-    ap.add_argument("--commands-at-step", type=int, default=-1, metavar="T", help="also compare every snapped command at step T (see command_values)")
+    ap.add_argument(
+        "--actions-at", type=float, default=0.0, metavar="R", help="also compare actions R m out (see action_values)"
+    )
+    ap.add_argument(
+        "--commands-at-step",
+        type=int,
+        default=-1,
+        metavar="T",
+        help="also compare every snapped command at step T (see command_values)",
+    )
     args = ap.parse_args()
     agent, _ = load_checkpoint(args.run, parse_overrides(args.set))
     env = make_env(agent.cfg.env)
@@ -148,8 +167,8 @@ def main() -> int:
         q = critic_values(agent, obs, z)
         g = discounted_returns(agent.episode_rewards(obs, z), agent.cfg.gamma)
         errors.append(q - g)
-        print(f"skill {z}: Q      " + " ".join(f"{v:6.1f}" for v in q[::args.every]))
-        print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[::args.every]))
+        print(f"skill {z}: Q      " + " ".join(f"{v:6.1f}" for v in q[:: args.every]))
+        print(f"skill {z}: return " + " ".join(f"{v:6.1f}" for v in g[:: args.every]))
     err = np.concatenate(errors)
     print(f"Q − return over all steps: mean {err.mean():+.1f}, mean |·| {np.abs(err).mean():.1f}")
     if args.evaluate:
@@ -157,16 +176,21 @@ def main() -> int:
     if args.actions_at:
         for z, (obs,) in paths.items():
             t0, values = action_values(agent, env, obs, z, args.actions_at)
-            print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: " + " | ".join(f"{k} Q {q:+.1f} return {g:+.1f}" for k, (q, g) in values.items()))
+            print(
+                f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: "
+                + " | ".join(f"{k} Q {q:+.1f} return {g:+.1f}" for k, (q, g) in values.items())
+            )
     if args.commands_at_step >= 0:
         for z, (obs,) in paths.items():
             t0 = args.commands_at_step
             values = command_values(agent, env, obs, z, t0)
             stop = values[(0.0,) * agent.action_dim]
             by_q, by_g = max(values, key=lambda a: values[a][0]), max(values, key=lambda a: values[a][1])
-            print(f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: stop Q {stop[0]:+.1f} return {stop[1]:+.1f} | "
-                  f"best by Q {by_q} Q {values[by_q][0]:+.1f} return {values[by_q][1]:+.1f} | "
-                  f"best by return {by_g} Q {values[by_g][0]:+.1f} return {values[by_g][1]:+.1f}")
+            print(
+                f"skill {z} at step {t0}, {np.round(obs[t0], 2)}: stop Q {stop[0]:+.1f} return {stop[1]:+.1f} | "
+                f"best by Q {by_q} Q {values[by_q][0]:+.1f} return {values[by_q][1]:+.1f} | "
+                f"best by return {by_g} Q {values[by_g][0]:+.1f} return {values[by_g][1]:+.1f}"
+            )
     return 0
 
 

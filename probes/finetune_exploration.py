@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
-    from vgsd_ros.evaluation.finetune_bench import FULL, TASKS, trained_skills
+    from vgsd_ros.evaluation.finetune_bench import FULL, QUICK, TASKS, trained_skills
     from vgsd_ros.learning.finetune import best_skill, exploration_episode, parse_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -33,9 +33,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--schemes", default="random,skills,skill_paths,springboard")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the bench's QUICK budget: a few hundred steps, to check the probe runs (its figures mean nothing)",
+    )
     args = ap.parse_args(argv)
 
-    learner, env, _ = trained_skills(args.method, args.seed, FULL, args.cache, 1)
+    learner, env, _ = trained_skills(args.method, args.seed, QUICK if args.quick else FULL, args.cache, 1)
     learner.ddpg.stddev = learner.cfg.stddev  # the noise phase 3's seed phase acts with (finetune_keep: actor)
     for name, spec in TASKS.items():
         task = parse_task(spec)
@@ -45,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
             rng = np.random.default_rng(args.seed)
             torch.manual_seed(args.seed)
             skills = [chosen] if scheme == "springboard" else learner.eval_skills()
-            paths = [torch.as_tensor(exploration_episode(learner, env, scheme, skills, rng)[0]) for _ in range(args.episodes)]
+            paths = [
+                torch.as_tensor(exploration_episode(learner, env, scheme, skills, rng)[0]) for _ in range(args.episodes)
+            ]
             rewarded = np.mean([bool((task.reward(p[1:]) > 0).any()) for p in paths])
             succeeded = np.mean([task.success(p.numpy()) for p in paths])
             row[scheme] = {"rewarded": round(float(rewarded), 3), "success": round(float(succeeded), 3)}

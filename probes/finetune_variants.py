@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vgsd_ros.cli import parse_overrides
     from vgsd_ros.evaluation.comparison import prior_bag, trained_learner
-    from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, TASKS, trained_skills
+    from vgsd_ros.evaluation.finetune_bench import FULL, PRIOR, QUICK, TASKS, trained_skills
     from vgsd_ros.learning.finetune import finetune, parse_task
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -38,9 +38,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--steps", type=int, default=FULL.steps)
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE, a phase-3 setting")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the bench's QUICK budget: a few hundred steps, to check the probe runs (its figures mean nothing)",
+    )
     args = ap.parse_args(argv)
     overrides = parse_overrides(args.set)
-    budget = replace(FULL, steps=args.steps)
+    budget = QUICK if args.quick else replace(FULL, steps=args.steps)
     if args.method != "scratch":
         trained, env, _ = trained_skills(args.method, args.seed, budget, args.cache, 1)
     for name in args.tasks.split(","):
@@ -52,11 +57,34 @@ def main(argv: list[str] | None = None) -> int:
         learner.cfg = learner.cfg.updated({**budget.overrides(), **overrides, "seed": args.seed})
         skill = learner.add_goal(np.asarray(task.target)) if args.method == "gcrl" else None
         t1 = time.perf_counter()
-        out = finetune(learner, env, task, budget.steps, pretrained=args.method != "scratch", eval_every=budget.eval_every,
-                       eval_episodes=budget.eval_episodes, seed=args.seed, skill=skill)
-        print(json.dumps({"method": args.method, "seed": args.seed, "task": name, "set": overrides,
-                          "steps_to_success": out["steps_to_success"], "selection_steps": out["selection_steps"], "skill": out["skill"], "code": out["code"],
-                          "curve": [round(r, 1) for _, r in out["curve"]], "seconds": round(time.perf_counter() - t1)}), flush=True)
+        out = finetune(
+            learner,
+            env,
+            task,
+            budget.steps,
+            pretrained=args.method != "scratch",
+            eval_every=budget.eval_every,
+            eval_episodes=budget.eval_episodes,
+            seed=args.seed,
+            skill=skill,
+        )
+        print(
+            json.dumps(
+                {
+                    "method": args.method,
+                    "seed": args.seed,
+                    "task": name,
+                    "set": overrides,
+                    "steps_to_success": out["steps_to_success"],
+                    "selection_steps": out["selection_steps"],
+                    "skill": out["skill"],
+                    "code": out["code"],
+                    "curve": [round(r, 1) for _, r in out["curve"]],
+                    "seconds": round(time.perf_counter() - t1),
+                }
+            ),
+            flush=True,
+        )
     return 0
 
 

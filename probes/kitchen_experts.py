@@ -19,8 +19,8 @@ sys.path.insert(0, str(ROOT))
 
 
 def main() -> int:
-    from vgsd_ros.envs.kitchen import TASKS, Kitchen
     from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
+    from vgsd_ros.envs.kitchen import TASKS, Kitchen
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50)

@@ -44,10 +44,9 @@ def main() -> None:
     from vgsd_ros.envs.kitchen import Kitchen
     from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills
     from vgsd_ros.learning.checkpoint import load_checkpoint
-    from vgsd_ros.learning.prior_demos import InverseDynamics
+    from vgsd_ros.learning.prior_demos import InverseDynamics, prior_demo_observations
     from vgsd_ros.learning.train import held_uniform_actions
-    from vgsd_ros.learning.prior_demos import prior_demo_observations
-    from vgsd_ros.pipeline import _prior_paths, observed_prior, run_env
+    from vgsd_ros.pipeline import observed_prior, prior_paths, run_env
 
     torch.set_num_threads(1)
     results = {}
@@ -59,8 +58,10 @@ def main() -> None:
             env = run_env(agent.cfg, args.run, meta)
             if camera == "raw":
                 env.observer.projection = replace(env.observer.projection, frame_codec="")
-            demos = prior_demo_observations(observed_prior(agent.cfg, args.run, _prior_paths(meta, None)), _prior_paths(meta, None), env)
-            joints = demos[..., -len(env.joint_names):]
+            demos = prior_demo_observations(
+                observed_prior(agent.cfg, args.run, prior_paths(meta, None)), prior_paths(meta, None), env
+            )
+            joints = demos[..., -len(env.joint_names) :]
             if labels == "controller":
                 commands = np.stack([env.commands_between(q) for q in joints])
             else:
@@ -72,7 +73,7 @@ def main() -> None:
                 idm = InverseDynamics(9, 9)
                 idm.fit(np.stack(paths), seed_cmds, agent.cfg.inverse_dynamics_steps, rng)
                 commands = idm.commands(joints)
-            skills = [agent.episode_skill_share(d[:, :agent.reward_dim])[0] for d in demos]
+            skills = [agent.episode_skill_share(d[:, : agent.reward_dim])[0] for d in demos]
             x = agent.normalizer(torch.as_tensor(demos[:, :-1].reshape(-1, demos.shape[-1])))
             z = torch.as_tensor(np.repeat(skills, demos.shape[1] - 1))
             a = torch.as_tensor(commands.reshape(-1, commands.shape[-1]), dtype=torch.float32).clamp(-0.9, 0.9)
@@ -86,12 +87,19 @@ def main() -> None:
                 opt.step()
             m = kitchen_metrics(rollout_kitchen_skills(agent, env, args.episodes))
             key = f"{labels}, camera {camera}"
-            results[key] = {"imitation_loss": round(loss.item(), 4), "task_skill": m["task_skill"],
-                            "success_rate": {s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]}}
+            results[key] = {
+                "imitation_loss": round(loss.item(), 4),
+                "task_skill": m["task_skill"],
+                "success_rate": {
+                    s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]
+                },
+            }
             print(key, json.dumps(results[key]), flush=True)
             env.close()
     if args.out:
-        Path(args.out).write_text(json.dumps({"run": args.run, "steps": args.steps, "episodes": args.episodes, "results": results}, indent=1))
+        Path(args.out).write_text(
+            json.dumps({"run": args.run, "steps": args.steps, "episodes": args.episodes, "results": results}, indent=1)
+        )
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--tasks", help="comma-separated task names (default: all)")
     ap.add_argument("--out")
     args = ap.parse_args()
     import torch
@@ -54,19 +55,32 @@ def main() -> None:
             return float(agent.match_term(torch.full((len(x),), z), agent.skills.encode(x)).mean())
 
     rows = {}
-    for task in TASKS:
-        per = {"expert": [], "policy": [], "stops_short": [], "stands_still": [], "policy_mean_abs_action": [],
-               "policy_saturated": [], "expert_mean_abs_action": [],
-               "expert_match": [], "policy_match": [], "stands_still_match": []}
+    for task in args.tasks.split(",") if args.tasks else TASKS:
+        per = {
+            "expert": [],
+            "policy": [],
+            "stops_short": [],
+            "stands_still": [],
+            "policy_mean_abs_action": [],
+            "policy_saturated": [],
+            "expert_mean_abs_action": [],
+            "expert_match": [],
+            "policy_match": [],
+            "stands_still_match": [],
+        }
         skills = []
         for seed in range(200, 200 + args.seeds):
             ep = rollout_kitchen_expert(kitchen, task, seed, render=lambda k: k.render(env.width, env.height))
             obs = observe(ep["frames"], ep["joints"])
-            z, _ = agent.episode_skill_share(obs[:, :agent.reward_dim])
+            z, _ = agent.episode_skill_share(obs[:, : agent.reward_dim])
             skills.append(z)
             half = len(obs) // 2
             per["expert"].append(agent.episode_rewards(obs, z).mean())
-            per["stops_short"].append(agent.episode_rewards(np.concatenate([obs[:half], np.repeat(obs[half - 1:half], len(obs) - half, 0)]), z).mean())
+            per["stops_short"].append(
+                agent.episode_rewards(
+                    np.concatenate([obs[:half], np.repeat(obs[half - 1 : half], len(obs) - half, 0)]), z
+                ).mean()
+            )
             per["stands_still"].append(agent.episode_rewards(np.repeat(obs[:1], len(obs), 0), z).mean())
             policy_obs, actions = collect_episode(env, agent, z, explore=False, rng=np.random.default_rng(seed))
             per["policy"].append(agent.episode_rewards(policy_obs, z).mean())
@@ -79,7 +93,9 @@ def main() -> None:
         rows[task] = {"skills": skills, **{k: round(float(np.mean(v)), 3) for k, v in per.items()}}
         print(task, rows[task], flush=True)
     if args.out:
-        Path(args.out).write_text(json.dumps({"run": args.run, "env_steps": meta.get("env_steps"), "tasks": rows}, indent=1))
+        Path(args.out).write_text(
+            json.dumps({"run": args.run, "env_steps": meta.get("env_steps"), "tasks": rows}, indent=1)
+        )
 
 
 if __name__ == "__main__":

@@ -31,11 +31,11 @@ VARIANTS = {
 }
 
 
-def unseen_bags(work: Path) -> dict[str, Path]:
+def unseen_bags(work: Path, tasks: str = "all", episodes: int = 5) -> dict[str, Path]:
     from vgsd_ros.cli import main
 
     bags = {"unseen_raw": work / "unseen_raw", "unseen_jpeg": work / "unseen_jpeg"}
-    common = ["prior", "kitchen", "--tasks", "all", "--episodes", "5", "--seed", "100", "--video-only"]
+    common = ["prior", "kitchen", "--tasks", tasks, "--episodes", str(episodes), "--seed", "100", "--video-only"]
     if not bags["unseen_raw"].exists():
         main([*common, "--storage", "sqlite3", "--out", str(bags["unseen_raw"])])
     if not bags["unseen_jpeg"].exists():
@@ -59,8 +59,16 @@ def compression_shift(bags: dict[str, Path], sizes: list[int]) -> dict[str, dict
         fr, fj = enc(raw), enc(jpeg)
         shift = float(np.linalg.norm(fr - fj, axis=1).mean())
         spread = float(np.linalg.norm(fr - fr.mean(0), axis=1).mean())
-        out[str(size or raw.shape[1])] = {"shift": round(shift, 3), "spread": round(spread, 3), "ratio": round(shift / spread, 3)}
-        print(f"frames at {size or raw.shape[1]} px: JPEG moves features {shift:.2f}, spread {spread:.2f}, ratio {shift / spread:.2f}", flush=True)
+        out[str(size or raw.shape[1])] = {
+            "shift": round(shift, 3),
+            "spread": round(spread, 3),
+            "ratio": round(shift / spread, 3),
+        }
+        print(
+            f"frames at {size or raw.shape[1]} px: JPEG moves features {shift:.2f}, spread {spread:.2f}, ratio "
+            f"{shift / spread:.2f}",
+            flush=True,
+        )
     return out
 
 
@@ -79,8 +87,11 @@ def gap_ratios(run: Path, prior: Path) -> dict[str, list[float]]:
     dist = episode_distances(data.episodes)
     labels = np.array(data.labels)
     tasks = {t: np.flatnonzero(labels == t) for t in sorted(set(labels))}
-    between = sorted(round(gap_ratio(dist, tasks[a], tasks[b]), 2) for a in tasks for b in tasks if a < b)
-    halves = sorted(round(gap_ratio(dist, g[: len(g) // 2], g[len(g) // 2:]), 2) for g in tasks.values())
+    # None: a group of one episode has no spacing of its own to measure the gap by
+    between = [gap_ratio(dist, tasks[a], tasks[b]) for a in tasks for b in tasks if a < b]
+    between = sorted(round(r, 2) for r in between if r is not None)
+    halves = [gap_ratio(dist, g[: len(g) // 2], g[len(g) // 2 :]) for g in tasks.values()]
+    halves = sorted(round(r, 2) for r in halves if r is not None)
     return {"between_tasks": between, "halves_of_a_task": halves}
 
 
@@ -96,29 +107,47 @@ def main() -> int:
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--out", default=str(ROOT / "probes/kitchen_skills.json"))
     ap.add_argument("--gaps", help="print the gap ratios of this run on the prior, and do nothing else")
+    ap.add_argument("--prior", type=Path, default=ROOT / "bags/kitchen_prior")
+    ap.add_argument("--tasks", default="all", help="the unseen episodes' tasks, comma-separated")
+    ap.add_argument("--unseen-episodes", type=int, default=5, help="unseen episodes a task")
+    ap.add_argument("--set", action="append", default=[], help="a setting over every variant's, KEY=VALUE")
     args = ap.parse_args()
+    prior = args.prior
     if args.gaps:
-        print(json.dumps(gap_ratios(Path(args.gaps), ROOT / "bags/kitchen_prior")))
+        print(json.dumps(gap_ratios(Path(args.gaps), prior)))
         return 0
+    from vgsd_ros.cli import parse_overrides
+
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    bags = unseen_bags(work)
+    bags = unseen_bags(work, args.tasks, args.unseen_episodes)
     report = {"compression_shift": compression_shift(bags, [0, 56, 42]), "variants": {}}
-    prior = ROOT / "bags/kitchen_prior"
     for name in args.variants.split(","):
-        settings = VARIANTS[name] | {"feature_cache": str(work / "cache")}
+        settings = VARIANTS[name] | parse_overrides(args.set) | {"feature_cache": str(work / "cache")}
         cfg = load_config(ROOT / "config/kitchen.yaml", settings)
         t = time.perf_counter()
         run = pretrain_run(cfg, [prior], work / name, quiet=True, force=True)
         seconds = time.perf_counter() - t
-        result = {"settings": VARIANTS[name], "pretrain_seconds": round(seconds, 1), "gap_ratios": gap_ratios(run, prior)}
+        result = {
+            "settings": VARIANTS[name],
+            "pretrain_seconds": round(seconds, 1),
+            "gap_ratios": gap_ratios(run, prior),
+        }
         for label, bag in (("prior", prior), *bags.items()):
             r = skills_run(run, [bag])
-            result[label] = {"purity": round(r["purity"], 3), "own_skill": len(r["own_skill"]),
-                             "tasks": {t: v["skill"] for t, v in r["tasks"].items()}}
+            result[label] = {
+                "purity": round(r["purity"], 3),
+                "own_skill": len(r["own_skill"]),
+                "tasks": {t: v["skill"] for t, v in r["tasks"].items()},
+            }
         report["variants"][name] = result
-        print(f"{name:20s} " + "  ".join(f"{k}: purity {result[k]['purity']:.2f}, {result[k]['own_skill']}/6 own"
-                                        for k in ("prior", *bags)) + f"  ({seconds:.0f} s)", flush=True)
+        own = {k: f"{result[k]['own_skill']}/{len(result[k]['tasks'])}" for k in ("prior", *bags)}
+        print(
+            f"{name:20s} "
+            + "  ".join(f"{k}: purity {result[k]['purity']:.2f}, {own[k]} own" for k in ("prior", *bags))
+            + f"  ({seconds:.0f} s)",
+            flush=True,
+        )
         Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     return 0
 

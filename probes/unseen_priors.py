@@ -12,7 +12,13 @@ Writes OUT_DIR/<shape> for each shape below (the scripted experts of `vgsd prior
 - ``out_and_stay``: along 45° out 0.6 m and back, or out 0.6 m and stay; along 225° the same —
   pairs that differ only in time (evaluation scores the returning ones step by step);
 - ``corners``: an L (0.5 m along 90°, then 0.5 m along 0°), its mirror (90°, then 180°), and a
-  straight reach to the L's corner — paths that share a start and part at a corner.
+  straight reach to the L's corner — paths that share a start and part at a corner;
+- ``rays_120``: three straight reaches of 0.85 m along 90°, 210° and 330°, by a free mover (not
+  the robot: ``vgsd prior --mover free``) — two off the 45° grid, at a speed PointMass's snapped
+  commands cannot give.
+
+Random layouts of the same kinds come from ``vgsd prior pointmass --dist rays|arcs|returns
+--mover free --seed N``.
 """
 
 from __future__ import annotations
@@ -31,22 +37,32 @@ def unit(deg: float) -> np.ndarray:
     return np.array([np.cos(r), np.sin(r)])
 
 
+FREE_MOVER = {"rays_120"}  # shapes a free mover glides along; the others the robot itself moves
+
+
 def shapes():
     from vgsd_ros.data.pointmass_experts import Mode
 
     return {
-        "three_stops": [Mode(f"stop_{r}", r * unit(30)[None]) for r in (0.3, 0.6, 0.9)] + [Mode("stop_210", 0.6 * unit(210)[None])],
-        "out_and_stay": [m for a in (45, 225) for m in (Mode(f"back_{a}", np.stack([0.6 * unit(a), np.zeros(2)])),
-                                                         Mode(f"stay_{a}", 0.6 * unit(a)[None]))],
-        "corners": [Mode("corner_right", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(0)])),
-                    Mode("corner_left", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(180)])),
-                    Mode("corner_only", 0.5 * unit(90)[None])],
+        "three_stops": [Mode(f"stop_{r}", r * unit(30)[None]) for r in (0.3, 0.6, 0.9)]
+        + [Mode("stop_210", 0.6 * unit(210)[None])],
+        "out_and_stay": [
+            m
+            for a in (45, 225)
+            for m in (Mode(f"back_{a}", np.stack([0.6 * unit(a), np.zeros(2)])), Mode(f"stay_{a}", 0.6 * unit(a)[None]))
+        ],
+        "rays_120": [Mode(f"reach_{a}", 0.85 * unit(a)[None]) for a in (90, 210, 330)],
+        "corners": [
+            Mode("corner_right", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(0)])),
+            Mode("corner_left", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(180)])),
+            Mode("corner_only", 0.5 * unit(90)[None]),
+        ],
     }
 
 
 def main() -> int:
     from vgsd_ros.data.episodes_bag import write_state_episodes
-    from vgsd_ros.data.pointmass_experts import rollout_expert
+    from vgsd_ros.data.pointmass_experts import glide_path, rollout_expert
     from vgsd_ros.envs.pointmass import PointMass
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -58,9 +74,14 @@ def main() -> int:
         env, rng = PointMass(seed=args.seed), np.random.default_rng(args.seed)
         paths, labels = [], []
         for i in range(args.episodes):
-            paths.append(rollout_expert(env, ms[i % len(ms)], rng))
+            if name in FREE_MOVER:
+                paths.append(glide_path(ms[i % len(ms)], rng, env.episode_length, env.control_period))
+            else:
+                paths.append(rollout_expert(env, ms[i % len(ms)], rng))
             labels.append(ms[i % len(ms)].label)
-        bag = write_state_episodes(Path(args.out) / name, paths, labels, PointMass.joint_names, PointMass.control_period)
+        bag = write_state_episodes(
+            Path(args.out) / name, paths, labels, PointMass.joint_names, PointMass.control_period
+        )
         print(f"{bag}: {len(ms)} modes, {args.episodes} episodes")
     return 0
 

@@ -12,9 +12,9 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(10
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import pytest  # noqa: E402
-
 from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -35,14 +35,35 @@ def video_run(tmp_path_factory) -> Path:
     two behaviours, raw Image): a video run for the tests that need one, not trained skills.
     Copy it before changing it."""
     from test_video_skills import write_video_bag
+
     from vgsd_ros.cli import main
 
     base = tmp_path_factory.mktemp("video_run")
     prior = write_video_bag(base / "prior", range(3), compressed=False)
     run = base / "run"
-    assert main(["pretrain", "--config", str(REPO / "config/kitchen.yaml"), "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=20", "--set", "num_skills=2", "--set", "feature_dim=8",
-                 "--set", f"feature_cache={base / 'cache'}"]) == 0
+    assert (
+        main(
+            [
+                "pretrain",
+                "--config",
+                str(REPO / "config/kitchen.yaml"),
+                "--prior",
+                str(prior),
+                "--out",
+                str(run),
+                "--quiet",
+                "--set",
+                "pretrain_steps=20",
+                "--set",
+                "num_skills=2",
+                "--set",
+                "feature_dim=8",
+                "--set",
+                f"feature_cache={base / 'cache'}",
+            ]
+        )
+        == 0
+    )
     return run
 
 
@@ -52,12 +73,33 @@ def video_skills_run(tmp_path_factory) -> tuple[Path, Path]:
     behaviours (JPEG, video topics only) that each has its skill; (run, prior bag). Copy the
     run before changing it."""
     from test_video_skills import write_video_bag
+
     from vgsd_ros.cli import main
 
     base = tmp_path_factory.mktemp("video_skills_run")
     prior = write_video_bag(base / "prior", range(6), compressed=True)
     run = base / "run"
-    assert main(["pretrain", "--config", str(REPO / "config/kitchen.yaml"), "--prior", str(prior), "--out", str(run), "--quiet",
-                 "--set", "pretrain_steps=300", "--set", "num_skills=2", "--set", f"feature_cache={base / 'cache'}",
-                 "--set", "noise_negatives=16"]) == 0
+    assert (
+        main(
+            [
+                "pretrain",
+                "--config",
+                str(REPO / "config/kitchen.yaml"),
+                "--prior",
+                str(prior),
+                "--out",
+                str(run),
+                "--quiet",
+                "--set",
+                "pretrain_steps=300",
+                "--set",
+                "num_skills=2",
+                "--set",
+                f"feature_cache={base / 'cache'}",
+                "--set",
+                "noise_negatives=16",
+            ]
+        )
+        == 0
+    )
     return run, prior

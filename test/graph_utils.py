@@ -17,8 +17,16 @@ from rclpy.executors import SingleThreadedExecutor
 class NodeProcess:
     """A vgsd_ros node in its own process (inherits the test's discovery range and domain)."""
 
-    def __init__(self, module: str, params: dict, log_dir: Path, ros_args: list[str] = (),
-                 executable: str | None = None, env: dict | None = None, cwd: Path | None = None) -> None:
+    def __init__(
+        self,
+        module: str,
+        params: dict,
+        log_dir: Path,
+        ros_args: list[str] = (),
+        executable: str | None = None,
+        env: dict | None = None,
+        cwd: Path | None = None,
+    ) -> None:
         """``executable``: an installed script to run instead of the checkout's module; ``env`` and
         ``cwd``: the process's environment and working directory (default: the test's)."""
         start = [executable] if executable else [sys.executable, "-m", f"vgsd_ros.nodes.{module}"]

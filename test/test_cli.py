@@ -13,9 +13,21 @@ from vgsd_ros.learning.checkpoint import load_checkpoint
 
 def test_prior_pretrain_train_eval(tmp_path, capsys):
     bag = tmp_path / "prior"
-    assert main(["prior", "pointmass", "--dist", "cardinal", "--episodes", "8", "--out", str(bag), "--storage", "sqlite3"]) == 0
+    assert (
+        main(["prior", "pointmass", "--dist", "cardinal", "--episodes", "8", "--out", str(bag), "--storage", "sqlite3"])
+        == 0
+    )
     run = tmp_path / "run"
-    tiny = ["--set", "pretrain_steps=20", "--set", "train_steps=200", "--set", "seed_frames=100", "--set", "num_skills=4"]
+    tiny = [
+        "--set",
+        "pretrain_steps=20",
+        "--set",
+        "train_steps=200",
+        "--set",
+        "seed_frames=100",
+        "--set",
+        "num_skills=4",
+    ]
     assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     assert (run / "model.pt").is_file() and (run / "config.yaml").is_file() and list((run / "tb").iterdir())
     before = (run / "model.pt").read_bytes()
@@ -42,7 +54,9 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     (foreign / "rollouts").mkdir(parents=True)
     (foreign / "rollouts" / "keep.txt").write_text("mine")
     assert main(["eval", "--run", str(run), "--out", str(foreign)]) == 2
-    assert "not an earlier 'vgsd eval' output" in capsys.readouterr().err and (foreign / "rollouts" / "keep.txt").exists()
+    assert (
+        "not an earlier 'vgsd eval' output" in capsys.readouterr().err and (foreign / "rollouts" / "keep.txt").exists()
+    )
 
 
 def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
@@ -62,7 +76,22 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
     assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing
     # eval's --set changes the rollouts, not the run
-    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--episodes-per-skill", "1", "--set", "stddev_final=0.3"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--run",
+                str(run),
+                "--out",
+                str(tmp_path / "e"),
+                "--episodes-per-skill",
+                "1",
+                "--set",
+                "stddev_final=0.3",
+            ]
+        )
+        == 0
+    )
     assert load_checkpoint(run)[0].cfg.stddev_final == 0.1
     assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=lookahead"]) == 2
     assert "'act_by' is no longer a setting" in capsys.readouterr().err
@@ -99,11 +128,31 @@ def test_errors_are_one_line_messages(tmp_path, capsys):
 def test_finetune_leaves_the_run_and_writes_its_own(tmp_path, shipped_checkpoint, capsys):
     before = (shipped_checkpoint / "model.pt").read_bytes()
     out = tmp_path / "ft"
-    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--steps", "100", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "finetune",
+                "--run",
+                str(shipped_checkpoint),
+                "--task",
+                "reach:0,0.8",
+                "--steps",
+                "100",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     result = json.loads((out / "finetune.json").read_text())
     assert result["task"] == "reach:0,0.8" and [s for s, _ in result["curve"]] == [0, 100]
     agent, meta = load_checkpoint(out)
-    assert meta["phase"] == "finetune" and meta["finetune_skill"] == result["skill"] and meta["pretrained_run"] == str(shipped_checkpoint)
+    assert (
+        meta["phase"] == "finetune"
+        and meta["finetune_skill"] == result["skill"]
+        and meta["pretrained_run"] == str(shipped_checkpoint)
+    )
     # 100 steps are inside the critic's warm-up: the actor is the pretrained one, the critic not
     pretrained, _ = load_checkpoint(shipped_checkpoint)
     assert 100 < agent.cfg.finetune_critic_warmup
@@ -121,8 +170,26 @@ def test_finetune_takes_the_benchs_phase3_settings_and_refuses_others(tmp_path, 
     from vgsd_ros.evaluation.finetune_bench import FULL
 
     out = tmp_path / "ft"
-    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0.57,0.57", "--steps", "200", "--out", str(out),
-                 "--quiet", "--bench-settings", "--set", "finetune_seed_frames=100"]) == 0
+    assert (
+        main(
+            [
+                "finetune",
+                "--run",
+                str(shipped_checkpoint),
+                "--task",
+                "reach:0.57,0.57",
+                "--steps",
+                "200",
+                "--out",
+                str(out),
+                "--quiet",
+                "--bench-settings",
+                "--set",
+                "finetune_seed_frames=100",
+            ]
+        )
+        == 0
+    )
     result = json.loads((out / "finetune.json").read_text())
     # the seed phase's one skill episode tried the first code of the search: the chosen skill itself
     assert result["code"] == {str(result["skill"]): 1.0}
@@ -130,18 +197,52 @@ def test_finetune_takes_the_benchs_phase3_settings_and_refuses_others(tmp_path, 
     assert meta["finetune_settings"] == FULL.phase3() | {"finetune_seed_frames": 100}
     assert agent.cfg.finetune_seed == "search" and agent.cfg.finetune_keep == "actor"
     assert f"finetuned skill {result['skill']} on reach:0.57,0.57" in capsys.readouterr().out
-    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--out", str(out), "--set", "hidden=3"]) == 2
+    assert (
+        main(
+            [
+                "finetune",
+                "--run",
+                str(shipped_checkpoint),
+                "--task",
+                "reach:0,0.8",
+                "--out",
+                str(out),
+                "--set",
+                "hidden=3",
+            ]
+        )
+        == 2
+    )
     assert "not phase 3's" in capsys.readouterr().err
-    assert main(["finetune", "--run", str(shipped_checkpoint), "--task", "reach:0,0.8", "--out", str(out), "--set", "finetune_seed=often"]) == 2
+    assert (
+        main(
+            [
+                "finetune",
+                "--run",
+                str(shipped_checkpoint),
+                "--task",
+                "reach:0,0.8",
+                "--out",
+                str(out),
+                "--set",
+                "finetune_seed=often",
+            ]
+        )
+        == 2
+    )
     assert "finetune_seed" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
     # every method and ablation on the finetuning's prior: the other priors are only other data for
     # the same code (the report's columns are tested on hand-made cells, test/evaluation/test_table1_report.py)
     out = tmp_path / "t1"
     DISTRIBUTIONS = ["cardinal"]
-    assert main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet", "--dists", ",".join(DISTRIBUTIONS)]) == 0
+    assert (
+        main(["table1", "--quick", "--out", str(out), "--jobs", "2", "--quiet", "--dists", ",".join(DISTRIBUTIONS)])
+        == 0
+    )
     table = json.loads((out / "table1.json").read_text())
     from vgsd_ros.evaluation.table1 import ABLATIONS, METHODS
 
@@ -153,19 +254,43 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
             saved = json.loads((out / "table1" / "cells" / f"{m}_{d}_s0.json").read_text())["metrics"]
             # the table's coverage is the cell's: the fraction of the prior's modes some skill reached
             assert cell["coverage"]["n"] == 1 and cell["coverage"]["mean"] == pytest.approx(saved["coverage"])
-            assert saved["coverage"] == pytest.approx(sum(1 for mode in saved["modes"].values() if mode["skills"]) / len(saved["modes"]))
+            assert saved["coverage"] == pytest.approx(
+                sum(1 for mode in saved["modes"].values() if mode["skills"]) / len(saved["modes"])
+            )
     assert set(table["finetune"]["runs"]) == {"vgsd", "diayn", "scratch"}
     md = (out / "table1.md").read_text()
     assert "| vgsd |" in md and "cardinal" in md and "finetuning on `reach:0,0.8`" in md
     assert (out / "table1.png").stat().st_size > 20_000
     assert (out / "table1_ablations.png").is_file() and (out / "table1_finetune.png").is_file()
     # a second call finds every cell done with this budget and only rewrites the table
-    assert main(["table1", "--quick", "--out", str(out), "--quiet", "--methods", "vgsd,gcrl", "--dists", "cardinal"]) == 0
+    assert (
+        main(["table1", "--quick", "--out", str(out), "--quiet", "--methods", "vgsd,gcrl", "--dists", "cardinal"]) == 0
+    )
     assert json.loads((out / "table1.json").read_text())["cells_run_this_call"] == 0
     # --report writes the table from the cells there are, naming the ones still missing
-    assert main(["table1", "--quick", "--out", str(out), "--quiet", "--report", "--seeds", "2", "--dists", "cardinal", "--methods", "vgsd"]) == 0
+    assert (
+        main(
+            [
+                "table1",
+                "--quick",
+                "--out",
+                str(out),
+                "--quiet",
+                "--report",
+                "--seeds",
+                "2",
+                "--dists",
+                "cardinal",
+                "--methods",
+                "vgsd",
+            ]
+        )
+        == 0
+    )
     assert json.loads((out / "table1.json").read_text())["cells_missing"] == ["vgsd_cardinal_s1", "scratch_cardinal_s1"]
-    assert "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()  # no spread of one seed
+    assert (
+        "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()
+    )  # no spread of one seed
     assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
     assert "unknown methods ['bc']" in capsys.readouterr().err
 

@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from std_msgs.msg import Float64MultiArray, Int32
-
 from graph_utils import GraphHarness, NodeProcess
+from std_msgs.msg import Float64MultiArray, Int32
 
 COLCON = Path(sys.executable).parent / "colcon"
 
@@ -20,9 +19,27 @@ def workspace(tmp_path_factory, repo) -> dict[str, str]:
     if not COLCON.exists():
         pytest.fail(f"{COLCON} is missing: scripts/setup.sh installs colcon with the test tools")
     ws = tmp_path_factory.mktemp("ws")
-    subprocess.run([str(COLCON), "--log-base", str(ws / "log"), "build", "--paths", str(repo), "--build-base", str(ws / "build"),
-                    "--install-base", str(ws / "install"), "--event-handlers", "console_direct-"],
-                   check=True, capture_output=True, text=True, timeout=300, cwd=ws)
+    subprocess.run(
+        [
+            str(COLCON),
+            "--log-base",
+            str(ws / "log"),
+            "build",
+            "--paths",
+            str(repo),
+            "--build-base",
+            str(ws / "build"),
+            "--install-base",
+            str(ws / "install"),
+            "--event-handlers",
+            "console_direct-",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ws,
+    )
     prefix = ws / "install" / "vgsd_ros"
     site = next(prefix.glob("lib/python3*/site-packages"))
     env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix), PYTHONPATH=str(site))
@@ -31,8 +48,14 @@ def workspace(tmp_path_factory, repo) -> dict[str, str]:
 
 def ros2_run_path(workspace, executable: str) -> str:
     """Where `ros2 run vgsd_ros EXECUTABLE` looks: the package's prefix from the ament index, lib/vgsd_ros."""
-    out = subprocess.run([sys.executable, "-c", "from ament_index_python.packages import get_package_prefix as p; print(p('vgsd_ros'))"],
-                         env=workspace["env"], capture_output=True, text=True, check=True, cwd=workspace["cwd"])
+    out = subprocess.run(
+        [sys.executable, "-c", "from ament_index_python.packages import get_package_prefix as p; print(p('vgsd_ros'))"],
+        env=workspace["env"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=workspace["cwd"],
+    )
     path = Path(out.stdout.strip()) / "lib" / "vgsd_ros" / executable
     assert path.is_file() and os.access(path, os.X_OK), f"{path}: no executable there"
     return str(path)
@@ -40,14 +63,29 @@ def ros2_run_path(workspace, executable: str) -> str:
 
 def test_the_installed_package_runs_from_its_share_directory(workspace):
     share = Path(workspace["prefix"]) / "share" / "vgsd_ros"
-    probe = ("import vgsd_ros; from vgsd_ros.paths import default_config_path, resolve_shipped; "
-             "print(vgsd_ros.__file__); print(default_config_path()); print(resolve_shipped('checkpoints/pointmass_cardinal'))")
-    out = subprocess.run([sys.executable, "-c", probe], env=workspace["env"], cwd=workspace["cwd"],
-                         capture_output=True, text=True, check=True).stdout.split()
+    probe = (
+        "import vgsd_ros; from vgsd_ros.paths import default_config_path, resolve_shipped; "
+        "print(vgsd_ros.__file__); print(default_config_path()); "
+        "print(resolve_shipped('checkpoints/pointmass_cardinal'))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe],
+        env=workspace["env"],
+        cwd=workspace["cwd"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert out[0].startswith(workspace["prefix"])  # the installed code, not the checkout's
     assert out[1:] == [str(share / "config" / "pointmass.yaml"), str(share / "checkpoints" / "pointmass_cardinal")]
-    vgsd = subprocess.run([ros2_run_path(workspace, "vgsd"), "--help"], env=workspace["env"], cwd=workspace["cwd"],
-                          capture_output=True, text=True, timeout=60)
+    vgsd = subprocess.run(
+        [ros2_run_path(workspace, "vgsd"), "--help"],
+        env=workspace["env"],
+        cwd=workspace["cwd"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert vgsd.returncode == 0 and "demo" in vgsd.stdout
 
 
@@ -56,10 +94,21 @@ def test_installed_nodes_find_the_shipped_files_and_talk(workspace, tmp_path):
     as in the README, both started through the ament index from outside the checkout."""
     share = Path(workspace["prefix"]) / "share" / "vgsd_ros"
     run = dict(env=workspace["env"], cwd=tmp_path)
-    sim = NodeProcess("sim_node", {"rate_hz": 10.0}, tmp_path, ["--params-file", str(share / "config" / "pointmass.yaml")],
-                      executable=ros2_run_path(workspace, "sim_node"), **run)
-    policy = NodeProcess("policy_node", {"checkpoint": "checkpoints/pointmass_cardinal"}, tmp_path,
-                         executable=ros2_run_path(workspace, "policy_node"), **run)
+    sim = NodeProcess(
+        "sim_node",
+        {"rate_hz": 10.0},
+        tmp_path,
+        ["--params-file", str(share / "config" / "pointmass.yaml")],
+        executable=ros2_run_path(workspace, "sim_node"),
+        **run,
+    )
+    policy = NodeProcess(
+        "policy_node",
+        {"checkpoint": "checkpoints/pointmass_cardinal"},
+        tmp_path,
+        executable=ros2_run_path(workspace, "policy_node"),
+        **run,
+    )
     harness = GraphHarness("colcon_install_test")
     commands = []
     try:

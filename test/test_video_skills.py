@@ -17,7 +17,7 @@ def behaviour(kind: str, seed: int, T: int = 8) -> np.ndarray:
     dx, dy = rng.integers(0, 3, 2)
     for t in range(T):
         x, y = (2 + dx + 4 * t, 2 + dy) if kind == "right" else (34 + dx, 2 + dy + 4 * t)
-        out[t, y:y + 10, x:x + 10] = (230, 200, 60) if kind == "right" else (60, 120, 230)
+        out[t, y : y + 10, x : x + 10] = (230, 200, 60) if kind == "right" else (60, 120, 230)
     return out
 
 
@@ -31,7 +31,11 @@ def write_video_bag(path, seeds, compressed: bool, storage: str = "mcap"):
                 bag.write("/episode", bag.types.String(data=kind), t)
                 for f in behaviour(kind, seed):
                     t += 80_000_000
-                    msg = array_to_compressed(f, bag.types, fmt="jpeg", stamp_ns=t) if compressed else array_to_image(f, bag.types, stamp_ns=t)
+                    msg = (
+                        array_to_compressed(f, bag.types, fmt="jpeg", stamp_ns=t)
+                        if compressed
+                        else array_to_image(f, bag.types, stamp_ns=t)
+                    )
                     bag.write("/camera/image_raw", msg, t)
     return path
 
@@ -58,5 +62,18 @@ def test_pretrain_on_video_then_skills_of_unseen_episodes(tmp_path, capsys, vide
 
 
 def test_skills_errors_name_the_input(tmp_path, capsys):
-    assert main(["skills", "--run", str(tmp_path / "none"), "--prior", str(tmp_path / "bag"), "--out", str(tmp_path / "s.json")]) == 2
+    assert (
+        main(
+            [
+                "skills",
+                "--run",
+                str(tmp_path / "none"),
+                "--prior",
+                str(tmp_path / "bag"),
+                "--out",
+                str(tmp_path / "s.json"),
+            ]
+        )
+        == 2
+    )
     assert "no model.pt there" in capsys.readouterr().err

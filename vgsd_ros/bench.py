@@ -54,8 +54,9 @@ def bench_adapters() -> dict[str, float]:
             bgr = array_to_image(img[:, :, ::-1].copy(), types, encoding="bgr8")
             out[f"{label} array_to_image {w}x{h} ms"] = timeit(lambda: array_to_image(img, types)) * 1e3
             out[f"{label} image_to_array {w}x{h} ms"] = timeit(lambda: image_to_array(msg)) * 1e3
-            out[f"{label} image_to_array bgr8->rgb contiguous {w}x{h} ms"] = timeit(
-                lambda: np.ascontiguousarray(image_to_array(bgr))) * 1e3
+            out[f"{label} image_to_array bgr8->rgb contiguous {w}x{h} ms"] = (
+                timeit(lambda: np.ascontiguousarray(image_to_array(bgr))) * 1e3
+            )
             out[f"{label} memcpy {w}x{h} ms (floor)"] = timeit(lambda: img.copy()) * 1e3
     return out
 
@@ -75,7 +76,6 @@ def bench_pointmass() -> dict[str, float]:
 def bench_learning() -> dict[str, float]:
     import torch
 
-    from vgsd_ros.paths import default_config_path
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.data.prior import pointmass_prior_episodes
     from vgsd_ros.data.replay import EpisodeReplay
@@ -83,6 +83,7 @@ def bench_learning() -> dict[str, float]:
     from vgsd_ros.learning.agent import VGSDAgent
     from vgsd_ros.learning.baselines import make_baseline
     from vgsd_ros.learning.config import load_config
+    from vgsd_ros.paths import default_config_path
 
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -142,13 +143,18 @@ def bench_kitchen() -> dict[str, float]:
         env.step(rng.uniform(-1, 1, 9))
         frames.append(env.render(84, 84))
     encoder = encoder_for(cfg)
-    observer = FrameObserver(encoder, FeatureProjection.fit(encoder(np.stack(frames)), cfg.feature_dim, encoder.identity))
+    observer = FrameObserver(
+        encoder, FeatureProjection.fit(encoder(np.stack(frames)), cfg.feature_dim, encoder.identity)
+    )
     obs_dim = cfg.feature_dim + len(env.joint_names)
     agent = VGSDAgent(cfg, obs_dim, 9, reward_dim=cfg.feature_dim)
     replay = EpisodeReplay(5000, env.episode_length, obs_dim, 9)
     for _ in range(20):
-        replay.add_episode(rng.normal(size=(env.episode_length + 1, obs_dim)).astype(np.float32),
-                           rng.uniform(-1, 1, (env.episode_length, 9)), int(rng.integers(cfg.num_skills)))
+        replay.add_episode(
+            rng.normal(size=(env.episode_length + 1, obs_dim)).astype(np.float32),
+            rng.uniform(-1, 1, (env.episode_length, 9)),
+            int(rng.integers(cfg.num_skills)),
+        )
     a, frame = np.zeros(9), frames[-1]
     recent = np.zeros((agent.act_history, obs_dim))
     size = f"{encoder.name}, {cfg.encoder_size or 84} px"
@@ -175,10 +181,12 @@ def bench_kitchen() -> dict[str, float]:
 
 
 #: the ways phase 2 is measured: (label, lean visual geometry and folded encoder, actor processes)
-PHASE2_PATHS = (("before: one process, full geometry, encoder modules", False, 0),
-                ("one process, lean geometry, folded encoder", True, 0),
-                ("one actor process, lean geometry, folded encoder", True, 1),
-                ("now: two actor processes, lean geometry, folded encoder", True, 2))
+PHASE2_PATHS = (
+    ("before: one process, full geometry, encoder modules", False, 0),
+    ("one process, lean geometry, folded encoder", True, 0),
+    ("one actor process, lean geometry, folded encoder", True, 1),
+    ("now: two actor processes, lean geometry, folded encoder", True, 2),
+)
 
 
 def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
@@ -205,7 +213,9 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
             shutil.rmtree(run, ignore_errors=True)
             shutil.copytree(source, run, ignore=shutil.ignore_patterns("tb", "log.jsonl"))
             prior = [resolve_shipped(p) for p in json.loads((run / "run.json").read_text())["prior"]]
-            p = phase2_of(run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean)  # room for the warm-up episode
+            p = phase2_of(
+                run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean
+            )  # room for the warm-up episode
             encoder = encoder_for(p.agent.cfg)
             encoder.folded = lean
             try:
@@ -271,8 +281,13 @@ def bench_pretrain_scaling(sizes: tuple[int, int] = (1000, 10000), steps: int = 
 
 def run_bench(args) -> int:
     report = {}
-    sections = [("adapters", bench_adapters), ("pointmass", bench_pointmass), ("learning", bench_learning),
-                ("kitchen", bench_kitchen), ("pretrain_scaling", bench_pretrain_scaling)]
+    sections = [
+        ("adapters", bench_adapters),
+        ("pointmass", bench_pointmass),
+        ("learning", bench_learning),
+        ("kitchen", bench_kitchen),
+        ("pretrain_scaling", bench_pretrain_scaling),
+    ]
     if args.only:
         sections = [(n, fn) for n, fn in sections if n in args.only.split(",")]
     for name, fn in sections:

@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, PRIORS
+from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, MOVERS, PRIORS
 from vgsd_ros.paths import default_config_path
 
 
@@ -18,7 +18,9 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     if args.env == "pointmass":
         from vgsd_ros.data.prior import write_pointmass_prior
 
-        path = write_pointmass_prior(args.dist, args.episodes, args.out, storage=args.storage, seed=args.seed)
+        path = write_pointmass_prior(
+            args.dist, args.episodes, args.out, storage=args.storage, seed=args.seed, mover=args.mover
+        )
         print(f"wrote {args.episodes} {args.dist} episodes to {path}")
         return 0
     from tqdm import tqdm
@@ -29,8 +31,17 @@ def _cmd_prior(args: argparse.Namespace) -> int:
     tasks = list(TASKS) if args.tasks == "all" else [t.strip() for t in args.tasks.split(",") if t.strip()]
     with tqdm(total=len(tasks) * args.episodes, desc="kitchen prior", unit="episode") as bar:
         report = write_kitchen_prior(
-            tasks, args.episodes, args.out, width=args.width, height=args.height, compressed=args.compressed,
-            storage=args.storage, seed=args.seed, steps=args.steps, camera=args.camera, video_only=args.video_only,
+            tasks,
+            args.episodes,
+            args.out,
+            width=args.width,
+            height=args.height,
+            compressed=args.compressed,
+            storage=args.storage,
+            seed=args.seed,
+            steps=args.steps,
+            camera=args.camera,
+            video_only=args.video_only,
             progress=bar.update,
         )
     for task, rate in report.rates().items():
@@ -83,8 +94,15 @@ def _cmd_pretrain(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import train_run
 
-    run = train_run(args.run, steps=args.steps, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set),
-                    actor=args.actor, actor_processes=args.actor_processes)
+    run = train_run(
+        args.run,
+        steps=args.steps,
+        prior=args.prior,
+        quiet=args.quiet,
+        overrides=parse_overrides(args.set),
+        actor=args.actor,
+        actor_processes=args.actor_processes,
+    )
     print(f"trained {run}")
     return 0
 
@@ -92,15 +110,27 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import eval_run
 
-    m = eval_run(args.run, args.out, args.episodes_per_skill, prior=args.prior, quiet=args.quiet, overrides=parse_overrides(args.set))
+    m = eval_run(
+        args.run,
+        args.out,
+        args.episodes_per_skill,
+        prior=args.prior,
+        quiet=args.quiet,
+        overrides=parse_overrides(args.set),
+    )
     if "task_skill" in m:  # a kitchen run from pixels
         for s in m["skills"]:
             done = ", ".join(f"{t} {r:.0%}" for t, r in s["success_rate"].items() if r > 0) or "no task"
             # the site it moved the gripper most towards, and how near it came
             near = max(s["closest_m"], key=lambda t: s["start_m"][t] - s["closest_m"][t])
-            print(f"  skill {s['skill']}: {done} ({s['episodes']} episodes); closest to {near}'s site: "
-                  f"{s['closest_m'][near]:.2f} m (from {s['start_m'][near]:.2f} m)")
-        print(f"{m['tasks_with_own_skill']} of {len(m['skills'][0]['success_rate'])} tasks achieved by a skill of their own: {m['task_skill']}")
+            print(
+                f"  skill {s['skill']}: {done} ({s['episodes']} episodes); closest to {near}'s site: "
+                f"{s['closest_m'][near]:.2f} m (from {s['start_m'][near]:.2f} m)"
+            )
+        print(
+            f"{m['tasks_with_own_skill']} of {len(m['skills'][0]['success_rate'])} tasks achieved by a skill of "
+            f"their own: {m['task_skill']}"
+        )
         return 0
     print(json.dumps({k: m[k] for k in ("coverage", "consistency")}))
     for mode, info in m["modes"].items():
@@ -113,8 +143,14 @@ def _cmd_skills(args: argparse.Namespace) -> int:
 
     report = skills_run(args.run, args.prior, args.out, quiet=args.quiet)
     for label, t in sorted(report["tasks"].items()):
-        print(f"  {label:16s} skill {t['skill']}  purity {t['purity']:.2f} ({t['episodes']} episodes, skills {t['skills']})")
-    print(f"purity {report['purity']:.2f}; {len(report['own_skill'])} of {len(report['tasks'])} labels on a skill of their own")
+        print(
+            f"  {label:16s} skill {t['skill']}  purity {t['purity']:.2f} ({t['episodes']} episodes, skills "
+            f"{t['skills']})"
+        )
+    print(
+        f"purity {report['purity']:.2f}; {len(report['own_skill'])} of {len(report['tasks'])} labels on a skill "
+        "of their own"
+    )
     print(f"wrote {len(report['episodes'])} episodes to {args.out}")
     return 0
 
@@ -128,20 +164,35 @@ def _cmd_finetune(args: argparse.Namespace) -> int:
         from vgsd_ros.evaluation.finetune_bench import FULL
 
         settings = FULL.phase3()
-    result = finetune_run(args.run, args.task, steps=args.steps, out=args.out, quiet=args.quiet,
-                          settings=settings | parse_overrides(args.set))
+    result = finetune_run(
+        args.run,
+        args.task,
+        steps=args.steps,
+        out=args.out,
+        quiet=args.quiet,
+        settings=settings | parse_overrides(args.set),
+    )
     curve = ", ".join(f"{s}:{r:.2f}" for s, r in result["curve"])
     print(f"finetuned skill {skill_text(result['skill'], result['code'])} on {result['task']} → {result['out']}")
     print(f"  success rate by step: {curve}")
-    print(f"  steps to {result['success_rate_target']:.0%} success: {'not reached' if result['steps_to_success'] is None else result['steps_to_success']}"
-          + (f" (after {result['selection_steps']} steps of trial rollouts choosing the skill)" if result["selection_steps"] else ""))
+    print(
+        f"  steps to {result['success_rate_target']:.0%} success: "
+        f"{'not reached' if result['steps_to_success'] is None else result['steps_to_success']}"
+        + (
+            f" (after {result['selection_steps']} steps of trial rollouts choosing the skill)"
+            if result["selection_steps"]
+            else ""
+        )
+    )
     return 0
 
 
 def _cmd_table1(args: argparse.Namespace) -> int:
     from vgsd_ros.evaluation.table1 import ABLATIONS, FULL, METHODS, QUICK, run_table
 
-    methods = args.methods.split(",") if args.methods else list(METHODS) + ([] if args.no_ablations else list(ABLATIONS))
+    methods = (
+        args.methods.split(",") if args.methods else list(METHODS) + ([] if args.no_ablations else list(ABLATIONS))
+    )
     dists = args.dists.split(",") if args.dists else list(DISTRIBUTIONS)
     seeds = list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3))
     budget = QUICK if args.quick else FULL
@@ -150,8 +201,18 @@ def _cmd_table1(args: argparse.Namespace) -> int:
 
         budget = replace(budget, steps=args.steps)
     out = args.out or ("runs/table1_quick" if args.quick else "results")
-    table = run_table(out, methods, dists, seeds, budget, jobs=args.jobs, finetune=not args.no_finetune,
-                      force=args.force, quiet=args.quiet, report_only=args.report)
+    table = run_table(
+        out,
+        methods,
+        dists,
+        seeds,
+        budget,
+        jobs=args.jobs,
+        finetune=not args.no_finetune,
+        force=args.force,
+        quiet=args.quiet,
+        report_only=args.report,
+    )
     print((Path(out) / "table1.md").read_text())
     print(f"wrote {out}/table1.md, table1.json, table1.png in {table['wall_seconds_this_call']:.0f} s")
     return 0
@@ -196,7 +257,9 @@ def add_comparison_options(parser: argparse.ArgumentParser, methods: str, quick_
     parser.add_argument("--quick", action="store_true", help="a tiny budget, one seed: checks that everything runs")
     parser.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 3; 1 with --quick)")
     parser.add_argument("--methods", help=f"comma-separated (default: {methods})")
-    parser.add_argument("--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)")
+    parser.add_argument(
+        "--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)"
+    )
     parser.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
     parser.add_argument("--out", help=f"results directory (default results/, or runs/{quick_dir} with --quick)")
 
@@ -207,14 +270,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     pr = sub.add_parser("prior", help="prior data from scripted experts, to a bag")
     pr.add_argument("env", choices=["pointmass", "kitchen"])
-    pr.add_argument("--dist", default="cardinal", choices=PRIORS, help="pointmass")
+    pr.add_argument(
+        "--dist",
+        default="cardinal",
+        choices=PRIORS,
+        help="pointmass (rays, arcs, returns: modes at angles drawn from --seed)",
+    )
+    pr.add_argument(
+        "--mover",
+        default="robot",
+        choices=MOVERS,
+        help="pointmass: who moves in the prior, the robot with its own commands or a free mover gliding "
+        "straight at any angle",
+    )
     pr.add_argument("--tasks", default="all", help="kitchen: comma-separated task names, or all")
     pr.add_argument("--width", type=int, default=84, help="kitchen image width")
     pr.add_argument("--height", type=int, default=84, help="kitchen image height")
     pr.add_argument("--compressed", choices=["png", "jpeg"], help="kitchen: CompressedImage instead of Image")
     pr.add_argument("--camera", default="default", help="kitchen: 'default' or a camera of the model")
-    pr.add_argument("--steps", type=int, help="kitchen: control steps per episode (default: each task's own: 50, ldoor_open 60)")
-    pr.add_argument("--video-only", action="store_true", help="kitchen: only the camera topics and the markers (no joint_states, object_states)")
+    pr.add_argument(
+        "--steps", type=int, help="kitchen: control steps per episode (default: each task's own: 50, ldoor_open 60)"
+    )
+    pr.add_argument(
+        "--video-only",
+        action="store_true",
+        help="kitchen: only the camera topics and the markers (no joint_states, object_states)",
+    )
     pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
     pr.add_argument("--out", required=True)
@@ -234,10 +315,20 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--run", required=True)
     tr.add_argument("--steps", type=int)
     tr.add_argument("--prior", nargs="+", help="prior bags (default: the run's)")
-    tr.add_argument("--actor", default="auto", metavar="auto|process|inline",
-                    help="act in processes of their own while this one learns (auto: for video runs, whose steps render and encode)")
-    tr.add_argument("--actor-processes", type=int, metavar="N",
-                    help="with the actor in processes of its own: how many (default 2: on 2 cores a second one fills the learner's waits)")
+    tr.add_argument(
+        "--actor",
+        default="auto",
+        metavar="auto|process|inline",
+        help="act in processes of their own while this one learns (auto: for video runs, whose steps render and "
+        "encode)",
+    )
+    tr.add_argument(
+        "--actor-processes",
+        type=int,
+        metavar="N",
+        help="with the actor in processes of its own: how many (default 2: on 2 cores a second one fills the "
+        "learner's waits)",
+    )
     add_set_option(tr, "override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 
@@ -257,31 +348,52 @@ def build_parser() -> argparse.ArgumentParser:
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")
     ft.add_argument("--run", required=True)
-    ft.add_argument("--task", required=True, help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y); "
-                    "then ;avoid:X,Y,r=R (any number): never enter those discs")
+    ft.add_argument(
+        "--task",
+        required=True,
+        help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y); "
+        "then ;avoid:X,Y,r=R (any number): never enter those discs",
+    )
     ft.add_argument("--steps", type=int, default=10000)
     ft.add_argument("--out", help="run directory for the finetuned model (default RUN/finetune)")
-    ft.add_argument("--bench-settings", action="store_true",
-                    help="phase 3 as vgsd finetune-bench runs it (a fresh critic, the seed phase's code search, ...)")
-    ft.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="a phase-3 setting of the config (finetune_keep, finetune_seed, finetune_stddev, ...), after --bench-settings")
+    ft.add_argument(
+        "--bench-settings",
+        action="store_true",
+        help="phase 3 as vgsd finetune-bench runs it (a fresh critic, the seed phase's code search, ...)",
+    )
+    ft.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a phase-3 setting of the config (finetune_keep, finetune_seed, finetune_stddev, ...), after "
+        "--bench-settings",
+    )
     ft.set_defaults(func=_cmd_finetune)
 
     t1 = sub.add_parser("table1", help="PointMass: all methods x prior distributions, several seeds")
     add_comparison_options(t1, "all and the ablations", "table1_quick")
     t1.add_argument("--dists", help="comma-separated prior distributions (default: all)")
-    t1.add_argument("--steps", type=int, help="phase 2 environment steps for every method (default: VGSD's train_steps)")
+    t1.add_argument(
+        "--steps", type=int, help="phase 2 environment steps for every method (default: VGSD's train_steps)"
+    )
     t1.add_argument("--no-ablations", action="store_true")
     t1.add_argument("--no-finetune", action="store_true")
     t1.add_argument("--report", action="store_true", help="run nothing: write the table from the cells already done")
     t1.set_defaults(func=_cmd_table1)
 
-    fb = sub.add_parser("finetune-bench", help="PointMass: finetuning on tasks off the prior's modes, every method, several seeds")
+    fb = sub.add_parser(
+        "finetune-bench", help="PointMass: finetuning on tasks off the prior's modes, every method, several seeds"
+    )
     add_comparison_options(fb, "vgsd,diayn,gcrl,scratch", "finetune_quick")
     fb.add_argument("--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS)")
     fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000)")
-    fb.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="a field of the bench's budget (finetune_bench.BenchBudget: finetune_seed, finetune_seed_frames, eval_every, ...)")
+    fb.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a field of the bench's budget (finetune_bench.BenchBudget: finetune_seed, finetune_seed_frames, "
+        "eval_every, ...)",
+    )
     fb.set_defaults(func=_cmd_finetune_bench)
 
     dm = sub.add_parser("demo", help="the main job: the node graph switching skills")

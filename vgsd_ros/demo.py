@@ -77,8 +77,14 @@ class DemoDriver:
         from vgsd_ros.nodes.common import reliable_qos, sensor_qos, service_qos
 
         self._deserialize = deserialize_message
-        self._types = {"joint_states": JointState, "object_states": JointState, "intrinsic_reward": Float32,
-                       "skill_estimate": Int32, "episode": String, "camera/image_raw": Image}
+        self._types = {
+            "joint_states": JointState,
+            "object_states": JointState,
+            "intrinsic_reward": Float32,
+            "skill_estimate": Int32,
+            "episode": String,
+            "camera/image_raw": Image,
+        }
         self.Trigger, self.Int32 = Trigger, Int32
         self.node = rclpy.create_node("vgsd_demo")
         self.period_ns = int(period_s * 1e9)
@@ -106,7 +112,9 @@ class DemoDriver:
                 self.bag.write_raw("/" + topic, msgtype, raw, t)
                 if topic == "joint_states":
                     msg = self._deserialize(raw, self._types[topic])
-                    self.states.append((stamp_to_ns(msg.header.stamp), t, np.frombuffer(msg.position, np.float64).copy()))
+                    self.states.append(
+                        (stamp_to_ns(msg.header.stamp), t, np.frombuffer(msg.position, np.float64).copy())
+                    )
                 elif topic == "commands":
                     self.command_times.append(t)
                 elif topic == "object_states":
@@ -117,6 +125,7 @@ class DemoDriver:
                     self.stamped[topic][stamp_to_ns(msg.header.stamp)] = np.array(image_to_array(msg))
                 elif topic in ("intrinsic_reward", "skill_estimate"):
                     self.scalars[topic].append((t, self._deserialize(raw, self._types[topic]).data))
+
         return cb
 
     def _spin(self) -> None:
@@ -178,9 +187,15 @@ class DemoDriver:
             stamped = {k: [v[t] for t in stamps if t in v] for k, v in self.stamped.items()}
             for v in self.stamped.values():
                 v.clear()
-        ep = {"skill": skill, "positions": [s[2] for s in states], "rewards": window["intrinsic_reward"],
-              "estimates": window["skill_estimate"], "commands": min(commands, len(states)),
-              "objects": stamped["object_states"], "frames": stamped["camera/image_raw"]}
+        ep = {
+            "skill": skill,
+            "positions": [s[2] for s in states],
+            "rewards": window["intrinsic_reward"],
+            "estimates": window["skill_estimate"],
+            "commands": min(commands, len(states)),
+            "objects": stamped["object_states"],
+            "frames": stamped["camera/image_raw"],
+        }
         self.episodes.append(ep)
         return ep
 
@@ -223,7 +238,10 @@ def run_demo(args) -> int:
         shutil.rmtree(bag_path)
     T = env_class(env_name).episode_length
     skills = agent.live_skills
-    print(f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at {rate_hz:g} Hz")
+    print(
+        f"checkpoint {checkpoint}: skills {skills} (of K = {agent.num_skills}); prior {prior_path}; graph at "
+        f"{rate_hz:g} Hz"
+    )
     sim = {"env": env_name, "rate_hz": rate_hz, "auto_reset": "false", "publish_images": "true"}
     if video:  # the camera as the prior was recorded
         height, width = meta["frame_size"]
@@ -261,7 +279,10 @@ def run_demo(args) -> int:
     rewards = {e["skill"]: [float(np.mean(e["rewards"]))] for e in episodes if e["rewards"]}
     metrics = evaluate_skills(paths, mode_mean_paths(prior.episodes, prior.labels), rewards)
     print()
-    print("| skill | steps | commands answered | end (x, y) m | prior mode | path distance m | mean intrinsic reward | q_enc reads |")
+    print(
+        "| skill | steps | commands answered | end (x, y) m | prior mode | path distance m | mean intrinsic "
+        "reward | q_enc reads |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     by_skill = {s["skill"]: s for s in metrics["skills"]}
     for e in episodes:
@@ -271,24 +292,40 @@ def run_demo(args) -> int:
             continue
         est = max(set(e["estimates"]), key=e["estimates"].count) if e["estimates"] else "-"
         reward = f"{s['mean_intrinsic_reward']:+.3f}" if s["mean_intrinsic_reward"] is not None else "-"
-        print(f"| {s['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}) | "
-              f"{s['mode'] or 'none'} | {s['path_distance']:.3f} | {reward} | {est} |")
+        print(
+            f"| {s['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | "
+            f"({s['end'][0]:+.2f}, {s['end'][1]:+.2f}) | "
+            f"{s['mode'] or 'none'} | {s['path_distance']:.3f} | {reward} | {est} |"
+        )
     covered = [m for m, v in metrics["modes"].items() if v["skills"]]
     answered = sum(e["commands"] for e in episodes)
     states = sum(len(e["positions"]) for e in episodes)
     metrics["commands_answered"] = {"commands": answered, "states": states}
     print(f"\nprior modes reproduced: {len(covered)}/{len(metrics['modes'])} ({', '.join(covered)})")
     print(f"commands answered per state: {answered}/{states} ({answered / max(states, 1):.0%})")
-    plot_trajectories(out / "trajectories.png", prior.episodes, paths, {s["skill"]: s["mode"] for s in metrics["skills"]},
-                      title=f"vgsd demo: {checkpoint.name} over {prior_path.name}")
+    plot_trajectories(
+        out / "trajectories.png",
+        prior.episodes,
+        paths,
+        {s["skill"]: s["mode"] for s in metrics["skills"]},
+        title=f"vgsd demo: {checkpoint.name} over {prior_path.name}",
+    )
     (out / "demo_metrics.json").write_text(json.dumps(metrics, indent=2))
     print(f"bag: {bag_path}  plot: {out / 'trajectories.png'}  ({time.perf_counter() - t0:.0f} s)")
     expected = min(len(skills), len(metrics["modes"]))
     if len(covered) < expected:
-        missed = [f"skill {s['skill']} ended at ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}), on no mode" for s in metrics["skills"] if not s["mode"]]
-        print(f"FAILED: {len(covered)} prior modes reproduced, {expected} expected (the checkpoint's {len(skills)} live skills "
-              f"over {len(metrics['modes'])} modes); {'; '.join(missed) or 'skills share modes'}. "
-              f"Commands answered {answered} of {states} states (see {out}/policy_node.log).", file=sys.stderr)
+        missed = [
+            f"skill {s['skill']} ended at ({s['end'][0]:+.2f}, {s['end'][1]:+.2f}), on no mode"
+            for s in metrics["skills"]
+            if not s["mode"]
+        ]
+        print(
+            f"FAILED: {len(covered)} prior modes reproduced, {expected} expected (the checkpoint's "
+            f"{len(skills)} live skills "
+            f"over {len(metrics['modes'])} modes); {'; '.join(missed) or 'skills share modes'}. "
+            f"Commands answered {answered} of {states} states (see {out}/policy_node.log).",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -306,14 +343,22 @@ def _kitchen_report(episodes: list[dict], out: Path, bag_path: Path, checkpoint:
         done = tasks_achieved(np.stack(e["objects"])) if e["objects"] else []
         est = max(set(e["estimates"]), key=e["estimates"].count) if e["estimates"] else "-"
         reward = f"{np.mean(e['rewards']):+.3f}" if e["rewards"] else "-"
-        print(f"| {e['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | {', '.join(done) or 'none'} | {reward} | {est} |")
+        print(
+            f"| {e['skill']} | {len(e['positions']) - 1} | {e['commands']}/{len(e['positions'])} | "
+            f"{', '.join(done) or 'none'} | {reward} | {est} |"
+        )
         rows.append({"skill": e["skill"], "steps": len(e["positions"]) - 1, "commands": e["commands"], "tasks": done})
     answered, states = sum(e["commands"] for e in episodes), sum(len(e["positions"]) for e in episodes)
     print(f"\ncommands answered per state: {answered}/{states} ({answered / max(states, 1):.0%})")
     with_frames = [e for e in episodes if e["frames"]]
     if with_frames:
-        contact_sheet(out / "contact_sheet.png", [np.stack(e["frames"]) for e in with_frames],
-                      [f"skill {e['skill']}" for e in with_frames])
-    (out / "demo_metrics.json").write_text(json.dumps({"skills": rows, "commands_answered": {"commands": answered, "states": states}}, indent=2))
+        contact_sheet(
+            out / "contact_sheet.png",
+            [np.stack(e["frames"]) for e in with_frames],
+            [f"skill {e['skill']}" for e in with_frames],
+        )
+    (out / "demo_metrics.json").write_text(
+        json.dumps({"skills": rows, "commands_answered": {"commands": answered, "states": states}}, indent=2)
+    )
     print(f"bag: {bag_path}  contact sheet: {out / 'contact_sheet.png'}  ({time.perf_counter() - t0:.0f} s)")
     return 0

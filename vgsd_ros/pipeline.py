@@ -5,8 +5,8 @@ from __future__ import annotations
 import contextlib
 import json
 import time
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -73,12 +73,18 @@ def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path], quiet: bool = 
     encoder = encoder_for(cfg)
 
     def encode(frames):
-        with tqdm(total=len(frames), desc=f"encode ({encoder.name})", unit="frame", disable=quiet, dynamic_ncols=True) as bar:
+        with tqdm(
+            total=len(frames), desc=f"encode ({encoder.name})", unit="frame", disable=quiet, dynamic_ncols=True
+        ) as bar:
             return encoder(frames, progress=bar.update)
 
     return encoded_prior(
-        paths, lambda bag: read_prior(bag, topic=cfg.observation_topic), encode, encoder.identity,
-        reading=f"topic={cfg.observation_topic}", cache_dir=Path(cfg.feature_cache) if cfg.feature_cache else None,
+        paths,
+        lambda bag: read_prior(bag, topic=cfg.observation_topic),
+        encode,
+        encoder.identity,
+        reading=f"topic={cfg.observation_topic}",
+        cache_dir=Path(cfg.feature_cache) if cfg.feature_cache else None,
         log=None if quiet else print,
     )
 
@@ -108,14 +114,18 @@ def run_env(cfg: VGSDConfig, run: str | Path, meta: dict[str, Any], **env_option
     return CameraEnv(env, FrameObserver.for_run(run, cfg), width=width, height=height)
 
 
-def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False, force: bool = False) -> Path:
+def pretrain_run(
+    cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path, quiet: bool = False, force: bool = False
+) -> Path:
     """Phase 1 from bags into a new run directory (an existing run only with ``force``)."""
     from vgsd_ros.learning.checkpoint import MODEL_FILE
 
     out = Path(out)
     if (out / MODEL_FILE).exists() and not force:
-        raise FileExistsError(f"--out {out}: a run is there already (its {MODEL_FILE} would be replaced); "
-                              "pass --force to pretrain over it, or choose another directory")
+        raise FileExistsError(
+            f"--out {out}: a run is there already (its {MODEL_FILE} would be replaced); "
+            "pass --force to pretrain over it, or choose another directory"
+        )
     prior = load_prior_for(cfg, priors, quiet)
     out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
     env = make_env(cfg.env)
@@ -123,12 +133,20 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         from vgsd_ros.learning.encoders import encoder_for
         from vgsd_ros.learning.frame_features import FeatureProjection
 
-        codec = frame_codec(priors[0], cfg.observation_topic)  # the robot's camera frames are coded alike (frame_features.py)
-        projection = FeatureProjection.fit(np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity, codec)
+        codec = frame_codec(
+            priors[0], cfg.observation_topic
+        )  # the robot's camera frames are coded alike (frame_features.py)
+        projection = FeatureProjection.fit(
+            np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity, codec
+        )
         projection.save(out)
         prior = prior.mapped(projection)
-    if prior.kind == "state" and (cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names):
-        raise ValueError(f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}")
+    if prior.kind == "state" and (
+        cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names
+    ):
+        raise ValueError(
+            f"prior: joints {list(prior.joint_names)} do not match env {cfg.env} joints {list(env.joint_names)}"
+        )
     cfg = cfg.updated({"joint_names": list(env.joint_names)})
     # a video run's policy also reads the robot's own joints, after what the camera shows
     obs_dim = prior.episodes[0].shape[1] + len(env.joint_names) if prior.kind == "features" else None
@@ -138,19 +156,27 @@ def pretrain_run(cfg: VGSDConfig, priors: Sequence[str | Path], out: str | Path,
         agent = pretrain(cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update, obs_dim=obs_dim)
     log.close()
     meta = {
-        "env": cfg.env, "phase": "pretrain", "env_steps": 0,
+        "env": cfg.env,
+        "phase": "pretrain",
+        "env_steps": 0,
         "prior": [str(p) for p in priors],  # as given, so a run in the repo stays portable
-        "joint_names": list(env.joint_names), "pretrain_seconds": round(time.perf_counter() - t0, 1),
-        "prior_episodes": len(prior), "observation": prior.kind,
+        "joint_names": list(env.joint_names),
+        "pretrain_seconds": round(time.perf_counter() - t0, 1),
+        "prior_episodes": len(prior),
+        "observation": prior.kind,
     }
     if prior.kind == "features":
-        meta |= {"encoder": projection.encoder, "feature_dim": projection.dim, "frame_size": list(prior.frame_size),
-                 "frame_codec": projection.frame_codec}
+        meta |= {
+            "encoder": projection.encoder,
+            "feature_dim": projection.dim,
+            "frame_size": list(prior.frame_size),
+            "frame_codec": projection.frame_codec,
+        }
     save_checkpoint(out, agent, meta)
     return out
 
 
-def _prior_paths(meta: dict[str, Any], override: Sequence[str | Path] | None) -> list[Path]:
+def prior_paths(meta: dict[str, Any], override: Sequence[str | Path] | None) -> list[Path]:
     paths = [Path(p) for p in (override or meta.get("prior", []))]
     if not paths:
         raise ValueError("prior: the run names no prior bag; pass --prior")
@@ -194,19 +220,27 @@ class Phase2:
         from vgsd_ros.learning.actor_process import ActorPool
 
         a, cfg = self.agent, self.agent.cfg
-        return ActorPool(partial(run_env, cfg, self.run, self.meta, **self.env_options),
-                         partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim), processes)
+        return ActorPool(
+            partial(run_env, cfg, self.run, self.meta, **self.env_options),
+            partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim),
+            processes=processes,
+        )
 
 
-def phase2_of(run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None,
-              overrides: dict[str, Any] | None = None, **env_options) -> Phase2:
+def phase2_of(
+    run: str | Path,
+    steps: int | None = None,
+    prior: Sequence[str | Path] | None = None,
+    overrides: dict[str, Any] | None = None,
+    **env_options,
+) -> Phase2:
     """Load ``run`` for ``steps`` (default ``train_steps``) more phase-2 steps: settings from its
     ``config.yaml``, then ``overrides``; ``env_options`` go to the env's constructor."""
     run = Path(run)
     # settings missing from an older run's config.yaml keep the checkpoint's values
     agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
     steps = agent.cfg.train_steps if steps is None else steps
-    paths = _prior_paths(meta, prior)
+    paths = prior_paths(meta, prior)
     data = observed_prior(agent.cfg, run, paths)
     env = run_env(agent.cfg, run, meta, **env_options)
     start = int(meta.get("env_steps", 0))
@@ -216,8 +250,13 @@ def phase2_of(run: str | Path, steps: int | None = None, prior: Sequence[str | P
 
 
 def train_run(
-    run: str | Path, steps: int | None = None, prior: Sequence[str | Path] | None = None, quiet: bool = False,
-    overrides: dict[str, Any] | None = None, actor: str = "auto", actor_processes: int | None = None,
+    run: str | Path,
+    steps: int | None = None,
+    prior: Sequence[str | Path] | None = None,
+    quiet: bool = False,
+    overrides: dict[str, Any] | None = None,
+    actor: str = "auto",
+    actor_processes: int | None = None,
 ) -> Path:
     """Phase 2; continues from the run's checkpoint and saves over it. With ``actor`` (see
     ``uses_actor_process``) the robot acts in ``actor_processes`` processes of its own while this
@@ -241,11 +280,25 @@ def train_run(
         replay.save(run / REPLAY_FILE)
 
     with contextlib.ExitStack() as stack:
-        acting = (stack.enter_context(p.actor_pool(actor_processes or ACTOR_PROCESSES))
-                  if uses_actor_process(actor, meta) else None)
+        acting = (
+            stack.enter_context(p.actor_pool(actor_processes or ACTOR_PROCESSES))
+            if uses_actor_process(actor, meta)
+            else None
+        )
         bar = stack.enter_context(_bar(steps, "train", quiet))
-        replay = train_skills(agent, p.env, p.prior, steps, log=log, progress=bar.update, start_step=p.start,
-                              replay=p.replay, checkpoint=checkpoint, checkpoint_every=agent.cfg.checkpoint_every, actor=acting)
+        replay = train_skills(
+            agent,
+            p.env,
+            p.prior,
+            steps,
+            log=log,
+            progress=bar.update,
+            start_step=p.start,
+            replay=p.replay,
+            checkpoint=checkpoint,
+            checkpoint_every=agent.cfg.checkpoint_every,
+            actor=acting,
+        )
     log.close()
     checkpoint(replay, p.start + steps)
     return run
@@ -259,7 +312,10 @@ def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeRepla
         return None
     saved = EpisodeReplay.load(path, room_steps=steps + env.episode_length, max_steps=agent.cfg.replay_size)
     if saved.obs.shape[2] != agent.obs_dim or saved.T != env.episode_length:
-        print(f"{path}: episodes of {saved.T} steps of {saved.obs.shape[2]} values do not fit this run; starting a new replay")
+        print(
+            f"{path}: episodes of {saved.T} steps of {saved.obs.shape[2]} values do not fit this run; starting "
+            "a new replay"
+        )
         return None
     return saved
 
@@ -287,7 +343,7 @@ def eval_run(
     bag = _clear_rollouts(out)
     if meta.get("observation") == "features":
         return _eval_video_run(run, agent, meta, n, out, bag)
-    data = load_prior_for(agent.cfg, _prior_paths(meta, prior))
+    data = load_prior_for(agent.cfg, prior_paths(meta, prior))
     env = make_env(agent.cfg.env)
     paths, rewards = rollout_skills(agent, env, n)
     metrics = evaluate_skills(paths, mode_mean_paths(data.episodes, data.labels), rewards)
@@ -298,8 +354,13 @@ def eval_run(
     write_state_episodes(bag, episodes, labels, env.joint_names, env.control_period)
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     skill_modes = {s["skill"]: s["mode"] for s in metrics["skills"]}
-    plot_trajectories(out / "trajectories.png", data.episodes, paths, skill_modes,
-                      title=f"{Path(run).name}: coverage {metrics['coverage']:.2f}")
+    plot_trajectories(
+        out / "trajectories.png",
+        data.episodes,
+        paths,
+        skill_modes,
+        title=f"{Path(run).name}: coverage {metrics['coverage']:.2f}",
+    )
     return metrics
 
 
@@ -311,7 +372,9 @@ def _clear_rollouts(out: Path) -> Path:
         import shutil
 
         if not (out / "metrics.json").is_file() or not (bag / "metadata.yaml").is_file():
-            raise FileExistsError(f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory")
+            raise FileExistsError(
+                f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory"
+            )
         shutil.rmtree(bag)
     return bag
 
@@ -319,7 +382,12 @@ def _clear_rollouts(out: Path) -> Path:
 def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, bag: Path) -> dict:
     """A kitchen run from pixels: each skill's success rate at each task, the rollouts as a bag
     (camera, joints and objects each step), a contact sheet with a row per skill."""
-    from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills, tasks_achieved, write_rollouts_bag
+    from vgsd_ros.evaluation.kitchen_eval import (
+        kitchen_metrics,
+        rollout_kitchen_skills,
+        tasks_achieved,
+        write_rollouts_bag,
+    )
     from vgsd_ros.evaluation.plots import contact_sheet
 
     env = run_env(agent.cfg, run, meta)
@@ -337,7 +405,11 @@ def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, b
 
 
 def finetune_run(
-    run: str | Path, task: str, steps: int = 10000, out: str | Path | None = None, quiet: bool = False,
+    run: str | Path,
+    task: str,
+    steps: int = 10000,
+    out: str | Path | None = None,
+    quiet: bool = False,
     settings: dict[str, Any] | None = None,
 ) -> dict:
     """Phase 3: finetune a trained run's best skill for ``task`` into ``out`` (default RUN/finetune),
@@ -356,7 +428,9 @@ def finetune_run(
     agent.cfg = agent.cfg.updated(settings)  # the config's own checks name a bad value
     env = make_env(agent.cfg.env)
     if len(reach.target) > agent.obs_dim:
-        raise ValueError(f"task {task!r}: {len(reach.target)} target values for {agent.obs_dim}-dimensional observations")
+        raise ValueError(
+            f"task {task!r}: {len(reach.target)} target values for {agent.obs_dim}-dimensional observations"
+        )
     out = Path(out) if out is not None else run / "finetune"
     out.mkdir(parents=True, exist_ok=True)
     log = RunLog(out)
@@ -364,17 +438,29 @@ def finetune_run(
     with _bar(steps, "finetune", quiet) as bar:
         result = finetune(agent, env, reach, steps, pretrained=True, seed=agent.cfg.seed, log=log, progress=bar.update)
     log.close()
-    meta.update(phase="finetune", task=reach.name, finetune_skill=result["skill"], finetune_code=result["code"],
-                finetune_settings=settings, finetune_steps=steps,
-                finetune_seconds=round(time.perf_counter() - t0, 1), pretrained_run=str(run))
+    meta.update(
+        phase="finetune",
+        task=reach.name,
+        finetune_skill=result["skill"],
+        finetune_code=result["code"],
+        finetune_settings=settings,
+        finetune_steps=steps,
+        finetune_seconds=round(time.perf_counter() - t0, 1),
+        pretrained_run=str(run),
+    )
     save_checkpoint(out, agent, meta)
     result |= {"out": str(out), "success_rate_target": SUCCESS_RATE}
     atomic_write_text(out / "finetune.json", json.dumps(result, indent=1))
-    plot_finetune(out / "finetune.png", {"task": reach.name, "dist": Path(_prior_paths(meta, None)[0]).name, "runs": {"vgsd": [result]}})
+    plot_finetune(
+        out / "finetune.png",
+        {"task": reach.name, "dist": Path(prior_paths(meta, None)[0]).name, "runs": {"vgsd": [result]}},
+    )
     return result
 
 
-def skills_run(run: str | Path, priors: Sequence[str | Path], out: str | Path | None = None, quiet: bool = True) -> dict:
+def skills_run(
+    run: str | Path, priors: Sequence[str | Path], out: str | Path | None = None, quiet: bool = True
+) -> dict:
     """Which skill q_enc gives each episode of ``priors`` (the one most of its frames read) and
     with what share of its frames; with the episode markers' labels beside them, read for this
     report only. Written to ``out`` as JSON where given."""
@@ -383,9 +469,14 @@ def skills_run(run: str | Path, priors: Sequence[str | Path], out: str | Path | 
     agent, _ = load_checkpoint(run)
     data = observed_prior(agent.cfg, run, priors, quiet)
     episodes = [agent.episode_skill_share(frames) for frames in data.episodes]
-    report = {"run": str(run), "prior": [str(p) for p in priors],
-              "episodes": [{"label": label, "skill": skill, "share": round(share, 4)}
-                           for label, (skill, share) in zip(data.labels, episodes)]}
+    report = {
+        "run": str(run),
+        "prior": [str(p) for p in priors],
+        "episodes": [
+            {"label": label, "skill": skill, "share": round(share, 4)}
+            for label, (skill, share) in zip(data.labels, episodes)
+        ],
+    }
     report |= skill_task_report(report["episodes"])
     if out is not None:
         atomic_write_text(Path(out), json.dumps(report, indent=1))

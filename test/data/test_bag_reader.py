@@ -38,7 +38,11 @@ def test_shuffled_joint_order_and_extra_topics(tmp_path):
             bag.write("/episode", ts.String(data=f"ep{i}"), t)
             for x in e:
                 t += 100_000_000
-                names, vals = (["extra", "root_y", "root_x"], [9.0, x[1], x[0]]) if t % 2 else (["root_x", "extra", "root_y"], [x[0], 9.0, x[1]])
+                names, vals = (
+                    (["extra", "root_y", "root_x"], [9.0, x[1], x[0]])
+                    if t % 2
+                    else (["root_x", "extra", "root_y"], [x[0], 9.0, x[1]])
+                )
                 bag.write("/joint_states", array_to_joint_state(names, np.array(vals), ts, stamp_ns=t), t)
                 bag.write("/camera/image_raw", array_to_image(np.zeros((2, 2, 3), np.uint8), ts), t)
                 bag.write("/rosout_like", ts.String(data="noise"), t)
@@ -54,7 +58,9 @@ def test_no_markers_splits_on_time_gaps_or_is_one_episode(tmp_path):
         for ep in range(3):
             for i in range(5):
                 t += 100_000_000
-                bag.write("/joint_states", array_to_joint_state(NAMES, np.array([ep, i], float), bag.types, stamp_ns=t), t)
+                bag.write(
+                    "/joint_states", array_to_joint_state(NAMES, np.array([ep, i], float), bag.types, stamp_ns=t), t
+                )
             t += 2_000_000_000
     prior = read_prior(tmp_path / "gaps")
     assert [len(e) for e in prior.episodes] == [5, 5, 5]
@@ -87,7 +93,10 @@ def test_video_prior(tmp_path):
     np.testing.assert_array_equal(prior.episodes[0], frames)
 
 
-@pytest.mark.parametrize("coding, expected", [("raw", ""), ("png", ""), ("jpeg:75", "jpeg:75"), ("jpeg:90", "jpeg:90"), ("jpeg:30", "jpeg:30")])
+@pytest.mark.parametrize(
+    "coding, expected",
+    [("raw", ""), ("png", ""), ("jpeg:75", "jpeg:75"), ("jpeg:90", "jpeg:90"), ("jpeg:30", "jpeg:30")],
+)
 def test_frame_codec_reads_how_the_frames_were_coded(tmp_path, coding, expected):
     frame = np.random.default_rng(0).integers(0, 255, (16, 16, 3), dtype=np.uint8)
     with BagWriter(tmp_path / "video", storage="sqlite3") as bag:
@@ -104,7 +113,9 @@ def test_frame_codec_reads_how_the_frames_were_coded(tmp_path, coding, expected)
 
 
 def test_namespaced_topic_is_found(tmp_path):
-    write_state_episodes(tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1, topic="/robot_1/joint_states", marker_topic="/robot_1/episode")
+    write_state_episodes(
+        tmp_path / "bag", episodes(1), ["x"], NAMES, 0.1, topic="/robot_1/joint_states", marker_topic="/robot_1/episode"
+    )
     assert read_prior(tmp_path / "bag").labels == ["x"]
 
 
@@ -128,10 +139,12 @@ def test_damaged_bags_are_one_line_errors_naming_bag_and_topic(tmp_path):
     from msg_adapters import array_to_joint_state
 
     # a torn chunk in the middle of an MCAP file
-    write_state_episodes(tmp_path / "ok", [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1)
+    write_state_episodes(
+        tmp_path / "ok", [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1
+    )
     mcap = next((tmp_path / "ok").glob("*.mcap"))
     data = bytearray(mcap.read_bytes())
-    data[len(data) // 2:len(data) // 2 + 200] = b"\xff" * 200
+    data[len(data) // 2 : len(data) // 2 + 200] = b"\xff" * 200
     mcap.write_bytes(bytes(data))
     with pytest.raises(ValueError, match=r"bag .*ok: damaged after \d+ messages"):
         read_prior(tmp_path / "ok")
@@ -140,7 +153,10 @@ def test_damaged_bags_are_one_line_errors_naming_bag_and_topic(tmp_path):
         bag.write("/episode", bag.types.String(data="a"), 1)
         bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types, stamp_ns=2), 2)
         bag.write_raw("/joint_states", "sensor_msgs/msg/JointState", b"\x00\x01\x00\x00garbage", 3)
-    with pytest.raises(ValueError, match="garbage: /joint_states at t=3 ns: a message that does not decode as sensor_msgs/msg/JointState"):
+    with pytest.raises(
+        ValueError,
+        match="garbage: /joint_states at t=3 ns: a message that does not decode as sensor_msgs/msg/JointState",
+    ):
         read_prior(tmp_path / "garbage")
     # episode markers of the wrong type would have been skipped, every episode read as one
     with BagWriter(tmp_path / "wrong_markers") as bag:
@@ -148,7 +164,9 @@ def test_damaged_bags_are_one_line_errors_naming_bag_and_topic(tmp_path):
             bag.write("/episode", array_to_joint_state(("x",), np.zeros(1), bag.types), 10 * i)
             bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types), 10 * i + 1)
             bag.write("/joint_states", array_to_joint_state(NAMES, np.ones(2), bag.types), 10 * i + 2)
-    with pytest.raises(ValueError, match="episode marker topic /episode holds sensor_msgs/msg/JointState; expected std_msgs/msg/String"):
+    with pytest.raises(
+        ValueError, match="episode marker topic /episode holds sensor_msgs/msg/JointState; expected std_msgs/msg/String"
+    ):
         read_prior(tmp_path / "wrong_markers")
 
 
@@ -173,14 +191,33 @@ def test_bag_player_exits_nonzero_on_a_bad_bag(tmp_path, case):
 
     bag = tmp_path / "bag"
     if case == "damaged":
-        write_state_episodes(bag, [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1)
+        write_state_episodes(
+            bag, [np.random.default_rng(i).normal(size=(200, 2)) for i in range(20)], ["a"] * 20, NAMES, 0.1
+        )
         mcap = next(bag.glob("*.mcap"))
         data = bytearray(mcap.read_bytes())
-        data[len(data) // 2:len(data) // 2 + 200] = b"\xff" * 200
+        data[len(data) // 2 : len(data) // 2 + 200] = b"\xff" * 200
         mcap.write_bytes(bytes(data))
-    done = subprocess.run([sys.executable, "-m", "vgsd_ros.nodes.bag_player", "--ros-args", "-p", f"bag:={bag}",
-                           "-p", "wait_for_subscribers:=0", "-p", "rate:=1000.0", "-p", "linger_s:=0.0"],
-                          capture_output=True, text=True, timeout=60, env=os.environ.copy())
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vgsd_ros.nodes.bag_player",
+            "--ros-args",
+            "-p",
+            f"bag:={bag}",
+            "-p",
+            "wait_for_subscribers:=0",
+            "-p",
+            "rate:=1000.0",
+            "-p",
+            "linger_s:=0.0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=os.environ.copy(),
+    )
     assert done.returncode == 1, done.stdout + done.stderr
     said = done.stdout + done.stderr
     assert ("no such file" in said) if case == "missing" else ("damaged after" in said), said

@@ -24,7 +24,7 @@ def video(seed: int = 0, episodes: int = 2, T: int = 4) -> np.ndarray:
     for e in range(episodes):
         colour = rng.integers(100, 256, 3)
         for t in range(T):
-            out[e, t, 8:16, 4 + 5 * t:12 + 5 * t] = colour
+            out[e, t, 8:16, 4 + 5 * t : 12 + 5 * t] = colour
     return out
 
 
@@ -62,8 +62,14 @@ class CountingEncoder:
 
 
 def encode_bag(path, cache, counter, identity=None):
-    return encoded_prior([path], lambda b: read_prior(b, topic=TOPIC), counter,
-                         identity or counter.encoder.identity, reading=f"topic={TOPIC}", cache_dir=cache)
+    return encoded_prior(
+        [path],
+        lambda b: read_prior(b, topic=TOPIC),
+        counter,
+        identity or counter.encoder.identity,
+        reading=f"topic={TOPIC}",
+        cache_dir=cache,
+    )
 
 
 def test_frames_are_encoded_once_and_read_back_from_the_feature_file(tmp_path):
@@ -97,11 +103,16 @@ def test_another_bag_or_encoder_or_a_damaged_file_encodes_again(tmp_path):
 def test_every_image_encoding_gives_the_rgb_features(tmp_path, encoding, storage):
     frames = video()
     if encoding == "mono8":  # grey in, grey out: compare with the grey frames as RGB
-        frames = np.repeat(np.stack([[cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in ep] for ep in frames])[..., None], 3, -1)
+        frames = np.repeat(
+            np.stack([[cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in ep] for ep in frames])[..., None], 3, -1
+        )
     counter = CountingEncoder()
     ref = encode_bag(write_video(tmp_path / "rgb", frames), tmp_path / "cache", counter)
-    other = encode_bag(write_video(tmp_path / encoding, video() if encoding != "mono8" else video(), encoding, storage),
-                       tmp_path / "cache", counter)
+    other = encode_bag(
+        write_video(tmp_path / encoding, video() if encoding != "mono8" else video(), encoding, storage),
+        tmp_path / "cache",
+        counter,
+    )
     for a, b in zip(ref.episodes, other.episodes):
         np.testing.assert_allclose(a, b, atol=1e-5)
 

@@ -18,7 +18,9 @@ def write_restarted_clock(path, storage):
         for label, t0 in (("first", 5_000), ("second", 1_000)):
             bag.write("/episode", bag.types.String(data=label), t0)
             for i in range(4):
-                bag.write("/joint_states", array_to_joint_state(NAMES, np.full(2, float(i)), bag.types), t0 + 100 * (i + 1))
+                bag.write(
+                    "/joint_states", array_to_joint_state(NAMES, np.full(2, float(i)), bag.types), t0 + 100 * (i + 1)
+                )
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
@@ -27,8 +29,11 @@ def test_a_restarted_clock_is_found_in_write_order_and_refused(tmp_path, storage
     # the second episode's marker (t=1000) was written after the first's states (up to t=5400)
     assert first_backwards(tmp_path / "bag", {"/episode", "/joint_states"}) == Backwards("/episode", 1, 1_000, 5_000)
     assert first_backwards(tmp_path / "bag", {"/joint_states"}) == Backwards("/joint_states", 4, 1_100, 5_400)
-    with pytest.raises(ValueError, match=r"bag .*bag: time goes backwards on /episode: its message 1 \(t=1000 ns\) "
-                                         r"was written after one at t=5000 ns; .*merged and reordered"):
+    with pytest.raises(
+        ValueError,
+        match=r"bag .*bag: time goes backwards on /episode: its message 1 \(t=1000 ns\) "
+        r"was written after one at t=5000 ns; .*merged and reordered",
+    ):
         read_prior(tmp_path / "bag")
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
 from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
+from vgsd_ros.envs.kitchen import OBJECT_JOINTS, ROBOT_JOINTS, TASKS, Kitchen
 
 
 @pytest.fixture(scope="module")
@@ -113,9 +113,9 @@ def test_prior_bag_reads_back(tmp_path):
 
 
 def test_sim_node_kitchen_publishes_camera_and_objects(tmp_path):
+    from graph_utils import GraphHarness, NodeProcess
     from sensor_msgs.msg import CameraInfo, Image, JointState
 
-    from graph_utils import GraphHarness, NodeProcess
     from msg_adapters import camera_info_to_intrinsics, image_to_array, intrinsics_from_fovy
     from vgsd_ros.nodes.common import reliable_qos, sensor_qos
 
@@ -141,8 +141,29 @@ def test_vgsd_prior_kitchen_command(tmp_path, capsys):
     from vgsd_ros.cli import main
 
     bag, sheet = tmp_path / "bag", tmp_path / "sheet.png"
-    assert main(["prior", "kitchen", "--tasks", "light_on", "--episodes", "1", "--width", "24", "--height", "24",
-                 "--compressed", "jpeg", "--out", str(bag), "--contact-sheet", str(sheet)]) == 0
+    assert (
+        main(
+            [
+                "prior",
+                "kitchen",
+                "--tasks",
+                "light_on",
+                "--episodes",
+                "1",
+                "--width",
+                "24",
+                "--height",
+                "24",
+                "--compressed",
+                "jpeg",
+                "--out",
+                str(bag),
+                "--contact-sheet",
+                str(sheet),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "light_on     expert success 1/1" in out and sheet.stat().st_size > 0
     assert main(["prior", "kitchen", "--tasks", "make_tea", "--out", str(tmp_path / "x")]) != 0
@@ -163,4 +184,6 @@ def test_commands_between_read_the_arm_speeds_and_the_grippers_last_move(kitchen
     np.testing.assert_allclose(read[3:, 0], 0.5, atol=0.05)  # after the servo's first steps
     assert np.all(read[:, 7:] == -1.0)  # closing, then closed: still the close command
     np.testing.assert_allclose(read[3:, 1:7], 0.0, atol=0.05)
-    assert VELOCITY_SCALE * kitchen.control_period * 0.5 == pytest.approx(np.mean(np.diff(np.stack(joints)[3:, 0])), rel=0.1)
+    assert VELOCITY_SCALE * kitchen.control_period * 0.5 == pytest.approx(
+        np.mean(np.diff(np.stack(joints)[3:, 0])), rel=0.1
+    )

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from vgsd_ros.envs import make_env
 from vgsd_ros.data.pointmass_experts import modes, rollout_expert
+from vgsd_ros.envs import make_env
 from vgsd_ros.envs.pointmass import discretize
 
 
@@ -81,3 +81,39 @@ def test_behaviour_test_priors_differ_where_they_stop_and_in_time():
     out_and_back = ends["outback_0"]
     assert np.linalg.norm(out_and_back[-1]) < 0.02 and out_and_back[:, 0].max() == pytest.approx(0.5, abs=0.02)
     assert np.argmax(out_and_back[:, 0]) == pytest.approx(20, abs=1)  # out at full speed, then back
+
+
+@pytest.mark.parametrize("layout", ["rays", "arcs", "returns"])
+def test_random_layouts_are_drawn_from_their_seed_off_the_grid(layout):
+    """Three modes at least 60° apart, the same for the same seed, others for another; a free
+    mover glides along them straight at a constant speed, whatever angle (no 45° grid)."""
+    from vgsd_ros.data.pointmass_experts import GLIDE_SPEED, MAX_SPEED, glide_path
+
+    a, b = modes(layout, seed=1), modes(layout, seed=2)
+    assert len(a) == 3 and [m.label for m in a] == [m.label for m in modes(layout, seed=1)]
+    assert [m.label for m in a] != [m.label for m in b]
+    first = np.array([np.degrees(np.arctan2(*m.waypoints[0][::-1])) % 360 for m in a])
+    gaps = np.diff(np.sort(np.r_[first, first.min() + 360]))
+    assert gaps.min() >= 55  # arcs leave up to 40° to the side of their chord, which is ≥ 60° apart
+    rng = np.random.default_rng(0)
+    for m in a:
+        path = glide_path(m, rng, 50, 0.1, angle_jitter_deg=0.0)
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        speed = GLIDE_SPEED * MAX_SPEED * 0.1
+        assert steps.max() <= speed + 1e-9  # a step that turns at a waypoint is shorter as the crow flies
+        assert np.mean(np.isclose(steps[steps > 1e-9], speed)) > 0.75
+        assert np.linalg.norm(path[-1] - m.waypoints[-1]) < 0.02  # every layout ends within its 50 steps
+    if layout == "rays":
+        lengths = [np.linalg.norm(m.waypoints[-1]) for m in a]
+        assert all(0.5 <= r <= 0.9 for r in lengths)
+
+
+def test_a_free_prior_is_written_to_a_bag(tmp_path):
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.data.prior import write_pointmass_prior
+
+    bag = write_pointmass_prior("rays", 6, tmp_path / "rays", seed=3, mover="free")
+    prior = read_prior(bag, topic="joint_states")
+    assert len(prior.episodes) == 6 and sorted(set(prior.labels)) == sorted(m.label for m in modes("rays", seed=3))
+    with pytest.raises(ValueError, match="mover: expected one of robot, free"):
+        write_pointmass_prior("rays", 6, tmp_path / "x", mover="flying")

@@ -23,14 +23,18 @@ def test_pool_workers_end_when_the_parent_is_killed(tmp_path):
     import sys
     import time
 
-    script = ("import time\nfrom vgsd_ros.evaluation.comparison import run_pool\n"
-              "if __name__ == '__main__':\n    run_pool(time.sleep, [(60,), (60,)], 2, 'cells', quiet=True)\n")
+    script = (
+        "import time\nfrom vgsd_ros.evaluation.comparison import run_pool\n"
+        "if __name__ == '__main__':\n    run_pool(time.sleep, [(60,), (60,)], 2, 'cells', quiet=True)\n"
+    )
     (tmp_path / "bench.py").write_text(script)
     parent = subprocess.Popen([sys.executable, str(tmp_path / "bench.py")])
     try:
         workers: list[int] = []
         for _ in range(200):  # the two workers start (spawned: a fresh interpreter each)
-            out = subprocess.run(["pgrep", "-P", str(parent.pid), "-f", "spawn_main"], capture_output=True, text=True).stdout
+            out = subprocess.run(
+                ["pgrep", "-P", str(parent.pid), "-f", "spawn_main"], capture_output=True, text=True
+            ).stdout
             workers = [int(p) for p in out.split()]
             if len(workers) == 2:
                 break
@@ -43,7 +47,11 @@ def test_pool_workers_end_when_the_parent_is_killed(tmp_path):
         alive = workers
         while alive and time.monotonic() < deadline:
             time.sleep(0.2)
-            alive = [p for p in workers if os.path.exists(f"/proc/{p}") and "Z" not in open(f"/proc/{p}/stat").read().split()[2]]
+            alive = [
+                p
+                for p in workers
+                if os.path.exists(f"/proc/{p}") and "Z" not in open(f"/proc/{p}/stat").read().split()[2]
+            ]
         assert not alive, f"workers {alive} outlived their parent"
     finally:
         parent.kill()

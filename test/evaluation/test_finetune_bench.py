@@ -6,27 +6,54 @@ from dataclasses import asdict
 import pytest
 
 from vgsd_ros.cli import main
-from vgsd_ros.evaluation.finetune_bench import (QUICK, BenchBudget, cell_done, lowest_after_success, markdown, mean_steps,
-                                                summarise, with_settings)
+from vgsd_ros.evaluation.finetune_bench import (
+    QUICK,
+    BenchBudget,
+    cell_done,
+    lowest_after_success,
+    markdown,
+    mean_steps,
+    summarise,
+    with_settings,
+)
 
 
 def cell(method: str, seed: int, curve: list, selection: int = 0) -> dict:
     steps = next((s for s, r in curve if r >= 0.8), None)
-    return {"method": method, "seed": seed, "seconds": 1.0, "code": "x",
-            "tasks": {"off": {"curve": curve, "steps_to_success": steps, "skill": 3, "code": None, "first_reward_step": None,
-                             "selection_steps": selection}}}
+    return {
+        "method": method,
+        "seed": seed,
+        "seconds": 1.0,
+        "code": "x",
+        "tasks": {
+            "off": {
+                "curve": curve,
+                "steps_to_success": steps,
+                "skill": 3,
+                "code": None,
+                "first_reward_step": None,
+                "selection_steps": selection,
+            }
+        },
+    }
 
 
 def test_summary_counts_the_skill_choice_and_never_as_the_budget_and_finds_a_collapse():
     budget = BenchBudget(steps=3000)
-    cells = [cell("vgsd", 1, [[0, 0.0], [1000, 0.9], [2000, 0.5], [3000, 0.9]], 500),
-             cell("vgsd", 0, [[0, 0.9], [1000, 1.0], [2000, 1.0], [3000, 1.0]], 500),
-             cell("diayn", 0, [[0, 0.0], [2500, 0.0], [3000, 0.9]], 1000),  # past the budget with its choice's steps
-             cell("scratch", 0, [[0, 0.0], [1000, 0.1], [2000, 0.3], [3000, 0.4]])]
+    cells = [
+        cell("vgsd", 1, [[0, 0.0], [1000, 0.9], [2000, 0.5], [3000, 0.9]], 500),
+        cell("vgsd", 0, [[0, 0.9], [1000, 1.0], [2000, 1.0], [3000, 1.0]], 500),
+        cell("diayn", 0, [[0, 0.0], [2500, 0.0], [3000, 0.9]], 1000),  # past the budget with its choice's steps
+        cell("scratch", 0, [[0, 0.0], [1000, 0.1], [2000, 0.3], [3000, 0.4]]),
+    ]
     bench = summarise(cells, ["vgsd", "diayn", "scratch"], {"off": "reach:-0.4,0.3"}, budget)
     vgsd = bench["tasks"]["off"]["vgsd"]
     # the skill choice's 500 trial steps come first: every step on the task counts
-    assert vgsd["seeds"] == [0, 1] and vgsd["steps_to_success"] == [500, 1500] and vgsd["finetune_steps_to_success"] == [0, 1000]
+    assert (
+        vgsd["seeds"] == [0, 1]
+        and vgsd["steps_to_success"] == [500, 1500]
+        and vgsd["finetune_steps_to_success"] == [0, 1000]
+    )
     assert vgsd["curves"][1][:2] == [[500, 0.0], [1500, 0.9]] and vgsd["selection_steps"] == [500, 500]
     assert bench["tasks"]["off"]["diayn"]["steps_to_success"] == [None]
     assert vgsd["lowest_after_success"] == [0.9, 0.5]  # seed 1 fell to 0.5 after reaching 0.8
@@ -36,21 +63,60 @@ def test_summary_counts_the_skill_choice_and_never_as_the_budget_and_finds_a_col
     text = markdown(bench)
     assert "| vgsd | 500, 1500 | 1000 | 500, 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
     assert "| scratch | > 3000 | 3000 | 0 | 0.4 | – | – |" in text
-    assert "| task | vgsd | diayn | scratch |" in text and "| `off` | 1000 | 3000 | 3000 |" in text  # the means, a row per task
+    assert (
+        "| task | vgsd | diayn | scratch |" in text and "| `off` | 1000 | 3000 | 3000 |" in text
+    )  # the means, a row per task
     assert "| `off` | 500 | 3000 | 3000 |" in text  # and from finetuning's first step
 
 
 def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
     out = tmp_path / "bench"
-    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "finetune-bench",
+                "--quick",
+                "--methods",
+                "gcrl",
+                "--tasks",
+                "around",
+                "--jobs",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     bench = json.loads((out / "finetune.json").read_text())
     run = bench["tasks"]["around"]["gcrl"]
     assert run["seeds"] == [0] and len(run["curves"][0]) == 3  # steps 0, 50, 100
     skills = out / "finetune" / "skills" / "gcrl_s0" / "model.pt"
     trained_at = skills.stat().st_mtime_ns
     # another phase-3 setting: a new cell, from the skills already trained
-    assert main(["finetune-bench", "--quick", "--methods", "gcrl", "--tasks", "around", "--jobs", "1", "--quiet", "--out", str(out),
-                 "--set", "finetune_seed_frames=100", "--set", "steps=200"]) == 0
+    assert (
+        main(
+            [
+                "finetune-bench",
+                "--quick",
+                "--methods",
+                "gcrl",
+                "--tasks",
+                "around",
+                "--jobs",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+                "--set",
+                "finetune_seed_frames=100",
+                "--set",
+                "steps=200",
+            ]
+        )
+        == 0
+    )
     bench = json.loads((out / "finetune.json").read_text())
     assert bench["budget"]["finetune_seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
     assert skills.stat().st_mtime_ns == trained_at
@@ -90,4 +156,6 @@ def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():
     assert skill_text(3, None) == "3" and skill_text(3, {"3": 1.0}) == "3"  # a plain skill
     assert skill_text(3, {"3": 0.75, "5": 0.75}) == "3×0.75 + 5×0.75"
     assert skill_text(6, {"6": 1.25}) == "6×1.25"  # past the skill's own path
-    assert skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"  # as finetune returns it
+    assert (
+        skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"
+    )  # as finetune returns it

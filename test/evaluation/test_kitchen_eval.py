@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from vgsd_ros.data.bag_reader import read_prior
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS
@@ -13,7 +14,7 @@ def objects_path(task: str | None, solved_steps: int, T: int = 20) -> np.ndarray
     """Object joints at rest, with ``task``'s joint at its goal on the last ``solved_steps`` steps."""
     path = np.zeros((T, len(OBJECT_JOINTS)))
     if task:
-        path[T - solved_steps:, OBJECT_JOINTS.index(TASKS[task].joint)] = TASKS[task].goal
+        path[T - solved_steps :, OBJECT_JOINTS.index(TASKS[task].joint)] = TASKS[task].goal
     return path
 
 
@@ -50,8 +51,15 @@ def rollout(skill, task):
 
 
 def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
-    rollouts = [rollout(0, "light_on"), rollout(0, "light_on"), rollout(1, "sdoor_open"), rollout(1, None),
-                rollout(2, "knob1_on"), rollout(2, None), rollout(2, None)]
+    rollouts = [
+        rollout(0, "light_on"),
+        rollout(0, "light_on"),
+        rollout(1, "sdoor_open"),
+        rollout(1, None),
+        rollout(2, "knob1_on"),
+        rollout(2, None),
+        rollout(2, None),
+    ]
     m = kitchen_metrics(rollouts)
     rates = {s["skill"]: s["success_rate"] for s in m["skills"]}
     assert rates[0]["light_on"] == 1.0 and rates[1]["sdoor_open"] == 0.5 and rates[2]["knob1_on"] == 1 / 3
@@ -62,6 +70,7 @@ def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
     assert kitchen_metrics(both)["task_skill"] == {}
 
 
+@pytest.mark.slow
 def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     import shutil
 

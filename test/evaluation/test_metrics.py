@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from vgsd_ros.evaluation.metrics import (
-    END_THRESHOLD, evaluate_skills, mode_mean_paths, path_distance, returns_to_start, timed_distance,
+    RETURN_RADIUS,
+    evaluate_skills,
+    mode_mean_paths,
+    path_distance,
+    returns_to_start,
+    timed_distance,
 )
 
 
@@ -35,7 +40,9 @@ def test_returns_to_start():
     assert returns_to_start(out_and_back)
     assert not returns_to_start(line([0.5, 0], 40))  # out and stay
     assert not returns_to_start(np.zeros((41, 2)))  # never left
-    assert not returns_to_start(np.concatenate([line([2 * END_THRESHOLD, 0], 5), np.zeros((1, 2))]))  # not out far enough
+    assert not returns_to_start(
+        np.concatenate([line([2 * RETURN_RADIUS, 0], 5), np.zeros((1, 2))])
+    )  # not out far enough
 
 
 def test_mode_mean_paths_cut_to_the_common_length_and_averaged():
@@ -71,3 +78,16 @@ def test_evaluate_skills_coverage_consistency_and_order_in_time():
     # nothing follows anything: coverage 0
     none = evaluate_skills({0: [np.zeros((51, 2))]}, modes)
     assert none["coverage"] == 0.0 and none["consistency"] == 0.0 and none["skills"][0]["mode"] is None
+
+
+def turned(path, deg):
+    r = np.radians(deg)
+    return path @ np.array([[np.cos(r), np.sin(r)], [-np.sin(r), np.cos(r)]])
+
+
+def test_a_reach_some_degrees_off_its_mode_does_not_follow_it():
+    """A 0.85 m reach along 210° and rollouts turned from it: 3° (the prior's own jitter) follows
+    it, 8° and 10° (a skill gone to the nearest command it can give) do not."""
+    mode = turned(line([0.85, 0], 43, hold=7), 210)
+    m = evaluate_skills({0: [turned(mode, 3)], 1: [turned(mode, 8)], 2: [turned(mode, 10)]}, {"ray_210": mode})
+    assert [s["mode"] for s in m["skills"]] == ["ray_210", None, None]

@@ -29,14 +29,19 @@ def pointmass_agent():
 
 
 def _actor_for(agent, processes: int = 1) -> ActorPool:
-    return ActorPool(partial(make_env, "pointmass"), partial(agent_like, agent.cfg, agent.obs_dim, agent.action_dim, agent.reward_dim),
-                     processes)
+    return ActorPool(
+        partial(make_env, "pointmass"),
+        partial(agent_like, agent.cfg, agent.obs_dim, agent.action_dim, agent.reward_dim),
+        processes=processes,
+    )
 
 
 def _in_process(agent, plan: EpisodePlan) -> tuple[np.ndarray, np.ndarray]:
     agent.ddpg.stddev = plan.stddev
     torch.manual_seed(plan.seed)
-    return collect_episode(PointMass(), agent, plan.skill, explore=True, rng=np.random.default_rng(plan.seed), uniform=plan.uniform)
+    return collect_episode(
+        PointMass(), agent, plan.skill, explore=True, rng=np.random.default_rng(plan.seed), uniform=plan.uniform
+    )
 
 
 def test_actor_process_acts_as_the_learner_with_the_weights_it_was_sent(pointmass_agent):
@@ -60,6 +65,7 @@ def test_actor_process_acts_as_the_learner_with_the_weights_it_was_sent(pointmas
         assert actor.busy_seconds > 0
 
 
+@pytest.mark.slow
 def test_phase2_with_actor_processes_is_the_same_run_after_run(pointmass_agent):
     """Two actor processes taking plans in turn: the same episodes, in the order they were planned."""
     agent, index = pointmass_agent

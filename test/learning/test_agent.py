@@ -36,7 +36,9 @@ def test_agent_updates_and_rewards():
     assert with_agent > plain
     a = agent.act(np.zeros(2), 1)  # noise-free: the actor's output on the normalised state
     with torch.no_grad():
-        np.testing.assert_allclose(a, agent.ddpg.actor(agent.policy_input(np.zeros(2)), torch.tensor([1]))[0].numpy(), atol=1e-6)
+        np.testing.assert_allclose(
+            a, agent.ddpg.actor(agent.policy_input(np.zeros(2)), torch.tensor([1]))[0].numpy(), atol=1e-6
+        )
     # the matching term's sign: with the value term off, the skill q_enc reads scores highest
     agent.cfg = agent.cfg.updated({"value_weight": 0.0})
     x = np.array([1.0, 1.0])
@@ -52,8 +54,12 @@ def test_window_fill_tells_an_episode_start_from_a_return_to_it():
     agent, _ = agent_on_a_line_prior(small_cfg(window_fill=True, reward_horizon=10))
     start, back = np.zeros((1, 2)), np.zeros((10, 2))
     assert agent.policy_input(start).shape == (1, 10 * 2 + 1)
-    assert agent.policy_input(start)[0, -1].item() == pytest.approx(0.1) and agent.policy_input(back)[0, -1].item() == 1.0
-    torch.testing.assert_close(agent.policy_input(start)[:, :-1], agent.policy_input(back)[:, :-1])  # the states alone agree
+    assert (
+        agent.policy_input(start)[0, -1].item() == pytest.approx(0.1) and agent.policy_input(back)[0, -1].item() == 1.0
+    )
+    torch.testing.assert_close(
+        agent.policy_input(start)[:, :-1], agent.policy_input(back)[:, :-1]
+    )  # the states alone agree
     replay = EpisodeReplay(500, 50, 2, 2)
     for _ in range(4):
         replay.add_episode(np.cumsum(np.full((51, 2), 0.01), 0).astype(np.float32), np.zeros((50, 2)), 0)
@@ -65,5 +71,8 @@ def test_window_fill_tells_an_episode_start_from_a_return_to_it():
     markov, _ = agent_on_a_line_prior(small_cfg(window_fill=True, critic_history=False, actor_history=False))
     assert (markov.actor_fill, markov.critic_fill) == (0, 0) and markov.policy_input(start).shape == (1, 2)
     critic_only, _ = agent_on_a_line_prior(small_cfg(window_fill=True, reward_horizon=10, actor_history=False))
-    assert (critic_only.actor_fill, critic_only.critic_fill) == (0, 1) and critic_only.policy_input(start).shape == (1, 2)
+    assert (critic_only.actor_fill, critic_only.critic_fill) == (0, 1) and critic_only.policy_input(start).shape == (
+        1,
+        2,
+    )
     assert np.isfinite(critic_only.update(replay, np.random.default_rng(0))["critic_loss"])

@@ -9,7 +9,7 @@ import torch
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
-from vgsd_ros.learning.baselines import BASELINES, DIAYN, DISCERN, GAIfo, GCRL, ScratchDDPG, make_baseline
+from vgsd_ros.learning.baselines import BASELINES, DIAYN, DISCERN, GCRL, GAIfo, ScratchDDPG, make_baseline
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.finetune import ReachTask, finetune, parse_task, steps_to
 from vgsd_ros.learning.train import train_skills
@@ -22,13 +22,15 @@ def small_cfg(**kw):
 def line_prior(n=8, T=20):
     """Straight lines from the origin in n directions (PointMass-sized)."""
     angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return EpisodeIndex([np.outer(np.linspace(0, 0.8, T + 1), [np.cos(a), np.sin(a)]).astype(np.float32) for a in angles])
+    return EpisodeIndex(
+        [np.outer(np.linspace(0, 0.8, T + 1), [np.cos(a), np.sin(a)]).astype(np.float32) for a in angles]
+    )
 
 
 def replay_of(prior: EpisodeIndex, T=20):
     r = EpisodeReplay(10_000, T, 2, 2)
     for i, start in enumerate(prior.starts):
-        r.add_episode(prior.frames[start:start + T + 1], np.zeros((T, 2)), i % 4)
+        r.add_episode(prior.frames[start : start + T + 1], np.zeros((T, 2)), i % 4)
     return r
 
 
@@ -41,7 +43,7 @@ def test_gcrl_relabels_with_futures_of_the_same_episode_and_rewards_reaching():
     b = r.sample(256, 3, 10, rng)
     goals = gcrl.batch_condition(r, b, rng).numpy()
     # a HER goal is a state of the transition's own episode, after x_{t+1}
-    in_episode = [np.isclose(r.obs[e, t + 1:], g).all(1).any() for e, t, g in zip(b["episode"], b["t"], goals)]
+    in_episode = [np.isclose(r.obs[e, t + 1 :], g).all(1).any() for e, t, g in zip(b["episode"], b["t"], goals)]
     assert 0.3 < np.mean(in_episode) < 0.8  # her_future = 0.5 (plus prior goals that happen to lie there)
     raw = torch.as_tensor(b["obs_seq"])
     reward = gcrl.rewards(gcrl.normalizer(raw), raw, raw[:, 3])  # the goal is x_{t+3}, 4 cm a step apart
@@ -63,7 +65,9 @@ def test_diayn_reward_is_log_q_plus_log_k_and_grows_with_training():
     skill = torch.as_tensor(b["skill"])
     with torch.no_grad():
         before = diayn.rewards(raw, raw, skill)
-        logq = torch.log_softmax(diayn.disc(raw[:, 1:]), -1).gather(-1, skill[:, None, None].expand(-1, 3, 1)).squeeze(-1)
+        logq = (
+            torch.log_softmax(diayn.disc(raw[:, 1:]), -1).gather(-1, skill[:, None, None].expand(-1, 3, 1)).squeeze(-1)
+        )
     torch.testing.assert_close(before, logq + math.log(4))
     rng = np.random.default_rng(1)
     for _ in range(150):
@@ -98,7 +102,7 @@ def test_discern_embedding_learns_which_goal_an_episode_reached():
     r = EpisodeReplay(10_000, 20, 2, 2)
     ends = prior.starts + prior.lengths - 1
     for i in range(8):  # each episode reaches its goal, a prior end state
-        r.add_episode(prior.frames[prior.starts[i]:ends[i] + 1], np.zeros((20, 2)), int(ends[i]))
+        r.add_episode(prior.frames[prior.starts[i] : ends[i] + 1], np.zeros((20, 2)), int(ends[i]))
     rng = np.random.default_rng(0)
     losses = [discern.learn_aux(r, prior, rng)["embed_loss"] for _ in range(40)]
     assert losses[-1] < 0.5 * losses[0]
@@ -146,7 +150,12 @@ def test_a_task_with_regions_to_avoid_asks_for_a_path():
     straight = np.stack([np.zeros(9), np.linspace(0, 0.8, 9)], 1)  # through the disc
     around = np.array([[0, 0], [0.3, 0.2], [0.3, 0.6], [0, 0.8]])
     assert not task.success(straight) and task.success(around)
-    for bad in ("reach:0,0.8;avoid:0,0.4", "reach:0,0.8;avoid:0,0.4,r=0", "reach:0,0.8;avoid:1,r=0.1", "reach:0,0.8;stay:1,1"):
+    for bad in (
+        "reach:0,0.8;avoid:0,0.4",
+        "reach:0,0.8;avoid:0,0.4,r=0",
+        "reach:0,0.8;avoid:1,r=0.1",
+        "reach:0,0.8;stay:1,1",
+    ):
         with pytest.raises(ValueError, match="task"):
             parse_task(bad)
 
@@ -178,10 +187,28 @@ def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
     torch.manual_seed(0)
     learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_critic_warmup=100), line_prior(), 2)
     actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
-    finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 200, pretrained=True, eval_every=200, eval_episodes=1, skill=1)
+    finetune(
+        learner,
+        make_env("pointmass"),
+        parse_task("reach:0.3,0"),
+        200,
+        pretrained=True,
+        eval_every=200,
+        eval_episodes=1,
+        skill=1,
+    )
     # seed phase 0..100, then the critic alone to 200: the actor has not moved
     assert all(torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
-    finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 300, pretrained=True, eval_every=300, eval_episodes=1, skill=1)
+    finetune(
+        learner,
+        make_env("pointmass"),
+        parse_task("reach:0.3,0"),
+        300,
+        pretrained=True,
+        eval_every=300,
+        eval_episodes=1,
+        skill=1,
+    )
     assert any(not torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
 
 
@@ -244,12 +271,14 @@ def test_code_search_refines_the_best_code_by_a_compass_search_once_the_grid_is_
     from vgsd_ros.learning.ddpg import Actor
     from vgsd_ros.learning.finetune import REFINE_EPISODES, REFINE_STEP, CodeSearch
 
-    actor = Actor(2, 4, 2, 16)
+    actor = Actor(2, 4, 2, hidden=16)
     best = torch.tensor([0.5, 0.0, 0.75, 0.0])
     search = CodeSearch(actor, (0, 2), [], actor.skill_columns(), best)
     assert search.live  # the grid is empty: the best code's four neighbours are queued
     h = REFINE_STEP
-    assert sorted(c.tolist() for c in search.codes) == sorted([[0.5 + h, 0, 0.75, 0], [0.5 - h, 0, 0.75, 0], [0.5, 0, 0.75 + h, 0], [0.5, 0, 0.75 - h, 0]])
+    assert sorted(c.tolist() for c in search.codes) == sorted(
+        [[0.5 + h, 0, 0.75, 0], [0.5 - h, 0, 0.75, 0], [0.5, 0, 0.75 + h, 0], [0.5, 0, 0.75 - h, 0]]
+    )
     search.tried |= {tuple(c.tolist()) for c in search.codes}
     search.codes.clear()  # none scored higher: the next round halves the step
     assert search.live and search.step == h / 2
@@ -269,20 +298,34 @@ def test_finetune_seed_search_tries_codes_in_the_seed_phase_then_finetunes_the_b
     env = make_env("pointmass")
     out = finetune(learner, env, parse_task("reach:0.3,0.3"), 500, pretrained=True, eval_every=500, eval_episodes=1)
     assert out["code"] and set(out["code"]) <= set(learner.eval_skills()) and out["skill"] in out["code"]
-    assert out["selection_steps"] == len(learner.eval_skills()) * SELECTION_TRIALS * env.episode_length  # the choice's rollouts
+    assert (
+        out["selection_steps"] == len(learner.eval_skills()) * SELECTION_TRIALS * env.episode_length
+    )  # the choice's rollouts
     # a skill given (GCRL's goal, or --skill) is finetuned as it is: nothing to mix
-    given = finetune(make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2),
-                     make_env("pointmass"), parse_task("reach:0.3,0.3"), 100, pretrained=True, eval_every=100, eval_episodes=1, skill=1)
+    given = finetune(
+        make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2),
+        make_env("pointmass"),
+        parse_task("reach:0.3,0.3"),
+        100,
+        pretrained=True,
+        eval_every=100,
+        eval_episodes=1,
+        skill=1,
+    )
     assert given["code"] is None and given["skill"] == 1 and given["selection_steps"] == 0
 
 
 def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scratch_schedule():
     torch.manual_seed(0)
     prior = line_prior()
-    learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5, finetune_critic_warmup=0), prior, 2)
+    learner = make_baseline(
+        "diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5, finetune_critic_warmup=0), prior, 2
+    )
     actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
     critic = learner.ddpg.critic
-    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1)
+    out = finetune(
+        learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1
+    )
     assert out["curve"][0][0] == 0 and learner.ddpg.stddev == learner.cfg.stddev  # phase 2's starting noise
     assert learner.ddpg.critic is not critic and learner.ddpg.critic_target is not critic  # re-initialised
     assert all(p.requires_grad for p in learner.ddpg.critic.parameters())
@@ -298,8 +341,16 @@ def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_e
     learner.cfg = learner.cfg.updated({"seed_frames": 400})
     asked, act = [], learner.act
     learner.act = lambda obs, skill, explore=False: asked.append((skill, explore)) or act(obs, skill, explore)
-    out = finetune(learner, make_env("pointmass"), parse_task("reach:0.3,0"), 500, pretrained=True, eval_every=500, eval_episodes=1,
-                   skill=2)
+    out = finetune(
+        learner,
+        make_env("pointmass"),
+        parse_task("reach:0.3,0"),
+        500,
+        pretrained=True,
+        eval_every=500,
+        eval_episodes=1,
+        skill=2,
+    )
     explored = [z for z, explore in asked if explore]  # the finetuning episodes (evaluation acts without noise)
     # 8 seed episodes of 50 steps, then 2 by the finetuned skill
     if seed_phase == "random":
@@ -322,7 +373,9 @@ def test_gcrl_given_a_goal_commands_it():
     prior = line_prior()
     gcrl = GCRL(small_cfg(), prior, 2)
     z = gcrl.add_goal(np.array([0.4, 0.6]))
-    assert z == len(prior.frames) and gcrl.meta_condition(torch.tensor([z])).tolist() == [[0.4000000059604645, 0.6000000238418579]]
+    assert z == len(prior.frames) and gcrl.meta_condition(torch.tensor([z])).tolist() == [
+        [0.4000000059604645, 0.6000000238418579]
+    ]
     assert gcrl.act(np.zeros(2), z).shape == (2,)
     with pytest.raises(ValueError, match="goal: expected 2 values"):
         gcrl.add_goal(np.zeros(3))
@@ -333,7 +386,9 @@ def test_finetune_learns_a_reach_task_from_scratch():
     env = make_env("pointmass")
     cfg = VGSDConfig(hidden=64, batch_size=64, seed_frames=500)
     learner = ScratchDDPG(cfg, 2, 2)
-    out = finetune(learner, env, parse_task("reach:0.3,0,r=0.15"), 3000, pretrained=False, eval_every=1000, eval_episodes=4)
+    out = finetune(
+        learner, env, parse_task("reach:0.3,0,r=0.15"), 3000, pretrained=False, eval_every=1000, eval_episodes=4
+    )
     steps, rates = zip(*out["curve"])
     assert steps == (0, 1000, 2000, 3000) and out["skill"] == 0
     assert rates[-1] >= 0.75  # a reach 0.3 m away, dense enough for plain DDPG in 3000 steps

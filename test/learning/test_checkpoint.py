@@ -95,9 +95,10 @@ def test_a_checkpoint_trained_with_the_removed_planner(tmp_path):
     np.testing.assert_array_equal(loaded.act(obs, 1), agent.act(obs, 1))
     payload["config"]["act_by"] = "lookahead"
     torch.save(payload, tmp_path / "planned.pt")
-    with pytest.raises(ValueError, match=r"planned.pt: its skills act by the planner \(act_by: lookahead\).*retrain it"):
+    with pytest.raises(
+        ValueError, match=r"planned.pt: its skills act by the planner \(act_by: lookahead\).*retrain it"
+    ):
         load_checkpoint(tmp_path / "planned.pt")
-
 
 
 def test_a_save_removes_the_temp_files_of_killed_saves(tmp_path):

@@ -60,7 +60,9 @@ def test_whole_floats_are_integers_and_the_file_is_named(tmp_path):
 
 
 def test_bad_counts_on_the_command_line_are_one_line_errors(tmp_path, capsys, shipped_checkpoint):
-    assert main(["eval", "--run", str(shipped_checkpoint), "--out", str(tmp_path / "e"), "--episodes-per-skill", "0"]) == 2
+    assert (
+        main(["eval", "--run", str(shipped_checkpoint), "--out", str(tmp_path / "e"), "--episodes-per-skill", "0"]) == 2
+    )
     assert "--episodes-per-skill: expected at least 1, got 0" in capsys.readouterr().err
     assert main(["prior", "pointmass", "--episodes", "-3", "--out", str(tmp_path / "p")]) == 2
     assert "--episodes: expected at least 1, got -3" in capsys.readouterr().err
@@ -78,7 +80,6 @@ def test_config_from_ros_parameter_file(tmp_path, repo):
     assert load_config(None, {"num_skills": 6}).num_skills == 6
     with pytest.raises(ValueError, match="num_skills must be a whole number, got '6'"):
         load_config(None, {"num_skills": "6"})  # typed, not cast: a string is not a count
-
 
 
 def test_config_rejects_unknown_choices():

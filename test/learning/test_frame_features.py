@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from vgsd_ros.learning.normalizer import ObsNormalizer
 from vgsd_ros.learning.frame_features import FEATURES_FILE, FeatureProjection, FrameObserver, coded_like_the_prior
+from vgsd_ros.learning.normalizer import ObsNormalizer
 
 
 def features(n=200, seed=0):
@@ -82,7 +82,9 @@ def test_frames_are_coded_as_the_prior_was_before_the_encoder():
         def __call__(self, f):
             return np.asarray(f, np.float32).reshape(len(f), -1)
 
-    projection = FeatureProjection(np.zeros(16 * 16 * 3, np.float32), np.eye(16 * 16 * 3, dtype=np.float32), "flat", "jpeg:50")
+    projection = FeatureProjection(
+        np.zeros(16 * 16 * 3, np.float32), np.eye(16 * 16 * 3, dtype=np.float32), "flat", "jpeg:50"
+    )
     np.testing.assert_array_equal(FrameObserver(Flatten(), projection)(frames[1]), coded[1].reshape(-1))
 
 

@@ -29,9 +29,13 @@ def test_cached_reward_terms_give_the_computed_rewards(timing):
     assert cache.synced == r.added == 8
     b = r.sample(64, 3, agent.cfg.reward_horizon, rng)
     skill = torch.as_tensor(rng.integers(4, size=64))
-    torch.testing.assert_close(agent.batch_intr_reward(b, skill, cache), agent.batch_intr_reward(b, skill), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(
+        agent.batch_intr_reward(b, skill, cache), agent.batch_intr_reward(b, skill), atol=1e-5, rtol=1e-5
+    )
     past = agent.normalizer(torch.as_tensor(b["past_seq"][:, 0]))
-    torch.testing.assert_close(cache.phi_at(b["episode"], b["past_t"][:, 0], skill), agent.value.phi(past, skill), atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(
+        cache.phi_at(b["episode"], b["past_t"][:, 0], skill), agent.value.phi(past, skill), atol=1e-6, rtol=1e-5
+    )
     # any step of the phase-1 models drops the cache; with value_adaptation there is none
     agent.value_step(index, rng)
     assert agent.frozen_reward_cache(r) is not cache

@@ -31,7 +31,21 @@ def test_absurd_prior_values_stop_pretraining_with_nothing_saved(tmp_path, capsy
 def test_a_loss_that_blows_up_names_the_step(tmp_path, capsys):
     bag = prior_bag(tmp_path / "prior")
     # a temperature this small overflows the value model's logits to infinity
-    assert main(["pretrain", "--prior", str(bag), "--out", str(tmp_path / "run"), *TINY, "--set", "value_temperature=1.0e-40"]) == 2
+    assert (
+        main(
+            [
+                "pretrain",
+                "--prior",
+                str(bag),
+                "--out",
+                str(tmp_path / "run"),
+                *TINY,
+                "--set",
+                "value_temperature=1.0e-40",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "pretrain (value model) step 0: value_loss is nan" in err or "value_loss is inf" in err
     assert not (tmp_path / "run" / MODEL_FILE).exists()

@@ -1,9 +1,9 @@
 """Phase 2 over a live graph, without ROS: what trainer_node's callbacks feed OnlineEpisodes."""
 
 import numpy as np
+from learning_helpers import agent_on_a_line_prior, small_cfg
 
 from vgsd_ros.learning.online import OnlineEpisodes
-from learning_helpers import agent_on_a_line_prior, small_cfg
 
 
 def run_episode(online: OnlineEpisodes, T: int, stale_commands: int = 0, commands: int | None = None):
@@ -26,7 +26,7 @@ def test_episodes_go_to_the_replay_learning_starts_after_the_seed_steps_and_save
     cfg = small_cfg(seed_frames=20, train_steps=40)
     agent, prior = agent_on_a_line_prior(cfg)
     T = 10
-    online = OnlineEpisodes(agent, prior, T, 2, env_steps=100, save_every_episodes=3)
+    online = OnlineEpisodes(agent, prior, episode_length=T, action_dim=2, env_steps=100, save_every_episodes=3)
     skill, first = run_episode(online, T, stale_commands=2)
     assert first.kept and skill in agent.live_skills
     assert first.metrics["live_intrinsic_reward"] == 0.5 and "critic_loss" not in first.metrics
@@ -42,7 +42,7 @@ def test_episodes_go_to_the_replay_learning_starts_after_the_seed_steps_and_save
 
 def test_an_episode_short_of_commands_is_dropped_and_says_why():
     agent, prior = agent_on_a_line_prior(small_cfg())
-    online = OnlineEpisodes(agent, prior, 10, 2)
+    online = OnlineEpisodes(agent, prior, episode_length=10, action_dim=2)
     result = run_episode(online, 10, commands=7)[1]
     assert not result.kept and result.reason == "episode dropped: 7 commands for 10 steps"
     assert online.replay.size == 0 and online.env_steps == 0

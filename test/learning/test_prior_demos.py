@@ -4,8 +4,8 @@ agent's updates on them (learning/prior_demos.py)."""
 import numpy as np
 import pytest
 import torch
-
 from learning_helpers import small_cfg
+
 from vgsd_ros.data.bag_reader import PriorData
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.pointmass import PointMass
@@ -49,8 +49,12 @@ def test_inverse_dynamics_infers_pointmass_commands_it_never_saw():
 
 
 def _prior(episodes, stamps, kind):
-    return PriorData(episodes=[np.asarray(e, np.float32) for e in episodes], labels=[None] * len(episodes), kind=kind,
-                     stamps_ns=[np.asarray(s, np.int64) for s in stamps])
+    return PriorData(
+        episodes=[np.asarray(e, np.float32) for e in episodes],
+        labels=[None] * len(episodes),
+        kind=kind,
+        stamps_ns=[np.asarray(s, np.int64) for s in stamps],
+    )
 
 
 def test_demo_observations_pair_each_frame_with_the_joint_reading_of_its_stamp():
@@ -59,8 +63,9 @@ def test_demo_observations_pair_each_frame_with_the_joint_reading_of_its_stamp()
     joints = _prior([[[1.0], [2.0], [3.0], [4.0], [5.0]], [[7.0], [8.0]]], [[11, 21, 31, 41, 51], [51, 61]], "state")
     obs = demo_observations(frames, joints, length=3)
     # the second episode is shorter than a phase-2 episode: held at its last state
-    np.testing.assert_array_equal(obs, [[[0, 1, 1], [2, 3, 2], [4, 5, 3], [6, 7, 4]],
-                                        [[0, 0, 7], [0, 0, 8], [0, 0, 8], [0, 0, 8]]])
+    np.testing.assert_array_equal(
+        obs, [[[0, 1, 1], [2, 3, 2], [4, 5, 3], [6, 7, 4]], [[0, 0, 7], [0, 0, 8], [0, 0, 8], [0, 0, 8]]]
+    )
 
 
 def test_demo_observations_name_what_is_missing():
@@ -80,9 +85,17 @@ def test_agent_imitates_the_demonstrations_it_labelled():
     towards their commands; without demonstrations no imitation term is computed."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = small_cfg(critic_history=False, actor_history=False,
-                    reward_timing="forward", reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, inverse_dynamics_steps=800,
-                    nstep=1, update_every=1)
+    cfg = small_cfg(
+        critic_history=False,
+        actor_history=False,
+        reward_timing="forward",
+        reward_horizon=3,
+        demo_fraction=0.5,
+        demo_bc=0.1,
+        inverse_dynamics_steps=800,
+        nstep=1,
+        update_every=1,
+    )
     agent = VGSDAgent(cfg, 2, 2)
     replay = EpisodeReplay(2000, 50, 2, 2)
     seed_actions = np.stack([held_uniform_actions(50, 2, 10, rng) for _ in range(30)])
@@ -124,8 +137,9 @@ def test_demonstrations_with_a_window_of_recent_states():
     rows carry their windows too, and the actor imitates from its window."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = small_cfg(reward_horizon=3, demo_fraction=0.5, demo_bc=0.1,
-                    inverse_dynamics_steps=200, nstep=1, update_every=5)
+    cfg = small_cfg(
+        reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, inverse_dynamics_steps=200, nstep=1, update_every=5
+    )
     agent = VGSDAgent(cfg, 2, 2)
     assert agent.critic_history == agent.policy_history == 3
     replay = EpisodeReplay(1000, 50, 2, 2)
@@ -140,8 +154,7 @@ def test_demonstrations_with_a_window_of_recent_states():
 def test_given_commands_are_the_demonstrations_labels():
     """Where the robot's controller gives the commands (demo_actions: controller), they are the
     labels as given, and no inverse dynamics model is fitted."""
-    cfg = small_cfg(critic_history=False, actor_history=False,
-                    reward_timing="forward", demo_fraction=0.5)
+    cfg = small_cfg(critic_history=False, actor_history=False, reward_timing="forward", demo_fraction=0.5)
     agent = VGSDAgent(cfg, 2, 2)
     demos = _pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))).astype(np.float32)
     commands = np.tile([[0.5, -0.5]], (2, 50, 1)).astype(np.float32)
@@ -151,3 +164,40 @@ def test_given_commands_are_the_demonstrations_labels():
     np.testing.assert_array_equal(agent.demos.action[:2], commands)
     with pytest.raises(ValueError, match="expected 2 × 50 × 2 commands"):
         agent.use_prior_demos(demos, commands[:, :10])
+
+
+def test_the_robot_rehearses_demonstrations_it_cannot_execute_as_given():
+    """A prior glides along 210° at a speed PointMass's snapped commands cannot give: replayed open
+    loop its commands go along the 225° diagonal; rehearsed in the seed phase (demo_actions:
+    rehearsal), the robot tracks the line within a centimetre with a mix of commands, and its own
+    episodes become the demonstrations, commands as it gave them."""
+    from vgsd_ros.data.pointmass_experts import Mode, glide_path
+    from vgsd_ros.learning.train import train_skills
+
+    env = PointMass(seed=0)
+    rng = np.random.default_rng(0)
+    line = Mode("ray_210", 0.85 * np.array([[np.cos(np.radians(210)), np.sin(np.radians(210))]]))
+    demos = np.stack([glide_path(line, rng, 50, env.control_period, angle_jitter_deg=0.0) for _ in range(3)]).astype(
+        np.float32
+    )
+    direction = np.array([np.cos(np.radians(210)), np.sin(np.radians(210))])
+
+    def off_line(path):  # distance from the 210° line
+        return np.abs(path @ np.array([-direction[1], direction[0]]))
+
+    # open loop: the prior's own commands, executed snapped
+    env.reset(seed=0)
+    replayed = [env.step(a) for a in env.commands_between(demos[0])]
+    assert off_line(np.stack(replayed))[-1] > 0.15  # ends on the diagonal, far off the line
+
+    cfg = small_cfg(demo_fraction=0.5, seed_frames=200, train_steps=200, batch_size=16)
+    agent = VGSDAgent(cfg, 2, 2)
+    agent.use_prior_demos(demos, np.stack([env.commands_between(d) for d in demos]).astype(np.float32))
+    replay = train_skills(agent, env, None, 150)  # three episodes, all in the seed phase
+    assert agent.demos is None and agent.demo_obs.shape == demos.shape
+    assert off_line(agent.demo_obs.reshape(-1, 2)).max() < 0.012
+    np.testing.assert_allclose(agent.demo_obs[:, -1], demos[:, -1], atol=0.03)
+    np.testing.assert_allclose(agent.demo_obs, replay.obs[:3], atol=1e-6)  # the robot's own episodes, in its replay
+    np.testing.assert_allclose(agent.demo_commands, replay.action[:3], atol=1e-6)
+    x_commands = set(np.round(agent.demo_commands[0, :30, 0] * 2) / 2)
+    assert {-1.0, -0.5} <= x_commands  # the mix that keeps it on the line

@@ -10,7 +10,16 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.pipeline import REPLAY_FILE, train_run
 
-TINY = ["--set", "pretrain_steps=20", "--set", "num_skills=2", "--set", "seed_frames=100", "--set", "checkpoint_every=100"]
+TINY = [
+    "--set",
+    "pretrain_steps=20",
+    "--set",
+    "num_skills=2",
+    "--set",
+    "seed_frames=100",
+    "--set",
+    "checkpoint_every=100",
+]
 
 
 @pytest.fixture

@@ -15,7 +15,9 @@ def test_live_skills_are_the_codes_prior_episodes_express():
     torch.manual_seed(0)
     agent = VGSDAgent(small_cfg(), 2, 2)
     # two behaviours, 20 frames each: left and right of the origin
-    eps = [np.stack([np.linspace(0, s * 0.8, 20), np.zeros(20)], 1).astype(np.float32) for s in (-1, 1) for _ in range(4)]
+    eps = [
+        np.stack([np.linspace(0, s * 0.8, 20), np.zeros(20)], 1).astype(np.float32) for s in (-1, 1) for _ in range(4)
+    ]
     index = EpisodeIndex(eps)
     agent.fit_normalizer(index)
     rng = np.random.default_rng(0)
@@ -26,7 +28,9 @@ def test_live_skills_are_the_codes_prior_episodes_express():
     assert {agent.init_meta(rng) for _ in range(50)} == set(live)
     dead = next(z for z in range(4) if z not in live)
     assert agent.check_skill(live[0]) == live[0]
-    with pytest.raises(ValueError, match=re.escape(f"{dead} is not one the model found in its prior; expected one of {live}")):
+    with pytest.raises(
+        ValueError, match=re.escape(f"{dead} is not one the model found in its prior; expected one of {live}")
+    ):
         agent.check_skill(dead)
     with pytest.raises(ValueError, match=r"expected an integer in \[0, 3\], got 7"):
         agent.check_skill(7)
@@ -51,7 +55,11 @@ def test_split_skills_copies_a_code_and_shares_its_probability():
         assert torch.allclose(after[:, 1], after[:, 3], rtol=0.1)
         # the other skills keep their share relative to the source's mass
         rest = before[:, [0, 2]] / (before[:, [0, 2]].sum(1, keepdim=True) + before[:, 1:2])
-        assert torch.allclose(after[:, [0, 2]] / (after[:, [0, 2]].sum(1, keepdim=True) + after[:, [1, 3]].sum(1, keepdim=True)), rest, atol=0.02)
+        assert torch.allclose(
+            after[:, [0, 2]] / (after[:, [0, 2]].sum(1, keepdim=True) + after[:, [1, 3]].sum(1, keepdim=True)),
+            rest,
+            atol=0.02,
+        )
 
 
 def forked_prior() -> list[np.ndarray]:
@@ -73,18 +81,21 @@ def branch_skills(skill_splits: int, seed: int, skill_gap: float = 7.0) -> list[
     from vgsd_ros.learning.pretrain import train_skills_on_prior
 
     index = EpisodeIndex(forked_prior())
-    cfg = small_cfg(seed=seed, pretrain_steps=900, skill_splits=skill_splits, skill_gap=skill_gap).updated({"hidden": 128, "pretrain_batch": 128})
+    cfg = small_cfg(seed=seed, pretrain_steps=900, skill_splits=skill_splits, skill_gap=skill_gap).updated(
+        {"hidden": 128, "pretrain_batch": 128}
+    )
     torch.manual_seed(seed)
     agent = VGSDAgent(cfg, 2, 2)
     agent.fit_normalizer(index)
     train_skills_on_prior(agent, index, np.random.default_rng(seed))
     codes = agent.skills.skill_of(agent.normalizer(torch.as_tensor(index.frames))).numpy()
-    return [int(np.bincount(codes[s:s + n], minlength=4).argmax()) for s, n in zip(index.starts, index.lengths)]
+    return [int(np.bincount(codes[s : s + n], minlength=4).argmax()) for s, n in zip(index.starts, index.lengths)]
 
 
+@pytest.mark.slow
 def test_split_skills_let_the_branches_of_a_fork_have_their_own_skills():
     def separated(per_episode: list[int]) -> bool:
-        branches = [set(per_episode[4 * b:4 * b + 4]) for b in range(4)]
+        branches = [set(per_episode[4 * b : 4 * b + 4]) for b in range(4)]
         return all(len(b) == 1 for b in branches) and len(set().union(*branches)) == 4
 
     seeds = range(3)
@@ -157,8 +168,9 @@ def test_reaches_that_differ_only_in_where_they_stop_get_skills_of_their_own():
     agent = VGSDAgent(small_cfg(pretrain_steps=900).updated({"hidden": 128, "pretrain_batch": 128}), 2, 2)
     agent.fit_normalizer(index)
     splits = []
-    live = train_skills_on_prior(agent, index, np.random.default_rng(0),
-                                 log=lambda _, m, __: splits.append(m) if "split_skill" in m else None)
+    live = train_skills_on_prior(
+        agent, index, np.random.default_rng(0), log=lambda _, m, __: splits.append(m) if "split_skill" in m else None
+    )
     owner = agent.episode_skills(index)
     by_mode = {lab: set(owner[[i for i, x in enumerate(labels) if x == lab]]) for lab in set(labels)}
     assert all(len(s) == 1 for s in by_mode.values()) and len(set().union(*by_mode.values())) == 4 == len(live)

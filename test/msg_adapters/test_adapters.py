@@ -41,11 +41,14 @@ def test_rgb8_round_trip(types):
     np.testing.assert_array_equal(image_to_array(msg), a)
 
 
-@pytest.mark.parametrize("encoding,convert", [
-    ("bgr8", lambda a: a[:, :, ::-1]),
-    ("rgba8", lambda a: np.concatenate([a, np.full(a.shape[:2] + (1,), 255, np.uint8)], 2)),
-    ("bgra8", lambda a: np.concatenate([a[:, :, ::-1], np.full(a.shape[:2] + (1,), 7, np.uint8)], 2)),
-])
+@pytest.mark.parametrize(
+    "encoding,convert",
+    [
+        ("bgr8", lambda a: a[:, :, ::-1]),
+        ("rgba8", lambda a: np.concatenate([a, np.full(a.shape[:2] + (1,), 255, np.uint8)], 2)),
+        ("bgra8", lambda a: np.concatenate([a[:, :, ::-1], np.full(a.shape[:2] + (1,), 7, np.uint8)], 2)),
+    ],
+)
 def test_colour_encodings_read_as_rgb(types, encoding, convert):
     a = rgb()
     msg = array_to_image(convert(a), types, encoding=encoding)
@@ -70,11 +73,14 @@ def test_row_padding_is_stripped():
     np.testing.assert_array_equal(image_to_array(msg), a)
 
 
-@pytest.mark.parametrize("field,kwargs,match", [
-    ("encoding", dict(encoding="yuv422"), "encoding: expected one of"),
-    ("step", dict(step=5), "step: expected at least 9"),
-    ("data", dict(data=b"\x00" * 10), "data: expected 36 bytes"),
-])
+@pytest.mark.parametrize(
+    "field,kwargs,match",
+    [
+        ("encoding", dict(encoding="yuv422"), "encoding: expected one of"),
+        ("step", dict(step=5), "step: expected at least 9"),
+        ("data", dict(data=b"\x00" * 10), "data: expected 36 bytes"),
+    ],
+)
 def test_bad_images_name_the_field(field, kwargs, match):
     t = rclpy_types()
     fields = dict(height=4, width=3, encoding="rgb8", step=9, data=b"\x00" * 36)

@@ -7,11 +7,11 @@ import time
 
 import numpy as np
 import pytest
+from graph_utils import GraphHarness, NodeProcess
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32, Float64MultiArray, Int32, String
 from std_srvs.srv import Trigger
 
-from graph_utils import NodeProcess, GraphHarness
 from msg_adapters import stamp_to_ns
 from vgsd_ros.data.bag_reader import read_prior
 from vgsd_ros.data.prior import write_pointmass_prior
@@ -63,8 +63,11 @@ def test_switching_skill_changes_where_the_point_goes(graph, tmp_path, shipped_c
     agent, _ = load_checkpoint(shipped_checkpoint)
     expected, _ = rollout_skills(agent, make_env("pointmass"), 4)
     # skills whose end does not depend on the start noise (≤ 1 cm), so the graph must match them
-    stable = {z: np.mean([p[-1] for p in ps], 0) for z, ps in expected.items()
-              if max(np.linalg.norm(p[-1] - ps[0][-1]) for p in ps) < 0.05}
+    stable = {
+        z: np.mean([p[-1] for p in ps], 0)
+        for z, ps in expected.items()
+        if max(np.linalg.norm(p[-1] - ps[0][-1]) for p in ps) < 0.05
+    }
     ends = stable
     a, b = max(((i, j) for i in ends for j in ends), key=lambda ij: np.linalg.norm(ends[ij[0]] - ends[ij[1]]))
     assert np.linalg.norm(ends[a] - ends[b]) > 0.5
@@ -87,6 +90,7 @@ def test_switching_skill_changes_where_the_point_goes(graph, tmp_path, shipped_c
         assert policy.stop() == 0
 
 
+@pytest.mark.slow
 def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
     sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
     policy = NodeProcess("policy_node", {"checkpoint": shipped_checkpoint}, tmp_path)
@@ -98,8 +102,16 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
         states = node.create_publisher(JointState, "joint_states", reliable_qos())
         rewards = []
         node.create_subscription(Float32, "intrinsic_reward", lambda m: rewards.append(m.data), reliable_qos(100))
-        graph.wait_for(lambda: commands.get_subscription_count() >= 1 and skill.get_subscription_count() >= 2
-                       and states.get_subscription_count() >= 2, 30, "the nodes to subscribe")
+        graph.wait_for(
+            lambda: (
+                commands.get_subscription_count() >= 1
+                and skill.get_subscription_count() >= 2
+                and states.get_subscription_count() >= 2
+            ),
+            30,
+            "the nodes to subscribe",
+        )
+
         def send_bad_inputs() -> bool:
             # sent until seen: the first messages after discovery can miss a reader still matching
             commands.publish(Float64MultiArray(data=[0.1, 0.2, 0.3]))  # wrong length
@@ -107,15 +119,24 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
             skill.publish(Int32(data=99))  # out of range
             states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
             states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
-            states.publish(JointState(name=["root_x", "root_y"], position=[1e308, 0.0]))  # finite, but not once standardised
+            states.publish(
+                JointState(name=["root_x", "root_y"], position=[1e308, 0.0])
+            )  # finite, but not once standardised
             time.sleep(0.2)
-            return ("dropped a message on commands" in sim.log() and "dropped a message on skill" in policy.log()
-                    and "dropped a message on joint_states" in reward.log())
+            return (
+                "dropped a message on commands" in sim.log()
+                and "dropped a message on skill" in policy.log()
+                and "dropped a message on joint_states" in reward.log()
+            )
 
         graph.wait_for(send_bad_inputs, 30, "the bad inputs to be logged")
         assert "expected 2 values, got 3" in sim.log()
         assert "expected an integer in [0, 7], got 99" in policy.log()
-        graph.wait_for(lambda: "expected finite joint positions near the prior's range, got [1e+308" in policy.log(), 10, "the huge state to be refused")
+        graph.wait_for(
+            lambda: "expected finite joint positions near the prior's range, got [1e+308" in policy.log(),
+            10,
+            "the huge state to be refused",
+        )
         # still working: a valid episode runs through the whole graph
         log = StateLog(graph)
         reset = node.create_client(Trigger, "reset")
@@ -129,12 +150,17 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
             assert p.stop() == 0
 
 
+@pytest.mark.slow
 def test_bag_player_into_live_trainer_equals_reading_the_bag(graph, tmp_path):
     bag = write_pointmass_prior("bifurcate", 12, tmp_path / "prior")
     out = tmp_path / "live_run"
     status = []
-    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
-    trainer = NodeProcess("trainer_node", {"mode": "live", "out": out, "pretrain_steps": 5, "idle_timeout_s": 2.0}, tmp_path)
+    graph.node.create_subscription(
+        String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos()
+    )
+    trainer = NodeProcess(
+        "trainer_node", {"mode": "live", "out": out, "pretrain_steps": 5, "idle_timeout_s": 2.0}, tmp_path
+    )
     player = None
     try:
         graph.wait_for(lambda: status, 30, "trainer status")
@@ -155,23 +181,31 @@ def test_bag_player_into_live_trainer_equals_reading_the_bag(graph, tmp_path):
             player.stop()
 
 
+@pytest.mark.slow
 def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint):
     import shutil
 
     run = tmp_path / "run"
     shutil.copytree(shipped_checkpoint, run)
     status = []
-    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
+    graph.node.create_subscription(
+        String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos()
+    )
     sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
     policy = NodeProcess("policy_node", {"checkpoint": run, "explore": "true"}, tmp_path)
     reward = NodeProcess("skill_reward_node", {"checkpoint": run}, tmp_path)
-    trainer = NodeProcess("trainer_node", {"mode": "online", "checkpoint": run, "train_steps": 150,
-                                           "seed_frames": 100, "save_every_episodes": 2}, tmp_path)
+    trainer = NodeProcess(
+        "trainer_node",
+        {"mode": "online", "checkpoint": run, "train_steps": 150, "seed_frames": 100, "save_every_episodes": 2},
+        tmp_path,
+    )
     try:
         graph.wait_for(lambda: status and status[-1]["phase"] == "done", 120, "online training to finish")
         _, meta = load_checkpoint(run)
         _, before = load_checkpoint(shipped_checkpoint)
-        assert meta["env_steps"] == before["env_steps"] + 150  # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
+        assert (
+            meta["env_steps"] == before["env_steps"] + 150
+        )  # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
         assert "critic_loss" in status[-1]["losses"]
         assert "loaded" in policy.log().split("loaded", 1)[1]  # reloaded at least once after the start
     finally:
@@ -201,12 +235,18 @@ def test_sim_publishes_images_and_matching_camera_info(graph, tmp_path):
         assert sim.stop() == 0
 
 
+@pytest.mark.slow
 def test_trainer_pretrains_from_bag_files(graph, tmp_path):
     bag = write_pointmass_prior("diagonal", 8, tmp_path / "prior")
     status = []
-    graph.node.create_subscription(String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos())
-    trainer = NodeProcess("trainer_node", {"mode": "bags", "prior_bags": f"['{bag}']", "out": tmp_path / "run",
-                                           "pretrain_steps": 5, "num_skills": 4}, tmp_path)
+    graph.node.create_subscription(
+        String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos()
+    )
+    trainer = NodeProcess(
+        "trainer_node",
+        {"mode": "bags", "prior_bags": f"['{bag}']", "out": tmp_path / "run", "pretrain_steps": 5, "num_skills": 4},
+        tmp_path,
+    )
     try:
         graph.wait_for(lambda: status and status[-1]["phase"] == "done", 60, "pretraining from the bag")
         agent, meta = load_checkpoint(tmp_path / "run")
@@ -215,8 +255,11 @@ def test_trainer_pretrains_from_bag_files(graph, tmp_path):
     finally:
         assert trainer.stop() == 0
     # a fatal error ends the job too, with exit 1 and the cause in its log
-    broken = NodeProcess("trainer_node", {"mode": "bags", "prior_bags": f"['{tmp_path / 'missing'}']",
-                                          "out": tmp_path / "run2"}, tmp_path)
+    broken = NodeProcess(
+        "trainer_node",
+        {"mode": "bags", "prior_bags": f"['{tmp_path / 'missing'}']", "out": tmp_path / "run2"},
+        tmp_path,
+    )
     try:
         assert broken.proc.wait(timeout=30) == 1
         assert "no such file or directory" in broken.log()
@@ -226,7 +269,11 @@ def test_trainer_pretrains_from_bag_files(graph, tmp_path):
 
 
 def test_sim_holds_still_when_commands_stop(graph, tmp_path):
-    sim = NodeProcess("sim_node", {"rate_hz": 20.0, "auto_reset": "false", "publish_images": "false", "command_timeout_s": 0.3}, tmp_path)
+    sim = NodeProcess(
+        "sim_node",
+        {"rate_hz": 20.0, "auto_reset": "false", "publish_images": "false", "command_timeout_s": 0.3},
+        tmp_path,
+    )
     try:
         node = graph.node
         commands = node.create_publisher(Float64MultiArray, "commands", reliable_qos())
@@ -257,7 +304,9 @@ def test_sim_runs_on_its_own_time_under_use_sim_time(graph, tmp_path):
         clock = []
         graph.node.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_ns(m.clock)), reliable_qos())
         log = StateLog(graph)
-        graph.wait_for(lambda: len(log.states) >= 10 and len(clock) >= 10, 30, "joint_states and /clock under use_sim_time")
+        graph.wait_for(
+            lambda: len(log.states) >= 10 and len(clock) >= 10, 30, "joint_states and /clock under use_sim_time"
+        )
         assert clock == sorted(clock) and clock[-1] > clock[0]
         assert {t for t, _ in log.states} & set(clock)  # states are stamped on the sim's clock
     finally:
@@ -268,12 +317,16 @@ def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, r
     # /**/policy_node: the file's checkpoint reaches the node under /robot1 too (a relative path,
     # resolved among the shipped files from any directory); without it the node cannot start
     args = ["-r", "__ns:=/robot1", "--params-file", str(repo / "config" / "pointmass.yaml")]
-    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path, args)
+    sim = NodeProcess(
+        "sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path, args
+    )
     policy = NodeProcess("policy_node", {}, tmp_path, args)
     try:
         node = graph.node
         got = []
-        node.create_subscription(Float64MultiArray, "/robot1/commands", lambda m: got.append(list(m.data)), reliable_qos())
+        node.create_subscription(
+            Float64MultiArray, "/robot1/commands", lambda m: got.append(list(m.data)), reliable_qos()
+        )
         from rosgraph_msgs.msg import Clock
 
         clock = []  # at the root under any namespace, where use_sim_time reads it
@@ -281,7 +334,9 @@ def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, r
         skill = node.create_publisher(Int32, "/robot1/skill", reliable_qos())
         graph.wait_for(lambda: skill.get_subscription_count() >= 1, 30, "policy_node under /robot1")
         assert "loaded checkpoints/pointmass_cardinal" in policy.log()
-        graph.wait_for(lambda: len(got) >= 3, 30, "commands from the namespaced policy")  # the lockstep sim and policy drive each other
+        graph.wait_for(
+            lambda: len(got) >= 3, 30, "commands from the namespaced policy"
+        )  # the lockstep sim and policy drive each other
         graph.wait_for(lambda: len(clock) >= 1, 10, "the sim's /clock")
         assert sim.alive() and policy.alive()
     finally:
@@ -304,14 +359,15 @@ def test_a_burst_of_reset_calls_is_answered_every_one(graph, tmp_path):
         assert sim.stop() == 0
 
 
+@pytest.mark.slow
 def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path, video_skills_run):
     """A run pretrained on a video-only bag: the reward node encodes each camera image with the
     run's encoder and projection, and its skill estimates are the skills of `vgsd skills`."""
     from sensor_msgs.msg import Image
+    from test_video_skills import behaviour
 
     from msg_adapters import array_to_image
     from msg_adapters.types import rclpy_types
-    from test_video_skills import behaviour
     from vgsd_ros.nodes.common import sensor_qos
     from vgsd_ros.pipeline import skills_run
 

@@ -19,8 +19,13 @@ CASES = [
 
 @pytest.mark.parametrize("node,param,message", CASES)
 def test_out_of_range_parameters_end_the_node_with_one_line(node, param, message, tmp_path):
-    done = subprocess.run([sys.executable, "-m", f"vgsd_ros.nodes.{node}", "--ros-args", "-p", param, "-p", f"bag:={tmp_path}"],
-                          capture_output=True, text=True, timeout=60, env=os.environ.copy())
+    done = subprocess.run(
+        [sys.executable, "-m", f"vgsd_ros.nodes.{node}", "--ros-args", "-p", param, "-p", f"bag:={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=os.environ.copy(),
+    )
     said = done.stdout + done.stderr
     assert done.returncode != 0 and message in said, said
     assert "Traceback" not in said, said
@@ -28,9 +33,26 @@ def test_out_of_range_parameters_end_the_node_with_one_line(node, param, message
 
 def test_a_parameter_no_node_declares_is_named_in_a_warning(tmp_path):
     # a misspelt hyperparameter would otherwise leave its default in force without a word
-    done = subprocess.run([sys.executable, "-m", "vgsd_ros.nodes.trainer_node", "--ros-args", "-p", "mode:=bags",
-                           "-p", f"prior_bags:=['{tmp_path / 'missing'}']", "-p", f"out:={tmp_path / 'run'}",
-                           "-p", "pretrain_stepz:=5"], capture_output=True, text=True, timeout=60, env=os.environ.copy())
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vgsd_ros.nodes.trainer_node",
+            "--ros-args",
+            "-p",
+            "mode:=bags",
+            "-p",
+            f"prior_bags:=['{tmp_path / 'missing'}']",
+            "-p",
+            f"out:={tmp_path / 'run'}",
+            "-p",
+            "pretrain_stepz:=5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=os.environ.copy(),
+    )
     said = done.stdout + done.stderr
     assert "parameters ['pretrain_stepz'] are given but trainer_node declares no such parameter" in said, said
     assert "pretrain_steps" in said and done.returncode == 1  # the declared names are listed; the job still ran

@@ -103,9 +103,7 @@ def split_episodes(
     else:
         segments = [(s, None) for s in _split_on_gaps(stamp_arr, gap_s)]
     return [
-        (np.stack(frames[seg]), label, stamp_arr[seg])
-        for seg, label in segments
-        if seg.stop - seg.start >= min_length
+        (np.stack(frames[seg]), label, stamp_arr[seg]) for seg, label in segments if seg.stop - seg.start >= min_length
     ]
 
 
@@ -170,10 +168,74 @@ def observation_kind(path: str | Path, topic: str) -> str:
 
 
 #: the IJG's standard luminance quantisation table (JPEG Annex K), from which a quality is derived
-_JPEG_LUMINANCE = np.array([
-    16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55, 14, 13, 16, 24, 40, 57, 69, 56,
-    14, 17, 22, 29, 51, 87, 80, 62, 18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
-    49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99])
+_JPEG_LUMINANCE = np.array(
+    [
+        16,
+        11,
+        10,
+        16,
+        24,
+        40,
+        51,
+        61,
+        12,
+        12,
+        14,
+        19,
+        26,
+        58,
+        60,
+        55,
+        14,
+        13,
+        16,
+        24,
+        40,
+        57,
+        69,
+        56,
+        14,
+        17,
+        22,
+        29,
+        51,
+        87,
+        80,
+        62,
+        18,
+        22,
+        37,
+        56,
+        68,
+        109,
+        103,
+        77,
+        24,
+        35,
+        55,
+        64,
+        81,
+        104,
+        113,
+        92,
+        49,
+        64,
+        78,
+        87,
+        103,
+        121,
+        120,
+        101,
+        72,
+        92,
+        95,
+        98,
+        112,
+        100,
+        103,
+        99,
+    ]
+)
 
 
 def jpeg_quality(data: bytes) -> int:
@@ -252,8 +314,10 @@ def read_prior(
             if marker is not None and topics[marker] != MARKER_TYPE:
                 # markers of another type would be skipped without a word, and every episode
                 # of the bag read as one
-                raise ValueError(f"bag {path}: episode marker topic {marker} holds {topics[marker]}; expected {MARKER_TYPE} "
-                                 "(the task name of each episode)")
+                raise ValueError(
+                    f"bag {path}: episode marker topic {marker} holds {topics[marker]}; expected {MARKER_TYPE} "
+                    "(the task name of each episode)"
+                )
             wanted = [c for c in reader.connections if c.topic in (obs_topic, marker)]
             selector = JointSelector(names) if names else None
             frames: list[np.ndarray] = []
@@ -263,8 +327,10 @@ def read_prior(
                 try:
                     msg = reader.deserialize(raw, conn.msgtype)
                 except Exception as exc:  # rosbags raises its own error types for bad CDR
-                    raise ValueError(f"bag {path}: {conn.topic} at t={t_ns} ns: a message that does not decode as "
-                                     f"{conn.msgtype} ({type(exc).__name__}: {exc})") from None
+                    raise ValueError(
+                        f"bag {path}: {conn.topic} at t={t_ns} ns: a message that does not decode as "
+                        f"{conn.msgtype} ({type(exc).__name__}: {exc})"
+                    ) from None
                 if conn.topic == marker:
                     marks.append((len(frames), str(msg.data)))
                     continue
@@ -290,8 +356,10 @@ def read_prior(
             raise ValueError(f"bag {path}: topic {obs_topic} holds no messages")
         backwards = first_backwards(path, {obs_topic} | ({marker} if marker else set()))
         if backwards is not None:
-            raise ValueError(f"bag {path}: {backwards}; read in time order its episodes would come out merged and "
-                             "reordered. Re-record it, or rewrite its stamps so that each topic's time goes forward")
+            raise ValueError(
+                f"bag {path}: {backwards}; read in time order its episodes would come out merged and "
+                "reordered. Re-record it, or rewrite its stamps so that each topic's time goes forward"
+            )
         for frames_ep, label, stamps_ep in split_episodes(frames, stamps, marks, gap_s, min_length):
             episodes.append(frames_ep)
             labels.append(label)
@@ -299,4 +367,6 @@ def read_prior(
     if not episodes:
         raise ValueError(f"prior {', '.join(map(str, paths))}: no episode of at least {min_length} frames")
     frame_size = tuple(int(v) for v in episodes[0].shape[1:3]) if kind == "image" else None
-    return PriorData(episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out, frame_size=frame_size)
+    return PriorData(
+        episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out, frame_size=frame_size
+    )

@@ -56,14 +56,19 @@ def cache_key(bag: str | Path, encoder_identity: str, reading: str) -> str:
 def save_features(path: Path, prior: PriorData, encoder_identity: str) -> None:
     """Write the encoded ``prior`` (its episodes already features) atomically to ``path``."""
     lengths = np.array([len(e) for e in prior.episodes])
-    atomic_write_bytes(path, lambda f: np.savez(
-        f, features=np.concatenate(prior.episodes).astype(np.float32), lengths=lengths,
-        labels=np.array(["" if lb is None else lb for lb in prior.labels], dtype=object).astype(str),
-        has_label=np.array([lb is not None for lb in prior.labels]),
-        stamps=np.concatenate(prior.stamps_ns) if prior.stamps_ns else np.zeros(0, np.int64),
-        encoder=np.array(encoder_identity),
-        frame_size=np.array(prior.frame_size or (0, 0)),
-    ))
+    atomic_write_bytes(
+        path,
+        lambda f: np.savez(
+            f,
+            features=np.concatenate(prior.episodes).astype(np.float32),
+            lengths=lengths,
+            labels=np.array(["" if lb is None else lb for lb in prior.labels], dtype=object).astype(str),
+            has_label=np.array([lb is not None for lb in prior.labels]),
+            stamps=np.concatenate(prior.stamps_ns) if prior.stamps_ns else np.zeros(0, np.int64),
+            encoder=np.array(encoder_identity),
+            frame_size=np.array(prior.frame_size or (0, 0)),
+        ),
+    )
 
 
 def load_features(path: Path, encoder_identity: str) -> PriorData | None:
@@ -79,7 +84,9 @@ def load_features(path: Path, encoder_identity: str) -> PriorData | None:
             frame_size = tuple(int(v) for v in z["frame_size"])
     except (OSError, ValueError, KeyError):
         return None
-    return PriorData(episodes=list(episodes), labels=labels, kind="features", stamps_ns=list(stamps), frame_size=frame_size)
+    return PriorData(
+        episodes=list(episodes), labels=labels, kind="features", stamps_ns=list(stamps), frame_size=frame_size
+    )
 
 
 def encoded_prior(
@@ -106,8 +113,13 @@ def encoded_prior(
                 raise ValueError(f"bag {bag}: holds {video.kind} observations; an encoder reads images")
             features = encode(np.concatenate(video.episodes))
             cuts = np.cumsum([len(e) for e in video.episodes])[:-1]
-            hit = PriorData(episodes=list(np.split(features, cuts)), labels=video.labels, kind="features",
-                            stamps_ns=video.stamps_ns, frame_size=video.frame_size)
+            hit = PriorData(
+                episodes=list(np.split(features, cuts)),
+                labels=video.labels,
+                kind="features",
+                stamps_ns=video.stamps_ns,
+                frame_size=video.frame_size,
+            )
             save_features(path, hit, encoder_identity)
             if log:
                 log(f"encoded {hit.num_frames} frames of {bag} → {path}")
@@ -116,8 +128,13 @@ def encoded_prior(
         parts.append(hit)
     sizes = {p.frame_size for p in parts}
     if len(sizes) > 1:
-        raise ValueError(f"prior: the bags' frames differ in size ({sorted(sizes)}); record them with the same camera settings")
+        raise ValueError(
+            f"prior: the bags' frames differ in size ({sorted(sizes)}); record them with the same camera settings"
+        )
     return PriorData(
-        episodes=[e for p in parts for e in p.episodes], labels=[lb for p in parts for lb in p.labels],
-        kind="features", stamps_ns=[s for p in parts for s in p.stamps_ns], frame_size=sizes.pop(),
+        episodes=[e for p in parts for e in p.episodes],
+        labels=[lb for p in parts for lb in p.labels],
+        kind="features",
+        stamps_ns=[s for p in parts for s in p.stamps_ns],
+        frame_size=sizes.pop(),
     )

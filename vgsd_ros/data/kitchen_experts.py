@@ -97,7 +97,9 @@ def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
     return axis * angle
 
 
-def _arc(center: np.ndarray, start: np.ndarray, angles: np.ndarray, turn: float = 1.0, yaw: float = 0.0, **kw) -> list[Waypoint]:
+def _arc(
+    center: np.ndarray, start: np.ndarray, angles: np.ndarray, turn: float = 1.0, yaw: float = 0.0, **kw
+) -> list[Waypoint]:
     """Waypoints that carry a handle at ``start`` round a vertical hinge at ``center``; the hand
     turns ``turn`` times the door's angle from ``yaw`` (a round bar may turn in the closed fingers)."""
     return [Waypoint(_about_hinge(center, start, a), yaw=float(yaw + turn * a), **kw) for a in angles]
@@ -146,7 +148,12 @@ class KitchenExpert:
         kin = self._kin
         wp = self.waypoints[min(self._index, len(self.waypoints) - 1)]
         pos, rot = self._gripper_pose(kin, self._ref)
-        target_rot = _rz(wp.yaw) @ _axis_angle(np.array([1.0, 0.0, 0.0]), wp.pitch) @ _axis_angle(self._axis, wp.roll) @ self._start_rot
+        target_rot = (
+            _rz(wp.yaw)
+            @ _axis_angle(np.array([1.0, 0.0, 0.0]), wp.pitch)
+            @ _axis_angle(self._axis, wp.roll)
+            @ self._start_rot
+        )
         measured = self.env.data.site_xpos[self._site]
         # The arm sags under gravity a few centimetres below its reference; aiming the reference
         # that much higher (a slow integral term) puts the real gripper on the waypoint.
@@ -199,7 +206,9 @@ class KitchenExpert:
         jac = np.vstack([jacp, jacr])[rows, self._dofs]
         return jac.T @ np.linalg.inv(jac @ jac.T + DAMPING * np.eye(len(jac))), jac
 
-    def _solve_ik(self, position: np.ndarray, rot: np.ndarray, seed: tuple[float, ...] | None = None, iterations: int = 400) -> np.ndarray:
+    def _solve_ik(
+        self, position: np.ndarray, rot: np.ndarray, seed: tuple[float, ...] | None = None, iterations: int = 400
+    ) -> np.ndarray:
         """Joint positions that put the gripper at (``position``, ``rot``), from the reference."""
         kin = self._mujoco.MjData(self.env.model)
         kin.qpos[:] = self._kin.qpos
@@ -249,7 +258,15 @@ def _sdoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     ]
 
 
-def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = None, pitch: float = 0.0, turn: float = 1.0, yaw: float = 0.0) -> Script:
+def _hinge(
+    site: str,
+    joint: str,
+    sign: float,
+    seed: tuple[float, ...] | None = None,
+    pitch: float = 0.0,
+    turn: float = 1.0,
+    yaw: float = 0.0,
+) -> Script:
     def script(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
         # The grasp must be exact (no jitter); the bar sits GRASP_DEPTH deep between the fingers.
         s = env.site_position(site)
@@ -259,7 +276,17 @@ def _hinge(site: str, joint: str, sign: float, seed: tuple[float, ...] | None = 
             Waypoint(s + [0.0, -0.12, 0.0] + j, yaw=yaw, tolerance=0.05, joint_move=True, ik_seed=seed, pitch=pitch),
             Waypoint(g, yaw=yaw, tolerance=0.015, pitch=pitch),
             Waypoint(g, yaw=yaw, fingers=CLOSED, min_steps=3, tolerance=0.03, pitch=pitch),
-            *_arc(c, g, sign * np.linspace(0.2, 1.5, 8), turn, yaw, fingers=CLOSED, tolerance=0.05, speed=ARC_SPEED, pitch=pitch),
+            *_arc(
+                c,
+                g,
+                sign * np.linspace(0.2, 1.5, 8),
+                turn,
+                yaw,
+                fingers=CLOSED,
+                tolerance=0.05,
+                speed=ARC_SPEED,
+                pitch=pitch,
+            ),
         ]
 
     return script
@@ -283,9 +310,23 @@ def _ldoor_open(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
         # the bar turns about the finger: the hand keeps its heading (turn 0), as for the microwave
         *_arc(c, hook, np.linspace(-0.1, LDOOR_PULL_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.08, speed=0.9),
         Waypoint(_about_hinge(c, hook, LDOOR_PULL_TO), yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.1),
-        Waypoint(_about_hinge(c, bar, LDOOR_RELEASE) - (FINGER_REACH + LDOOR_BACK_OFF) * axis, yaw=LDOOR_YAW, fingers=OPEN, tolerance=0.04),
+        Waypoint(
+            _about_hinge(c, bar, LDOOR_RELEASE) - (FINGER_REACH + LDOOR_BACK_OFF) * axis,
+            yaw=LDOOR_YAW,
+            fingers=OPEN,
+            tolerance=0.04,
+        ),
         Waypoint(in_door_frame(LDOOR_ROUND_EDGE, LDOOR_RELEASE), tolerance=0.05, **hold),
-        *_arc(c, in_door_frame(LDOOR_PUSH_POINT, 0.0), np.linspace(LDOOR_RELEASE - 0.02, LDOOR_PUSH_TO, 3), 0.0, LDOOR_YAW, fingers=CLOSED, tolerance=0.03, speed=1.0),
+        *_arc(
+            c,
+            in_door_frame(LDOOR_PUSH_POINT, 0.0),
+            np.linspace(LDOOR_RELEASE - 0.02, LDOOR_PUSH_TO, 3),
+            0.0,
+            LDOOR_YAW,
+            fingers=CLOSED,
+            tolerance=0.03,
+            speed=1.0,
+        ),
     ]
 
 
@@ -307,8 +348,12 @@ def _knob1_on(env: Kitchen, j: np.ndarray) -> list[Waypoint]:
     return [
         Waypoint(gripper_at(start, 0.08) + j, yaw=KNOB_YAW, fingers=CLOSED, tolerance=0.03, joint_move=True),
         Waypoint(gripper_at(start, 0.0), yaw=KNOB_YAW, fingers=CLOSED, tolerance=0.01),
-        *[Waypoint(gripper_at(a, 0.0), yaw=KNOB_YAW, fingers=CLOSED, tolerance=KNOB_PUSH_TOLERANCE, speed=KNOB_PUSH_SPEED)
-          for a in np.linspace(start, stop, KNOB_PUSH_WAYPOINTS + 1)[1:]],
+        *[
+            Waypoint(
+                gripper_at(a, 0.0), yaw=KNOB_YAW, fingers=CLOSED, tolerance=KNOB_PUSH_TOLERANCE, speed=KNOB_PUSH_SPEED
+            )
+            for a in np.linspace(start, stop, KNOB_PUSH_WAYPOINTS + 1)[1:]
+        ],
     ]
 
 
@@ -319,7 +364,9 @@ SCRIPTS: dict[str, Script] = {
     "rdoor_open": _hinge("hinge_site2", "right_hinge_cabinet", 1.0),
     # the microwave's handle is low and far left: the hand reaches it pointing down and turned
     # toward it, in another arm configuration (IK seeded there), one joint move from the start
-    "micro_open": _hinge("microhandle_site", "microwave", -1.0, seed=MICRO_IK_SEED, pitch=MICRO_PITCH, turn=MICRO_TURN, yaw=MICRO_YAW),
+    "micro_open": _hinge(
+        "microhandle_site", "microwave", -1.0, seed=MICRO_IK_SEED, pitch=MICRO_PITCH, turn=MICRO_TURN, yaw=MICRO_YAW
+    ),
     "knob1_on": _knob1_on,
 }
 

@@ -12,7 +12,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from msg_adapters import array_to_compressed, array_to_image, array_to_joint_state, camera_info_from_intrinsics, intrinsics_from_fovy
+from msg_adapters import (
+    array_to_compressed,
+    array_to_image,
+    array_to_joint_state,
+    camera_info_from_intrinsics,
+    intrinsics_from_fovy,
+)
 from vgsd_ros.data.bag_writer import BagWriter
 from vgsd_ros.data.episodes_bag import EPISODE_GAP_NS
 
@@ -54,8 +60,8 @@ def write_kitchen_prior(
     ``video_only`` records what a camera alone gives: the images, their CameraInfo and the
     markers, no ``joint_states`` or ``object_states``.
     """
-    from vgsd_ros.envs.kitchen import Kitchen, task_by_name
     from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
+    from vgsd_ros.envs.kitchen import Kitchen, task_by_name
 
     for t in tasks:
         task_by_name(t)
@@ -79,10 +85,14 @@ def write_kitchen_prior(
                     else:
                         img = array_to_image(frame, ts, stamp_ns=t_ns)
                     bag.write(IMAGE_TOPIC, img, t_ns)
-                    bag.write("/camera/camera_info", camera_info_from_intrinsics(k, width, height, ts, stamp_ns=t_ns), t_ns)
+                    bag.write(
+                        "/camera/camera_info", camera_info_from_intrinsics(k, width, height, ts, stamp_ns=t_ns), t_ns
+                    )
                     if not video_only:
                         bag.write("/joint_states", array_to_joint_state(env.joint_names, q, ts, stamp_ns=t_ns), t_ns)
-                        bag.write("/object_states", array_to_joint_state(env.object_joint_names, obj, ts, stamp_ns=t_ns), t_ns)
+                        bag.write(
+                            "/object_states", array_to_joint_state(env.object_joint_names, obj, ts, stamp_ns=t_ns), t_ns
+                        )
                     report.frames += 1
                 t_ns += EPISODE_GAP_NS
                 report.episodes[task] = report.episodes.get(task, 0) + 1

@@ -33,8 +33,10 @@ class EpisodeIndex:
         raw = [np.asarray(e, dtype=np.float64) for e in episodes]
         worst = max(float(np.abs(e).max()) if e.size else 0.0 for e in raw)
         if not np.isfinite(worst) or worst > FLOAT32_MAX:
-            raise ValueError(f"prior: values that a model cannot hold (non-finite, or beyond float32's range: "
-                             f"|x| up to {worst:.3g}); expected the joint positions or features of a recording")
+            raise ValueError(
+                f"prior: values that a model cannot hold (non-finite, or beyond float32's range: "
+                f"|x| up to {worst:.3g}); expected the joint positions or features of a recording"
+            )
         self.frames = np.concatenate(raw).astype(np.float32)
         self.lengths = lengths
         self.starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
@@ -66,7 +68,9 @@ def sample_future_pairs(
     return PairBatch(f[start + t], x_future, ep, tf - t, f[start + tp], t > 0, x_step)
 
 
-def sample_episode_pairs(index: EpisodeIndex, batch: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_episode_pairs(
+    index: EpisodeIndex, batch: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pairs (x_t, x_s) of two frames of one episode, t and s each uniform over it (s ≠ t where
     the episode allows), and the episode index of each pair."""
     ep = rng.integers(len(index.lengths), size=batch)

@@ -27,7 +27,10 @@ class EpisodeReplay:
 
     def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int) -> None:
         if obs.shape[0] != self.T + 1 or action.shape[0] != self.T:
-            raise ValueError(f"episode: expected {self.T + 1} observations and {self.T} actions, got {obs.shape[0]} and {action.shape[0]}")
+            raise ValueError(
+                f"episode: expected {self.T + 1} observations and {self.T} actions, got {obs.shape[0]} and "
+                f"{action.shape[0]}"
+            )
         self.obs[self._next] = obs
         self.action[self._next] = action
         self.skill[self._next] = skill
@@ -39,7 +42,9 @@ class EpisodeReplay:
     def num_steps(self) -> int:
         return self.size * self.T
 
-    def sample(self, batch: int, nstep: int, future: int, rng: np.random.Generator, history: int = 0) -> dict[str, np.ndarray]:
+    def sample(
+        self, batch: int, nstep: int, future: int, rng: np.random.Generator, history: int = 0
+    ) -> dict[str, np.ndarray]:
         """Transitions with everything an n-step intrinsic-reward update needs.
 
         ``obs_seq`` holds x_t … x_{t+n}; ``future_seq`` the x_{t+i+k} (clipped at the episode end)
@@ -53,8 +58,15 @@ class EpisodeReplay:
         steps = t[:, None] + np.arange(nstep + 1)[None]
         fut = np.minimum(steps[:, :nstep] + future, self.T)
         past = np.maximum(steps[:, 1:] - future, 0)
-        out = {} if history <= 1 else {  # a one-state window is obs_seq itself
-            "history_seq": self.obs[ep[:, None, None], np.maximum(steps[:, :, None] - np.arange(history - 1, -1, -1), 0)]}
+        out = (
+            {}
+            if history <= 1
+            else {  # a one-state window is obs_seq itself
+                "history_seq": self.obs[
+                    ep[:, None, None], np.maximum(steps[:, :, None] - np.arange(history - 1, -1, -1), 0)
+                ]
+            }
+        )
         return out | {
             "obs_seq": self.obs[ep[:, None], steps],
             "future_seq": self.obs[ep[:, None], fut],
@@ -70,8 +82,12 @@ class EpisodeReplay:
     def save(self, path: str | Path) -> None:
         """The episodes, oldest first, to ``path`` (written atomically), for a run to continue."""
         order = self.recent_episodes(self.size)[::-1]
-        atomic_write_bytes(Path(path), lambda f: np.savez(
-            f, obs=self.obs[order], action=self.action[order], skill=self.skill[order], added=self.added))
+        atomic_write_bytes(
+            Path(path),
+            lambda f: np.savez(
+                f, obs=self.obs[order], action=self.action[order], skill=self.skill[order], added=self.added
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | Path, room_steps: int, max_steps: int) -> "EpisodeReplay":
@@ -85,7 +101,7 @@ class EpisodeReplay:
             raise ValueError(f"replay {path}: not a saved replay ({type(exc).__name__}: {exc})") from None
         saved_steps = action.shape[0] * action.shape[1]
         replay = cls(min(max_steps, saved_steps + room_steps), action.shape[1], obs.shape[2], action.shape[2])
-        for o, a, k in zip(obs[-replay.capacity:], action[-replay.capacity:], skill[-replay.capacity:]):
+        for o, a, k in zip(obs[-replay.capacity :], action[-replay.capacity :], skill[-replay.capacity :]):
             replay.add_episode(o, a, int(k))
         replay.added = max(added, replay.added)
         return replay
@@ -95,7 +111,9 @@ class EpisodeReplay:
         n = self.size if count <= 0 else min(count, self.size)
         return (self._next - 1 - np.arange(n)) % self.capacity
 
-    def sample_pairs(self, batch: int, horizon: int, rng: np.random.Generator, recent: int = 0) -> dict[str, np.ndarray]:
+    def sample_pairs(
+        self, batch: int, horizon: int, rng: np.random.Generator, recent: int = 0
+    ) -> dict[str, np.ndarray]:
         """Agent (x_t, x_{t+Δ}) pairs with their skills, from the ``recent`` newest episodes."""
         ep = rng.choice(self.recent_episodes(recent), size=batch)
         t = rng.integers(0, self.T, size=batch)

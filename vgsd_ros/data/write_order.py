@@ -32,8 +32,10 @@ class Backwards:
     previous_ns: int
 
     def __str__(self) -> str:
-        return (f"time goes backwards on {self.topic}: its message {self.index} (t={self.stamp_ns} ns) was written "
-                f"after one at t={self.previous_ns} ns")
+        return (
+            f"time goes backwards on {self.topic}: its message {self.index} (t={self.stamp_ns} ns) was written "
+            f"after one at t={self.previous_ns} ns"
+        )
 
 
 def storage_files(bag: Path) -> tuple[str, list[Path]]:
@@ -83,8 +85,10 @@ def _sqlite3_stamps(path: Path) -> Iterator[tuple[str, int]]:
         return
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     try:
-        yield from db.execute("SELECT topics.name, messages.timestamp FROM messages "
-                              "JOIN topics ON messages.topic_id = topics.id ORDER BY messages.id")
+        yield from db.execute(
+            "SELECT topics.name, messages.timestamp FROM messages "
+            "JOIN topics ON messages.topic_id = topics.id ORDER BY messages.id"
+        )
     finally:
         db.close()
 
@@ -97,13 +101,13 @@ def _records(buf: bytes | memoryview) -> Iterator[tuple[int, memoryview]]:
         pos += 9
         if pos + length > len(view):
             raise ValueError(f"an MCAP record runs past the end ({length} bytes at offset {pos})")
-        yield op, view[pos:pos + length]
+        yield op, view[pos : pos + length]
         pos += length
 
 
 def _string(view: memoryview, pos: int) -> tuple[str, int]:
     (n,) = struct.unpack_from("<I", view, pos)
-    return bytes(view[pos + 4:pos + 4 + n]).decode(), pos + 4 + n
+    return bytes(view[pos + 4 : pos + 4 + n]).decode(), pos + 4 + n
 
 
 def _decompress(compression: str, data: memoryview, size: int) -> bytes:
@@ -138,8 +142,8 @@ def _mcap_stamps(path: Path) -> Iterator[tuple[str, int]]:
                 _start, _end, size, _crc = struct.unpack_from("<QQQI", rec, 0)
                 compression, pos = _string(rec, 28)
                 (n,) = struct.unpack_from("<Q", rec, pos)
-                yield from walk(_decompress(compression, rec[pos + 8:pos + 8 + n], size))
+                yield from walk(_decompress(compression, rec[pos + 8 : pos + 8 + n], size))
             elif op in (_OP_DATA_END, _OP_FOOTER):
                 return  # the summary after it repeats channels and indexes, no messages
 
-    yield from walk(memoryview(data)[len(MCAP_MAGIC):])
+    yield from walk(memoryview(data)[len(MCAP_MAGIC) :])

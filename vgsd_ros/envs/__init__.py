@@ -2,7 +2,6 @@
 
 from vgsd_ros.envs.base import ActionSpec, Env
 
-
 ENV_NAMES = ("pointmass", "kitchen")
 
 

@@ -53,6 +53,13 @@ class Env(abc.ABC):
         learning/prior_demos.py)."""
         return None
 
+    def command_towards(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        """The command this robot's controller is given to move its joints from ``joints`` to
+        ``target`` in one control period, whether or not it can execute it as given (a tracker's
+        command, closed loop: learning/prior_demos.py rehearses the prior with it); None where
+        the controller's specification gives no such one-step command."""
+        return None
+
     def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist
         raise ValueError(f"task: {self.name} has no task {task!r}")
 

@@ -125,7 +125,9 @@ def decimated_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     import fast_simplification
 
     vertices, faces = read_binary_stl(path)
-    vertices, faces = fast_simplification.simplify(vertices.astype(np.float32), faces, target_reduction=LEAN_MESH_REDUCTION)
+    vertices, faces = fast_simplification.simplify(
+        vertices.astype(np.float32), faces, target_reduction=LEAN_MESH_REDUCTION
+    )
     return np.asarray(vertices, np.float64).ravel(), np.asarray(faces, np.int32).ravel()
 
 
@@ -193,6 +195,7 @@ class Kitchen(MujocoEnv):
     def __init__(
         self,
         seed: int | None = None,
+        *,
         camera: str = "default",
         fast_render: bool = True,
         episode_length: int = KITCHEN_EPISODE_LENGTH,

@@ -103,6 +103,11 @@ class PointMass(MujocoEnv):
         q = np.asarray(joints, dtype=np.float64)
         return np.clip((q[1:] - q[:-1]) / (MAX_SPEED * CONTROL_PERIOD), -1.0, 1.0)
 
+    def command_towards(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The velocity command that would cover ``target`` − ``joints`` in one step (clipped to
+        [−1, 1]); the sim executes it snapped to ``action_levels``."""
+        return self.commands_between(np.stack([joints, target]))[0]
+
     def set_position(self, xy: np.ndarray) -> None:
         self.data.qpos[:2] = np.clip(xy, -ARENA_HALF_WIDTH, ARENA_HALF_WIDTH)
         self._mujoco.mj_forward(self.model, self.data)

@@ -17,8 +17,14 @@ def threads_per_job(jobs: int) -> int:
     return int(os.environ.get("OMP_NUM_THREADS") or max(1, (os.cpu_count() or 1) // jobs))
 
 
-def run_pool(fn: Callable[..., Any], calls: Sequence[tuple], jobs: int, desc: str, quiet: bool,
-             name: Callable[[tuple], str] = str) -> None:
+def run_pool(
+    fn: Callable[..., Any],
+    calls: Sequence[tuple],
+    jobs: int,
+    desc: str,
+    quiet: bool,
+    name: Callable[[tuple], str] = str,
+) -> None:
     """``fn(*args)`` for each of ``calls``, ``jobs`` at a time in spawned processes (in this one
     for a single job), with a progress bar; the first failure stops the lot with its error."""
     from tqdm import tqdm
@@ -31,8 +37,9 @@ def run_pool(fn: Callable[..., Any], calls: Sequence[tuple], jobs: int, desc: st
             return
         import multiprocessing
 
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"), initializer=exit_with_parent,
-                                 initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(
+            jobs, mp_context=multiprocessing.get_context("spawn"), initializer=exit_with_parent, initargs=(os.getpid(),)
+        ) as pool:
             futures = {pool.submit(fn, *args): args for args in calls}
             for f in as_completed(futures):
                 f.result()
@@ -103,7 +110,13 @@ def code_version() -> str:
     from vgsd_ros.paths import PACKAGE_ROOT
 
     try:
-        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=PACKAGE_ROOT, capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "describe", "--always", "--dirty"],
+            cwd=PACKAGE_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"

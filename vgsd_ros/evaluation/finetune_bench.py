@@ -24,8 +24,7 @@ from typing import Any
 import numpy as np
 
 from vgsd_ros.data.atomic import atomic_write_text
-from vgsd_ros.evaluation.comparison import run_pool, threads_per_job, trained_learner
-from vgsd_ros.evaluation.comparison import code_version, prior_bag
+from vgsd_ros.evaluation.comparison import code_version, prior_bag, run_pool, threads_per_job, trained_learner
 
 PRIOR = "cardinal"  # modes: straight runs to 0.8 m east, north, west and south
 #: tasks no mode's skill solves as it is; the names say how they lie to the modes
@@ -77,9 +76,14 @@ class BenchBudget:
 
     def phase3(self) -> dict[str, Any]:
         """The config's phase-3 settings the bench finetunes with (``vgsd finetune --bench-settings``)."""
-        out = {"finetune_stddev": self.finetune_stddev, "finetune_keep": self.finetune_keep,
-               "finetune_seed": self.finetune_seed, "finetune_seed_frames": self.finetune_seed_frames,
-               "finetune_actor_lr": self.finetune_actor_lr, "finetune_critic_warmup": self.finetune_critic_warmup}
+        out = {
+            "finetune_stddev": self.finetune_stddev,
+            "finetune_keep": self.finetune_keep,
+            "finetune_seed": self.finetune_seed,
+            "finetune_seed_frames": self.finetune_seed_frames,
+            "finetune_actor_lr": self.finetune_actor_lr,
+            "finetune_critic_warmup": self.finetune_critic_warmup,
+        }
         return {k: v for k, v in out.items() if v is not None}
 
     def overrides(self) -> dict[str, Any]:
@@ -106,8 +110,16 @@ def with_settings(budget: BenchBudget, settings: dict[str, Any]) -> BenchBudget:
 
 FULL = BenchBudget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
-QUICK = BenchBudget(steps=100, eval_every=50, eval_episodes=1, finetune_seed_frames=50, finetune_critic_warmup=0, train_steps=150,
-                    pretrain_steps=10, seed_frames=100)
+QUICK = BenchBudget(
+    steps=100,
+    eval_every=50,
+    eval_episodes=1,
+    finetune_seed_frames=50,
+    finetune_critic_warmup=0,
+    train_steps=150,
+    pretrain_steps=10,
+    seed_frames=100,
+)
 
 
 def cell_name(method: str, seed: int) -> str:
@@ -139,15 +151,22 @@ def trained_skills(method: str, seed: int, budget: BenchBudget, cache: Path, thr
     return learner, make_env(learner.cfg.env), meta
 
 
-def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int,
-                   force: bool = False) -> dict:
+def run_bench_cell(
+    method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int, force: bool = False
+) -> dict:
     """Train ``method``'s skills once (or take them from ``out/../skills``), finetune a copy on
     each task; writes ``out/<cell>.json``."""
     from vgsd_ros.learning.finetune import finetune, parse_task
 
     trained = env = None
-    result: dict[str, Any] = {"method": method, "seed": seed, "budget": asdict(budget), "tasks": {}, "code": code_version(),
-                              "train_seconds": 0.0}
+    result: dict[str, Any] = {
+        "method": method,
+        "seed": seed,
+        "budget": asdict(budget),
+        "tasks": {},
+        "code": code_version(),
+        "train_seconds": 0.0,
+    }
     if method != "scratch":
         trained, env, meta = trained_skills(method, seed, budget, out.parent / "skills", threads, force)
         result |= {"skills_code": meta["code"], "train_seconds": meta["seconds"]}
@@ -159,8 +178,17 @@ def run_bench_cell(method: str, seed: int, budget: BenchBudget, tasks: dict[str,
         else:
             learner = copy.deepcopy(trained)
         skill = learner.add_goal(np.asarray(task.target)) if method == "gcrl" else None
-        run = finetune(learner, env, task, budget.steps, pretrained=method != "scratch", eval_every=budget.eval_every,
-                       eval_episodes=budget.eval_episodes, seed=seed, skill=skill)
+        run = finetune(
+            learner,
+            env,
+            task,
+            budget.steps,
+            pretrained=method != "scratch",
+            eval_every=budget.eval_every,
+            eval_episodes=budget.eval_episodes,
+            seed=seed,
+            skill=skill,
+        )
         result["tasks"][name] = {**run, "spec": spec, "seconds": round(time.perf_counter() - t1, 1)}
     # the skills' training counts whether it ran in this call or in the one that cached them
     result["seconds"] = round(result["train_seconds"] + sum(t["seconds"] for t in result["tasks"].values()), 1)
@@ -176,10 +204,15 @@ def cell_done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
         return False
     stored, current = result.get("budget") or {}, asdict(budget)
     # a field added since the cell was written reads as its default, None: "as before"
-    same = set(stored) <= set(current) and all(stored.get(k) == v for k, v in current.items() if k in stored or v is not None)
+    same = set(stored) <= set(current) and all(
+        stored.get(k) == v for k, v in current.items() if k in stored or v is not None
+    )
     # a cell from before the skill choice's steps were recorded would count them as none
-    return same and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks and \
-        all("selection_steps" in t for t in result["tasks"].values())
+    return (
+        same
+        and {n: t.get("spec") for n, t in result["tasks"].items()} == tasks
+        and all("selection_steps" in t for t in result["tasks"].values())
+    )
 
 
 def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float | None:
@@ -196,8 +229,14 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
     the former; a success later than the budget's ``steps`` counts as none."""
     from vgsd_ros.learning.finetune import SUCCESS_RATE
 
-    out: dict[str, Any] = {"prior": PRIOR, "success_rate": SUCCESS_RATE, "budget": asdict(budget), "specs": dict(tasks),
-                           "seeds": sorted({c["seed"] for c in cells}), "tasks": {}}
+    out: dict[str, Any] = {
+        "prior": PRIOR,
+        "success_rate": SUCCESS_RATE,
+        "budget": asdict(budget),
+        "specs": dict(tasks),
+        "seeds": sorted({c["seed"] for c in cells}),
+        "tasks": {},
+    }
     for name in tasks:
         out["tasks"][name] = {}
         for m in methods:
@@ -207,13 +246,17 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
             after = [c["tasks"][name]["steps_to_success"] for c in runs]  # from finetuning's first step
             out["tasks"][name][m] = {
                 "seeds": [c["seed"] for c in runs],
-                "steps_to_success": [None if s is None or s + sel > budget.steps else s + sel for s, sel in zip(after, chosen)],
+                "steps_to_success": [
+                    None if s is None or s + sel > budget.steps else s + sel for s, sel in zip(after, chosen)
+                ],
                 "selection_steps": chosen,
                 "finetune_steps_to_success": after,
                 "final_success": [float(curve[-1][1]) for curve in curves],
                 "lowest_after_success": [lowest_after_success(curve, SUCCESS_RATE) for curve in curves],
-                "first_reward_step": [None if (f := c["tasks"][name]["first_reward_step"]) is None else f + sel
-                                      for c, sel in zip(runs, chosen)],
+                "first_reward_step": [
+                    None if (f := c["tasks"][name]["first_reward_step"]) is None else f + sel
+                    for c, sel in zip(runs, chosen)
+                ],
                 "skill": [c["tasks"][name]["skill"] for c in runs],
                 "code": [c["tasks"][name]["code"] for c in runs],  # the code the skill acted as (finetune_seed: search)
                 "curves": curves,
@@ -230,37 +273,75 @@ def markdown(bench: dict) -> str:
     from vgsd_ros.learning.finetune import skill_text
 
     steps, rate = bench["budget"]["steps"], bench["success_rate"]
-    lines = [f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})", "",
-             f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), per seed "
-             f"{bench['seeds']}, counting every env step on the task: the trial rollouts that choose the skill to finetune "
-             "(choice: 3 of each skill, before finetuning's first step; none for GCRL, given its goal, and scratch) and "
-             f"finetuning's own; \"> {steps}\": not within the budget, counted as {steps} in the mean. Final: the success rate "
-             f"at the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it stays ≥ {rate}); "
-             "first rewarded episode: the step at which the first episode of finetuning earning task reward began (–: none did); "
-             "skill: the one finetuned, per seed, as `skill×weight + …` where it acted as a code mixing two "
-             "(the seed phase's code search).", ""]
+    lines = [
+        f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})",
+        "",
+        f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), "
+        "per seed "
+        f"{bench['seeds']}, counting every env step on the task: the trial rollouts that choose the skill to finetune "
+        "(choice: 3 of each skill, before finetuning's first step; none for GCRL, given its goal, and scratch) and "
+        f'finetuning\'s own; "> {steps}": not within the budget, counted as {steps} in the mean. Final: the '
+        "success rate "
+        f"at the end; lowest after: the lowest rate measured after first reaching {rate} (a run that holds it "
+        f"stays ≥ {rate}); "
+        "first rewarded episode: the step at which the first episode of finetuning earning task reward began "
+        "(–: none did); "
+        "skill: the one finetuned, per seed, as `skill×weight + …` where it acted as a code mixing two "
+        "(the seed phase's code search).",
+        "",
+    ]
     names = list(next(iter(bench["tasks"].values()), {}))  # the methods, as every task lists them
-    lines.extend([f"Mean steps to success over seeds (\"> {steps}\" counted as {steps}):", "",
-                  "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
+    lines.extend(
+        [
+            f'Mean steps to success over seeds ("> {steps}" counted as {steps}):',
+            "",
+            "| task | " + " | ".join(names) + " |",
+            "|---|" + "---|" * len(names),
+        ]
+    )
     for name, runs in bench["tasks"].items():
-        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in names) + " |")
-    lines.extend(["", "The same from finetuning's first step (the skill choice's trials not counted):", "",
-                  "| task | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)])
+        lines.append(
+            f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['steps_to_success'], steps):.0f}" for m in names) + " |"
+        )
+    lines.extend(
+        [
+            "",
+            "The same from finetuning's first step (the skill choice's trials not counted):",
+            "",
+            "| task | " + " | ".join(names) + " |",
+            "|---|" + "---|" * len(names),
+        ]
+    )
     for name, runs in bench["tasks"].items():
-        lines.append(f"| `{name}` | " + " | ".join(f"{mean_steps(runs[m]['finetune_steps_to_success'], steps):.0f}" for m in names) + " |")
+        lines.append(
+            f"| `{name}` | "
+            + " | ".join(f"{mean_steps(runs[m]['finetune_steps_to_success'], steps):.0f}" for m in names)
+            + " |"
+        )
     lines.append("")
     for name, methods in bench["tasks"].items():
-        lines.extend([f"## `{name}`: `{bench['specs'][name]}`", "",
-                      "| method | steps to success, per seed | mean | choice | final success | lowest after success | first rewarded episode | skill |",
-                      "|---|---|---|---|---|---|---|---|"])
+        lines.extend(
+            [
+                f"## `{name}`: `{bench['specs'][name]}`",
+                "",
+                "| method | steps to success, per seed | mean | choice | final success | lowest after success | "
+                "first rewarded episode | skill |",
+                "|---|---|---|---|---|---|---|---|",
+            ]
+        )
         for m, r in methods.items():
             per_seed = ", ".join(f"> {steps}" if s is None else str(s) for s in r["steps_to_success"])
             final = ", ".join(f"{v:.1f}" for v in r["final_success"])
             low = ", ".join("–" if v is None else f"{v:.1f}" for v in r["lowest_after_success"])
             found = ", ".join("–" if v is None else str(v) for v in r["first_reward_step"])
-            skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(skill_text(z, c) for z, c in zip(r["skill"], r["code"]))
+            skills = {"gcrl": "the goal", "scratch": "–"}.get(m) or ", ".join(
+                skill_text(z, c) for z, c in zip(r["skill"], r["code"])
+            )
             choice = ", ".join(str(v) for v in r["selection_steps"])
-            lines.append(f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {choice} | {final} | {low} | {found} | {skills} |")
+            lines.append(
+                f"| {m} | {per_seed} | {mean_steps(r['steps_to_success'], steps):.0f} | {choice} | {final} | "
+                f"{low} | {found} | {skills} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -281,7 +362,13 @@ def plot_bench(path: Path, bench: dict) -> None:
             steps = np.array([s for s, _ in r["curves"][0]])
             rates = np.array([[v for _, v in c] for c in r["curves"]])
             colour = plt.get_cmap("tab10")(i)
-            ax.plot(steps, rates.mean(0), color=colour, lw=1.6, label=f"{m} ({len(rates)} seed{'s' if len(rates) > 1 else ''})")
+            ax.plot(
+                steps,
+                rates.mean(0),
+                color=colour,
+                lw=1.6,
+                label=f"{m} ({len(rates)} seed{'s' if len(rates) > 1 else ''})",
+            )
             ax.fill_between(steps, rates.min(0), rates.max(0), color=colour, alpha=0.15, lw=0)
         ax.axhline(bench["success_rate"], color="0.5", ls=":", lw=1)
         ax.set_title(f"{name}: {bench['specs'][name]}", fontsize=8)
@@ -301,9 +388,16 @@ def plot_bench(path: Path, bench: dict) -> None:
     plt.close(fig)
 
 
-def run_bench(out: str | Path = "results", methods: Sequence[str] = METHODS, seeds: Sequence[int] = (0, 1, 2),
-              budget: BenchBudget = FULL, tasks: dict[str, str] | None = None, jobs: int = 2, force: bool = False,
-              quiet: bool = False) -> dict:
+def run_bench(
+    out: str | Path = "results",
+    methods: Sequence[str] = METHODS,
+    seeds: Sequence[int] = (0, 1, 2),
+    budget: BenchBudget = FULL,
+    tasks: dict[str, str] | None = None,
+    jobs: int = 2,
+    force: bool = False,
+    quiet: bool = False,
+) -> dict:
     """Run the cells not already done with this budget, then write ``OUT/finetune.{json,md,png}``
     from all of them."""
     from vgsd_ros.learning.finetune import parse_task
@@ -322,12 +416,23 @@ def run_bench(out: str | Path = "results", methods: Sequence[str] = METHODS, see
     todo.sort(key=lambda c: c[0] != "vgsd")  # the longest first
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
-    run_pool(run_bench_cell, [(m, s, budget, tasks, cell_dir, threads_per_job(jobs), force) for m, s in todo], jobs,
-             "finetune-bench cells", quiet, name=lambda args: cell_name(args[0], args[1]))
+    run_pool(
+        run_bench_cell,
+        [(m, s, budget, tasks, cell_dir, threads_per_job(jobs), force) for m, s in todo],
+        jobs,
+        "finetune-bench cells",
+        quiet,
+        name=lambda args: cell_name(args[0], args[1]),
+    )
     results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
     bench = summarise(results, methods, tasks, budget)
-    bench |= {"wall_seconds_this_call": round(time.perf_counter() - t0, 1), "cells_run_this_call": len(todo), "jobs": jobs,
-              "cell_seconds_total": round(sum(r["seconds"] for r in results), 1), "code": sorted({r["code"] for r in results})}
+    bench |= {
+        "wall_seconds_this_call": round(time.perf_counter() - t0, 1),
+        "cells_run_this_call": len(todo),
+        "jobs": jobs,
+        "cell_seconds_total": round(sum(r["seconds"] for r in results), 1),
+        "code": sorted({r["code"] for r in results}),
+    }
     atomic_write_text(out / "finetune.json", json.dumps(bench, indent=1))
     atomic_write_text(out / "finetune.md", markdown(bench))
     plot_bench(out / "finetune.png", bench)

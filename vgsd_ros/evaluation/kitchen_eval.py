@@ -36,7 +36,9 @@ class Rollout:
         self.reach.append(np.array([np.linalg.norm(kitchen.site_position(t.site) - gripper) for t in TASKS.values()]))
 
 
-def rollout_kitchen_skills(agent: SkillLearner, env: CameraEnv, episodes_per_skill: int, seed: int = 123) -> list[Rollout]:
+def rollout_kitchen_skills(
+    agent: SkillLearner, env: CameraEnv, episodes_per_skill: int, seed: int = 123
+) -> list[Rollout]:
     """``episodes_per_skill`` noise-free episodes of each live skill, recorded step by step."""
     rng = np.random.default_rng(seed)
     rollouts = []
@@ -55,7 +57,7 @@ def tasks_achieved(objects: np.ndarray) -> list[str]:
     objects = np.asarray(objects)
     done = []
     for name, task in TASKS.items():
-        values = objects[:task.episode_length + 1, OBJECT_JOINTS.index(task.joint)]
+        values = objects[: task.episode_length + 1, OBJECT_JOINTS.index(task.joint)]
         if sum(task.solved(v) for v in values) > EPISODE_SUCCESS_STEPS:
             done.append(name)
     return done
@@ -87,7 +89,9 @@ def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     goal (``task_progress``)."""
     skills: dict[int, dict] = {}
     for r in rollouts:
-        s = skills.setdefault(r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0), "closest": [], "start": [], "progress": []})
+        s = skills.setdefault(
+            r.skill, {"episodes": 0, "successes": dict.fromkeys(TASKS, 0), "closest": [], "start": [], "progress": []}
+        )
         s["episodes"] += 1
         for task in tasks_achieved(np.stack(r.objects)):
             s["successes"][task] += 1
@@ -104,10 +108,17 @@ def kitchen_metrics(rollouts: list[Rollout]) -> dict:
     owners = list(best.values())
     own = {task: z for task, z in best.items() if owners.count(z) == 1}
     return {
-        "skills": [{"skill": z, "episodes": skills[z]["episodes"], "success_rate": rates[z],
-                    "closest_m": _per_task(skills[z]["closest"]), "start_m": _per_task(skills[z]["start"]),
-                    "progress": _per_task(skills[z]["progress"])}
-                   for z in sorted(skills)],
+        "skills": [
+            {
+                "skill": z,
+                "episodes": skills[z]["episodes"],
+                "success_rate": rates[z],
+                "closest_m": _per_task(skills[z]["closest"]),
+                "start_m": _per_task(skills[z]["start"]),
+                "progress": _per_task(skills[z]["progress"]),
+            }
+            for z in sorted(skills)
+        ],
         # task → the one skill that achieves it in at least half its rollouts, and no other task as often
         "task_skill": own,
         "tasks_with_own_skill": len(own),

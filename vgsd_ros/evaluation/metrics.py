@@ -7,6 +7,10 @@ way, or wanders off, is far from the mode even if it passes through part of it. 
 ends within ``END_THRESHOLD`` of the mode's mean end point; for a mode that returns to where it
 began (``returns_to_start``), whose points as a set cannot tell going out and back from other
 orders, also when its step-by-step distance (``timed_distance``) is under ``TIMED_THRESHOLD``.
+
+The thresholds tell a reach some 7° or more off its mode from the mode: a 0.85 m reach 8° off
+ends 0.12 m from the mode's end and lies 0.06 m from its path on average; rollouts that do
+reproduce their modes lie within 0.01–0.03 m of them (results/behaviour, results/table1).
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-PATH_THRESHOLD = 0.1  # m
-END_THRESHOLD = 0.15  # m
+PATH_THRESHOLD = 0.05  # m
+END_THRESHOLD = 0.1  # m
 TIMED_THRESHOLD = 0.1  # m, mean distance at the same step, for modes that return to their start
+RETURN_RADIUS = 0.15  # m: a path that ends this near its start, after going out twice as far, returns
 
 
 def path_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -33,10 +38,10 @@ def timed_distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def returns_to_start(path: np.ndarray) -> bool:
-    """Whether ``path`` ends near its start (``END_THRESHOLD``) after going out further than
+    """Whether ``path`` ends near its start (``RETURN_RADIUS``) after going out further than
     twice that: a mode whose order in time matters."""
     away = np.linalg.norm(path - path[0], axis=-1)
-    return bool(away[-1] < END_THRESHOLD and away.max() > 2 * END_THRESHOLD)
+    return bool(away[-1] < RETURN_RADIUS and away.max() > 2 * RETURN_RADIUS)
 
 
 def mode_mean_paths(episodes: Sequence[np.ndarray], labels: Sequence[str | None]) -> dict[str, np.ndarray]:
@@ -89,18 +94,24 @@ def evaluate_skills(
                 mode_best[m] = (float(dm), z)
         labels = [f for f in follows if f is not None]
         mode = max(set(labels), key=labels.count) if labels else None
-        skills.append(SkillResult(
-            skill=z, mode=mode,
-            consistency=(labels.count(mode) / len(paths)) if mode else 0.0,
-            path_distance=float(dists_arr.min()),
-            end=np.mean([p[-1] for p in paths], axis=0).round(4).tolist(),
-            mean_intrinsic_reward=float(np.mean(rewards[z])) if rewards and z in rewards else None,
-        ))
+        skills.append(
+            SkillResult(
+                skill=z,
+                mode=mode,
+                consistency=(labels.count(mode) / len(paths)) if mode else 0.0,
+                path_distance=float(dists_arr.min()),
+                end=np.mean([p[-1] for p in paths], axis=0).round(4).tolist(),
+                mean_intrinsic_reward=float(np.mean(rewards[z])) if rewards and z in rewards else None,
+            )
+        )
     covered = {m: [s.skill for s in skills if s.mode == m] for m in names}
     return {
         "coverage": sum(bool(v) for v in covered.values()) / len(names),
         "consistency": float(np.mean([s.consistency for s in skills])),
-        "modes": {m: {"skills": covered[m], "best_path_distance": mode_best[m][0], "best_skill": mode_best[m][1]} for m in names},
+        "modes": {
+            m: {"skills": covered[m], "best_path_distance": mode_best[m][0], "best_skill": mode_best[m][1]}
+            for m in names
+        },
         "skills": [asdict(s) for s in skills],
         "path_threshold_m": PATH_THRESHOLD,
         "end_threshold_m": END_THRESHOLD,
@@ -123,8 +134,12 @@ def skill_task_report(episodes: Sequence[dict]) -> dict:
     tasks = {}
     for label, skills in by_label.items():
         counts = np.bincount(skills)
-        tasks[label] = {"skill": int(counts.argmax()), "purity": float(counts.max() / len(skills)),
-                        "episodes": len(skills), "skills": sorted(set(skills))}
+        tasks[label] = {
+            "skill": int(counts.argmax()),
+            "purity": float(counts.max() / len(skills)),
+            "episodes": len(skills),
+            "skills": sorted(set(skills)),
+        }
     owners: dict[int, list[str]] = {}
     for label, t in tasks.items():
         owners.setdefault(t["skill"], []).append(label)

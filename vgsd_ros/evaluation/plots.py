@@ -88,4 +88,3 @@ def plot_finetune(path: Path, finetune: dict) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-

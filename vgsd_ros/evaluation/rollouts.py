@@ -8,7 +8,9 @@ from vgsd_ros.envs.base import Env
 from vgsd_ros.learning.train import SkillLearner, collect_episode
 
 
-def rollout_skills(agent: SkillLearner, env: Env, episodes_per_skill: int, seed: int = 123) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
+def rollout_skills(
+    agent: SkillLearner, env: Env, episodes_per_skill: int, seed: int = 123
+) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
     """``episodes_per_skill`` noise-free episodes of each of the learner's ``eval_skills()``
     (keyed by the skill, as ``act`` and the ``skill`` topic take it): paths, and mean intrinsic
     rewards for a VGSD agent."""

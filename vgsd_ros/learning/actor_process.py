@@ -41,6 +41,7 @@ class EpisodePlan:
     stddev: float  # the exploration noise (train.exploration_stddev)
     seed: int  # the episode's reset, held actions and exploration noise
     actor_weights: dict[str, np.ndarray] | None = None  # the learner's newest actor
+    track: np.ndarray | None = None  # joint positions to follow closed loop instead (train.collect_episode)
 
 
 def module_weights(module: torch.nn.Module) -> dict[str, np.ndarray]:
@@ -73,8 +74,15 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
             learner.ddpg.stddev = msg.stddev
             torch.manual_seed(msg.seed)
             t = time.perf_counter()
-            obs, act = collect_episode(env, learner, msg.skill, explore=True, rng=np.random.default_rng(msg.seed),
-                                       uniform=msg.uniform)
+            obs, act = collect_episode(
+                env,
+                learner,
+                msg.skill,
+                explore=True,
+                rng=np.random.default_rng(msg.seed),
+                uniform=msg.uniform,
+                track=msg.track,
+            )
             conn.send(("episode", obs, act, time.perf_counter() - t))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass  # the learner is gone: nothing to report to
@@ -91,10 +99,11 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
 class _Worker:
     """One actor process and the learner's end of its pipe."""
 
-    def __init__(self, ctx, make_env, make_learner, threads: int, index: int) -> None:
+    def __init__(self, ctx, make_env, make_learner, *, threads: int, index: int) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_actor_main, args=(child, make_env, make_learner, threads),
-                                name=f"vgsd-actor-{index}", daemon=True)
+        self.proc = ctx.Process(
+            target=_actor_main, args=(child, make_env, make_learner, threads), name=f"vgsd-actor-{index}", daemon=True
+        )
         self.proc.start()
         child.close()
 
@@ -102,7 +111,9 @@ class _Worker:
         try:
             self.conn.send(msg)
         except (BrokenPipeError, OSError):
-            raise RuntimeError(f"actor process: exited with code {self.proc.exitcode}; no more episodes from it") from None
+            raise RuntimeError(
+                f"actor process: exited with code {self.proc.exitcode}; no more episodes from it"
+            ) from None
 
     def receive(self, kind: str, timeout: float | None = None) -> tuple:
         waited = 0.0
@@ -142,15 +153,22 @@ class ActorPool:
     the env to act in and a learner of the same shape as the one that learns; ``load_learner``
     then makes every actor's learner equal to it. Use as a context manager."""
 
-    def __init__(self, make_env: Callable[[], Env], make_learner: Callable[[], object], processes: int = ACTOR_PROCESSES,
-                 threads: int = 1, start_timeout: float = 300.0) -> None:
+    def __init__(
+        self,
+        make_env: Callable[[], Env],
+        make_learner: Callable[[], object],
+        *,
+        processes: int = ACTOR_PROCESSES,
+        threads: int = 1,
+        start_timeout: float = 300.0,
+    ) -> None:
         if processes < 1:
             raise ValueError(f"actor processes: expected at least 1, got {processes}")
         ctx = multiprocessing.get_context("spawn")
         self._workers: list[_Worker] = []
         try:
             for i in range(processes):
-                self._workers.append(_Worker(ctx, make_env, make_learner, threads, i))
+                self._workers.append(_Worker(ctx, make_env, make_learner, threads=threads, index=i))
             for w in self._workers:
                 w.receive("ready", start_timeout)
         except RuntimeError as exc:
@@ -159,9 +177,11 @@ class ActorPool:
                 raise
             # spawn re-imports the main script in the new process: a script that starts phase 2 at
             # its top level starts it again there, and Python stops that child
-            raise RuntimeError(f"{exc}. A script that starts phase 2 must do so under `if __name__ == "
-                               "'__main__':` (the actor process imports it again), or act inline "
-                               "(vgsd train --actor inline)") from None
+            raise RuntimeError(
+                f"{exc}. A script that starts phase 2 must do so under `if __name__ == "
+                "'__main__':` (the actor process imports it again), or act inline "
+                "(vgsd train --actor inline)"
+            ) from None
         self._submitted = self._received = 0
         self.busy_seconds = 0.0  # the actors' time collecting the episodes received so far
 

@@ -44,10 +44,13 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         self.register_buffer("live", torch.ones(cfg.num_skills, dtype=torch.bool))  # find_live_skills
         self.skills = SkillModel(self.reward_dim, cfg.num_skills, cfg.hidden)
         self.value = ValueModel(self.reward_dim, cfg.num_skills, cfg.hidden, cfg.repr_dim)
-        self.ddpg = DDPG(
-            obs_dim, cfg.num_skills, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
-            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
-            obs_dim * self.critic_history + self.critic_fill, obs_dim * self.policy_history + self.actor_fill,
+        self.ddpg = DDPG.from_config(
+            cfg,
+            obs_dim,
+            cfg.num_skills,
+            action_dim,
+            critic_obs_dim=obs_dim * self.critic_history + self.critic_fill,
+            actor_obs_dim=obs_dim * self.policy_history + self.actor_fill,
         )
         self.skill_opt = adam(self.skills.parameters(), cfg.skill_lr)
         self.value_opt = adam(self.value.parameters(), cfg.value_lr)
@@ -89,7 +92,9 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         1e308 is finite but not after normalisation); else a ValueError naming the values."""
         z = self.normalizer(torch.as_tensor(np.asarray(obs, dtype=np.float64), dtype=torch.float32))
         if not torch.isfinite(z).all() or z.abs().max() > 1e6:
-            raise ValueError(f"observation: expected finite joint positions near the prior's range, got {np.asarray(obs).tolist()}")
+            raise ValueError(
+                f"observation: expected finite joint positions near the prior's range, got {np.asarray(obs).tolist()}"
+            )
         return obs
 
     def policy_input(self, obs: np.ndarray) -> torch.Tensor:
@@ -104,6 +109,19 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if not self.actor_fill:
             return window
         return torch.cat([window, self.window_fill(np.array([len(obs) - 1]))], 1)  # the episode's states so far
+
+    @torch.no_grad()
+    def episode_inputs(self, obs: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """The critic's and the actor's inputs at each step t = 0..T−1 of one episode (``obs``:
+        T+1 raw observations), as training builds them: the last ``critic_history`` states,
+        clipped at the episode's start, and the window's fill where the learner reads it."""
+        x = self.normalizer(torch.as_tensor(np.asarray(obs), dtype=torch.float32))
+        T, h = len(x) - 1, self.critic_history
+        idx = (torch.arange(T)[:, None] - torch.arange(h - 1, -1, -1)[None]).clamp_min(0)
+        critic = x[idx].flatten(1)
+        if self.critic_fill:
+            critic = torch.cat([critic, self.window_fill(np.arange(T))], 1)
+        return critic, critic if self.policy_history > 1 else x[:T]
 
     def window_fill(self, steps: np.ndarray) -> torch.Tensor:
         """How much of the window of recent states ending at each step of ``steps`` (any shape)
@@ -129,7 +147,9 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         if not 0 <= skill < self.num_skills:
             raise ValueError(f"skill: expected an integer in [0, {self.num_skills - 1}], got {skill}")
         if not self.live[skill]:
-            raise ValueError(f"skill: {skill} is not one the model found in its prior; expected one of {self.live_skills}")
+            raise ValueError(
+                f"skill: {skill} is not one the model found in its prior; expected one of {self.live_skills}"
+            )
         return skill
 
     @torch.no_grad()
@@ -152,7 +172,7 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         cfg = self.cfg
         metrics: dict[str, float] = {}
         if cfg.noise_covers_replay:
-            self.widen_noise_box(replay.obs[:replay.size])
+            self.widen_noise_box(replay.obs[: replay.size])
         if self.demo_obs is not None and self.demos is None:
             metrics.update(self.label_demos(replay, rng))
         for i in range(replay.T // cfg.update_every):
@@ -167,26 +187,35 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
         (``demo_fraction``; learning/prior_demos.py), with their ``commands`` (E × T × A) where the
         robot's controller gives them, else those an inverse dynamics model infers (``label_demos``)."""
         if obs.ndim != 3 or obs.shape[2] != self.obs_dim:
-            raise ValueError(f"prior demonstrations: expected episodes × steps × {self.obs_dim} observations, got shape {obs.shape}")
+            raise ValueError(
+                f"prior demonstrations: expected episodes × steps × {self.obs_dim} observations, got shape {obs.shape}"
+            )
         if commands is not None and commands.shape != (obs.shape[0], obs.shape[1] - 1, self.action_dim):
-            raise ValueError(f"prior demonstrations: expected {obs.shape[0]} × {obs.shape[1] - 1} × {self.action_dim} commands, got shape {commands.shape}")
+            raise ValueError(
+                f"prior demonstrations: expected {obs.shape[0]} × {obs.shape[1] - 1} × {self.action_dim} "
+                f"commands, got shape {commands.shape}"
+            )
         self.demo_obs, self.demo_commands, self.demos = obs, commands, None
 
     def label_demos(self, replay: EpisodeReplay, rng: np.random.Generator) -> dict[str, float]:
         """Fit the inverse dynamics model on the robot's own replay (the seed phase: its random
         commands and the joints they moved), infer the demonstrations' commands from their joints,
         and give each demonstration the skill q_enc gives most of its frames."""
-        skills = np.array([self.episode_skill_share(o[:, :self.reward_dim])[0] for o in self.demo_obs])
+        skills = np.array([self.episode_skill_share(o[:, : self.reward_dim])[0] for o in self.demo_obs])
         if self.demo_commands is not None:
             self.demos = labelled_demos(self.demo_obs, skills, self.demo_commands)
             return {"demos": float(len(skills))}
         joints = self.obs_dim - self.reward_dim or self.obs_dim  # a state prior's observations are all joints
         idm = InverseDynamics(joints, self.action_dim)
-        loss = idm.fit(replay.obs[:replay.size, :, -joints:], replay.action[:replay.size], self.cfg.inverse_dynamics_steps, rng)
+        loss = idm.fit(
+            replay.obs[: replay.size, :, -joints:], replay.action[: replay.size], self.cfg.inverse_dynamics_steps, rng
+        )
         self.demos = labelled_demos(self.demo_obs, skills, idm.commands(self.demo_obs[..., -joints:]))
         return {"inverse_dynamics_loss": loss, "demos": float(len(skills))}
 
-    def update(self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None) -> dict[str, float]:
+    def update(
+        self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None
+    ) -> dict[str, float]:
         """One DDPG update on intrinsic rewards computed from the current models (as URLB does),
         or, with ``task_reward`` (phase 3), on that extrinsic reward of the raw next states."""
         cfg = self.cfg
@@ -229,7 +258,16 @@ class VGSDAgent(IntrinsicReward, SkillDiscovery, ValueTraining, nn.Module):
             actor_obs, next_actor_obs = critic_obs, next_critic_obs
         if demo_rows:  # the batch's last rows are the demonstrations, their actor inputs built with the rest
             imitate = (actor_obs[-demo_rows:], demo_skill, action[-demo_rows:])
-        metrics = self.ddpg.update(actor_obs, skill, action, rew, next_actor_obs, critic_obs, next_critic_obs,
-                                   imitate=imitate, imitate_alpha=cfg.demo_bc)
+        metrics = self.ddpg.update(
+            actor_obs,
+            skill,
+            action,
+            rew,
+            next_actor_obs,
+            critic_obs,
+            next_critic_obs,
+            imitate=imitate,
+            imitate_alpha=cfg.demo_bc,
+        )
         metrics["task_reward" if task_reward is not None else "intr_reward"] = rew.mean().item()
         return metrics

@@ -31,7 +31,9 @@ def learner_method(learner: nn.Module) -> str:
     for name, cls in BASELINES.items():
         if type(learner) is cls:
             return name
-    raise TypeError(f"learner: expected VGSD, scratch or one of the baselines {list(BASELINES)}, got {type(learner).__name__}")
+    raise TypeError(
+        f"learner: expected VGSD, scratch or one of the baselines {list(BASELINES)}, got {type(learner).__name__}"
+    )
 
 
 def save_checkpoint(run_dir: str | Path, agent: nn.Module, meta: dict[str, Any]) -> Path:
@@ -73,21 +75,55 @@ def resolve_model_path(checkpoint: str | Path) -> Path:
     p = Path(checkpoint)
     model = p / MODEL_FILE if p.is_dir() else p
     if not model.is_file():
-        raise FileNotFoundError(f"checkpoint {checkpoint}: no {MODEL_FILE} there (expected a run directory written by 'vgsd pretrain' or its model file)")
+        raise FileNotFoundError(
+            f"checkpoint {checkpoint}: no {MODEL_FILE} there (expected a run directory written by 'vgsd "
+            "pretrain' or its model file)"
+        )
     return model
 
 
 #: fields that fix the models' shapes or inputs: a checkpoint loads only with its own values
 ARCHITECTURE_FIELDS = (
-    "env", "observation_topic", "joint_names", "num_skills", "hidden", "repr_dim", "skill_heads",
-    "critic_history", "reward_horizon", "reward_timing", "actor_history", "window_fill", "policy_hidden",
-    "encoder", "encoder_size", "feature_dim",
+    "env",
+    "observation_topic",
+    "joint_names",
+    "num_skills",
+    "hidden",
+    "repr_dim",
+    "skill_heads",
+    "critic_history",
+    "reward_horizon",
+    "reward_timing",
+    "actor_history",
+    "window_fill",
+    "policy_hidden",
+    "encoder",
+    "encoder_size",
+    "feature_dim",
 )
 #: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {"critic_history": False, "value_future": "uniform", "seed_hold_max": 1, "skill_pairs": "future", "live_skills": False, "skill_splits": 0, "skill_gap": 0.0, "noise_agent_negatives": False, "stddev_final": 0.4, "actor_history": False, "value_labels": "future", "policy_hidden": 0, "window_fill": False, "demo_fraction": 0.0, "demo_bc": 2.5}
+LEGACY_VALUES = {
+    "critic_history": False,
+    "value_future": "uniform",
+    "seed_hold_max": 1,
+    "skill_pairs": "future",
+    "live_skills": False,
+    "skill_splits": 0,
+    "skill_gap": 0.0,
+    "noise_agent_negatives": False,
+    "stddev_final": 0.4,
+    "actor_history": False,
+    "value_labels": "future",
+    "policy_hidden": 0,
+    "window_fill": False,
+    "demo_fraction": 0.0,
+    "demo_bc": 2.5,
+}
 
 
-def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = None) -> tuple[VGSDAgent, dict[str, Any]]:
+def load_checkpoint(
+    checkpoint: str | Path, overrides: dict[str, Any] | None = None
+) -> tuple[VGSDAgent, dict[str, Any]]:
     """The agent saved in ``checkpoint`` and the run's meta data (the copy inside the model file,
     which is written first: ``run.json`` beside it can lag it after a killed save).
 
@@ -102,8 +138,10 @@ def load_checkpoint(checkpoint: str | Path, overrides: dict[str, Any] | None = N
     changed = [f for f in ARCHITECTURE_FIELDS if getattr(cfg, f) != getattr(saved, f)]
     if changed:
         raise ValueError(
-            f"checkpoint {model}: {', '.join(f'{f} is {getattr(saved, f)!r} there, {getattr(cfg, f)!r} in the config' for f in changed)}; "
-            "these fix the models' shapes, so change them before 'vgsd pretrain'")
+            f"checkpoint {model}: "
+            f"{', '.join(f'{f} is {getattr(saved, f)!r} there, {getattr(cfg, f)!r} in the config' for f in changed)}; "
+            "these fix the models' shapes, so change them before 'vgsd pretrain'"
+        )
     try:
         agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"], payload.get("reward_dim"))
         state = dict(payload["state_dict"])

@@ -11,7 +11,6 @@ from torch import nn
 
 from vgsd_ros.learning.nets import adam, mlp, one_hot, soft_update
 
-
 #: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
 TaskReward = Callable[[torch.Tensor], torch.Tensor]
 
@@ -38,7 +37,9 @@ class Actor(nn.Module):
     a one-hot input alone only shifts the first layer's bias, and the skills' actions start out
     all alike and separate slowly."""
 
-    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int, skill_heads: bool = False) -> None:
+    def __init__(
+        self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int, skill_heads: bool = False
+    ) -> None:
         super().__init__()
         self.num_skills, self.action_dim, self.skill_heads = num_skills, action_dim, skill_heads
         self.net = mlp(obs_dim + num_skills, hidden, action_dim * (num_skills if skill_heads else 1))
@@ -52,7 +53,7 @@ class Actor(nn.Module):
 
     def skill_columns(self) -> torch.Tensor:
         """A copy of the first layer's weights on the one-hot skill input (hidden × K)."""
-        return self.net[0].weight[:, -self.num_skills:].detach().clone()
+        return self.net[0].weight[:, -self.num_skills :].detach().clone()
 
     @torch.no_grad()
     def set_skill_code(self, skill: int, code: torch.Tensor, columns: torch.Tensor) -> None:
@@ -60,7 +61,10 @@ class Actor(nn.Module):
         one-hot) would under the first-layer skill weights ``columns`` (``skill_columns``).
         Exact: the skill input enters the network through that one linear layer only."""
         if self.skill_heads:
-            raise ValueError("set_skill_code: an actor with skill_heads picks its output head by the skill; a code of several skills has none")
+            raise ValueError(
+                "set_skill_code: an actor with skill_heads picks its output head by the skill; a code of "
+                "several skills has none"
+            )
         if code.shape != (self.num_skills,):
             raise ValueError(f"set_skill_code: expected {self.num_skills} weights, got shape {tuple(code.shape)}")
         self.net[0].weight[:, self.net[0].in_features - self.num_skills + skill] = columns @ code.to(columns.dtype)
@@ -69,7 +73,9 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Twin Q heads; the target is the minimum of the two."""
 
-    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, hidden: int, skill_heads: bool = False) -> None:
+    def __init__(
+        self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int, skill_heads: bool = False
+    ) -> None:
         super().__init__()
         self.num_skills, self.skill_heads = num_skills, skill_heads
         in_dim = obs_dim + num_skills + action_dim
@@ -77,7 +83,9 @@ class Critic(nn.Module):
         self.q1 = mlp(in_dim, hidden, out)
         self.q2 = mlp(in_dim, hidden, out)
 
-    def forward(self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         h = torch.cat([obs, one_hot(skill, self.num_skills), action], -1)
         if self.skill_heads:
             return _select(self.q1(h), skill, 1).squeeze(-1), _select(self.q2(h), skill, 1).squeeze(-1)
@@ -90,6 +98,7 @@ class DDPG(nn.Module):
         obs_dim: int,
         num_skills: int,
         action_dim: int,
+        *,
         hidden: int,
         actor_lr: float,
         critic_lr: float,
@@ -104,12 +113,13 @@ class DDPG(nn.Module):
         actor_obs_dim: int | None = None,
     ) -> None:
         super().__init__()
-        self.actor = Actor(actor_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self.actor = Actor(actor_obs_dim or obs_dim, num_skills, action_dim, hidden=hidden, skill_heads=skill_heads)
         # The critic may see more than the actor (asymmetric actor-critic): a window of recent
         # states, where the reward depends on them; it is needed in training only.
-        self._critic_args = (critic_obs_dim or obs_dim, num_skills, action_dim, hidden, skill_heads)
+        self._critic_shape = (critic_obs_dim or obs_dim, num_skills, action_dim)
+        self._critic_options = {"hidden": hidden, "skill_heads": skill_heads}
         self.critic_lr = critic_lr
-        self.critic = Critic(*self._critic_args)
+        self.critic = Critic(*self._critic_shape, **self._critic_options)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = adam(self.actor.parameters(), actor_lr)
         self.critic_opt = adam(self.critic.parameters(), critic_lr)
@@ -118,10 +128,40 @@ class DDPG(nn.Module):
         self.action_l2 = action_l2
         self.learn_actor = True  # False: update steps train the critic alone (phase 3's warm-up)
 
+    @classmethod
+    def from_config(
+        cls,
+        cfg,
+        obs_dim: int,
+        num_skills: int,
+        action_dim: int,
+        *,
+        critic_obs_dim: int | None = None,
+        actor_obs_dim: int | None = None,
+    ) -> "DDPG":
+        """The DDPG core every learner shares, with ``cfg``'s (a VGSDConfig) phase-2 settings."""
+        return cls(
+            obs_dim,
+            num_skills,
+            action_dim,
+            hidden=cfg.policy_width,
+            actor_lr=cfg.actor_lr,
+            critic_lr=cfg.critic_lr,
+            gamma=cfg.gamma,
+            nstep=cfg.nstep,
+            critic_tau=cfg.critic_tau,
+            stddev=cfg.stddev,
+            stddev_clip=cfg.stddev_clip,
+            action_l2=cfg.action_l2,
+            skill_heads=cfg.skill_heads,
+            critic_obs_dim=critic_obs_dim,
+            actor_obs_dim=actor_obs_dim,
+        )
+
     def reset_critic(self) -> None:
         """A new critic of the same shape, its target and optimiser: values learnt from nothing
         (phase 3 from learned skills with ``finetune_keep: actor``)."""
-        self.critic = Critic(*self._critic_args)
+        self.critic = Critic(*self._critic_shape, **self._critic_options)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.critic_opt = adam(self.critic.parameters(), self.critic_lr)
 
@@ -141,9 +181,16 @@ class DDPG(nn.Module):
         return (self.actor(obs, skill) - action.clamp(-0.9, 0.9)).pow(2).sum(-1).mean()
 
     def update(
-        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, reward_seq: torch.Tensor, next_obs: torch.Tensor,
-        critic_obs: torch.Tensor | None = None, next_critic_obs: torch.Tensor | None = None,
-        imitate: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None, imitate_alpha: float = 0.0,
+        self,
+        obs: torch.Tensor,
+        skill: torch.Tensor,
+        action: torch.Tensor,
+        reward_seq: torch.Tensor,
+        next_obs: torch.Tensor,
+        critic_obs: torch.Tensor | None = None,
+        next_critic_obs: torch.Tensor | None = None,
+        imitate: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+        imitate_alpha: float = 0.0,
     ) -> dict[str, float]:
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
         ``next_critic_obs`` are the critic's inputs where they differ from the actor's. ``imitate``
@@ -181,7 +228,9 @@ class DDPG(nn.Module):
             # TD3+BC (Fujimoto & Gu 2021): dividing by the batch's mean |Q| keeps the critic
             # term's weight against the imitation term whatever the reward's scale
             imitation = self.regression_loss(*imitate) / imitate[2].shape[-1]  # per action dimension
-            actor_loss = -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
+            actor_loss = (
+                -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
+            )
             extra["imitation_loss"] = imitation.item()
         else:
             actor_loss = -q.mean() + self.action_l2 * tail

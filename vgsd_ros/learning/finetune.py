@@ -54,7 +54,11 @@ class ReachTask:
 
     @property
     def name(self) -> str:
-        out = "reach:" + ",".join(f"{v:g}" for v in self.target) + (f",r={self.radius:g}" if self.radius != REACH_RADIUS else "")
+        out = (
+            "reach:"
+            + ",".join(f"{v:g}" for v in self.target)
+            + (f",r={self.radius:g}" if self.radius != REACH_RADIUS else "")
+        )
         return out + "".join(";avoid:" + ",".join(f"{v:g}" for v in a.centre) + f",r={a.radius:g}" for a in self.avoid)
 
     def inside(self, raw: torch.Tensor) -> torch.Tensor:
@@ -106,7 +110,11 @@ def parse_task(text: str) -> ReachTask:
 
 def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
     rng = np.random.default_rng(seed)
-    return float(np.mean([task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]))
+    return float(
+        np.mean(
+            [task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]
+        )
+    )
 
 
 Score = tuple[float, float, float]  # episode_score's: success rate, task reward, nearness of the ends
@@ -115,13 +123,17 @@ Score = tuple[float, float, float]  # episode_score's: success rate, task reward
 SELECTION_TRIALS = 3  # rollouts of each skill that choose the one to finetune (rank_skills)
 
 
-def rank_skills(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> list[tuple[int, Score]]:
+def rank_skills(
+    learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS
+) -> list[tuple[int, Score]]:
     """The learner's skills, best first, each with its ``episode_score`` over ``trials`` rollouts
     with the exploration noise finetuning acts with. No labels: only the task's own success,
     reward and target."""
     rng = np.random.default_rng(seed)
-    scored = [(z, episode_score(task, [collect_episode(env, learner, z, explore=True, rng=rng)[0] for _ in range(trials)]))
-              for z in learner.eval_skills()]
+    scored = [
+        (z, episode_score(task, [collect_episode(env, learner, z, explore=True, rng=rng)[0] for _ in range(trials)]))
+        for z in learner.eval_skills()
+    ]
     return sorted(scored, key=lambda zs: zs[1], reverse=True)
 
 
@@ -135,7 +147,7 @@ def episode_score(task: ReachTask, paths: list[np.ndarray]) -> Score:
     target = torch.as_tensor(task.target)
     success = float(np.mean([task.success(p.numpy()) for p in paths]))
     ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
-    end = float(np.mean([(p[-1, :len(task.target)] - target.to(p.dtype)).norm().item() for p in paths]))
+    end = float(np.mean([(p[-1, : len(task.target)] - target.to(p.dtype)).norm().item() for p in paths]))
     return success, max(ret, 0.0), -end
 
 
@@ -160,13 +172,19 @@ def skill_code_grid(first: int, second: int, num_skills: int) -> list[torch.Tens
     ``first`` itself). Between two skills' codes the actor goes between their paths, and past 1
     further along them (docs/results.md)."""
     pair = (first, second)
-    codes = [pair_code(num_skills, pair, (a, b)) for a in CODE_WEIGHTS for b in CODE_WEIGHTS if (a, b) not in {(0.0, 0.0), (0.0, 1.0)}]
+    codes = [
+        pair_code(num_skills, pair, (a, b))
+        for a in CODE_WEIGHTS
+        for b in CODE_WEIGHTS
+        if (a, b) not in {(0.0, 0.0), (0.0, 1.0)}
+    ]
     own = pair_code(num_skills, pair, (1.0, 0.0))
     return sorted(codes, key=lambda c: (c - own).norm().item())
 
 
-def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: list[int],
-                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def exploration_episode(
+    learner: SkillLearner, env: Env, scheme: str, skills: list[int], rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``skills``
     acting with the exploration noise; ``skill_paths`` a path of them, each held
     1..seed_hold_max steps as the random commands are; ``springboard`` the first of ``skills``
@@ -183,7 +201,9 @@ def exploration_episode(learner: SkillLearner, env: Env, scheme: str, skills: li
         switch = int(rng.integers(0, T + 1))
         path = np.array([skills[0]] * switch + [-1] * (T - switch))  # -1: the held random command
         return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True, skill_path=path)
-    raise ValueError(f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard")
+    raise ValueError(
+        f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard"
+    )
 
 
 def skill_text(skill: int, code: dict | None) -> str:
@@ -235,10 +255,12 @@ class CodeSearch:
     @property
     def live(self) -> bool:
         """Whether a code is left to try: none has succeeded, and the grid or the refinement goes on."""
-        return not self.solved and (bool(self.codes) or self._refine())
+        return not self.solved and (bool(self.codes) or self.refine())
 
-    def _refine(self) -> bool:
-        """Queue the best code's untried neighbours, a step up and down on either weight."""
+    def refine(self) -> bool:
+        """Queue the best code's untried neighbours, a step up and down on either weight, once
+        the queued codes are spent; False when none is left. A search of another design
+        overrides it with its own proposals."""
         while self.refine_left > 0 and self.step >= REFINE_STEP / 4:
             if self.round_start is not None and torch.equal(self.round_start, self.best):
                 self.step /= 2  # the last round found nothing better: a finer step
@@ -253,7 +275,9 @@ class CodeSearch:
                 return True
         return False
 
-    def episode(self, learner: SkillLearner, env: Env, task: ReachTask, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def episode(
+        self, learner: SkillLearner, env: Env, task: ReachTask, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One episode by the next untried code; then the skill acts as the best code so far."""
         code = self.codes.pop(0)
         if self.round_start is not None:
@@ -341,8 +365,12 @@ def finetune(
             if scheme == "search" and search is not None and search.live:
                 obs, act = search.episode(learner, env, task, rng)
             else:
-                scheme = "springboard" if scheme == "search" else scheme  # every code tried (or none to mix): from the best
-                obs, act = exploration_episode(learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng)
+                scheme = (
+                    "springboard" if scheme == "search" else scheme
+                )  # every code tried (or none to mix): from the best
+                obs, act = exploration_episode(
+                    learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng
+                )
         else:
             obs, act = collect_episode(env, learner, skill, explore=True, rng=rng)
         replay.add_episode(obs, act, skill)
@@ -362,8 +390,15 @@ def finetune(
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
     learner.ddpg.learn_actor = True
-    return {"task": task.name, "skill": int(skill), "code": search.found() if search else None, "curve": curve,
-            "steps_to_success": steps_to(curve, SUCCESS_RATE), "first_reward_step": first_reward, "selection_steps": selection_steps}
+    return {
+        "task": task.name,
+        "skill": int(skill),
+        "code": search.found() if search else None,
+        "curve": curve,
+        "steps_to_success": steps_to(curve, SUCCESS_RATE),
+        "first_reward_step": first_reward,
+        "selection_steps": selection_steps,
+    }
 
 
 def steps_to(curve: list[tuple[int, float]], rate: float) -> int | None:

@@ -20,7 +20,8 @@ def check_finite_metrics(metrics: Mapping[str, float], phase: str, step: int) ->
         raise NonFiniteError(
             f"{phase} step {step}: {', '.join(f'{k} is {v}' for k, v in bad.items())}; stopped before the "
             "model took it in (nothing was saved). Check the prior's values and the learning rates "
-            "and temperatures in the config")
+            "and temperatures in the config"
+        )
 
 
 def non_finite_tensors(state: Mapping[str, torch.Tensor]) -> list[str]:

@@ -48,8 +48,10 @@ class FeatureProjection:
         if dim == 0:
             return cls(mean.astype(np.float32), np.eye(features.shape[1], dtype=np.float32), encoder, frame_codec)
         if dim > min(features.shape):
-            raise ValueError(f"feature_dim: expected at most {min(features.shape)} (the prior's frames and "
-                             f"the encoder's {features.shape[1]} features), got {dim}")
+            raise ValueError(
+                f"feature_dim: expected at most {min(features.shape)} (the prior's frames and "
+                f"the encoder's {features.shape[1]} features), got {dim}"
+            )
         _, _, vt = np.linalg.svd(features - mean, full_matrices=False)
         return cls(mean.astype(np.float32), vt[:dim].T.astype(np.float32), encoder, frame_codec)
 
@@ -58,8 +60,12 @@ class FeatureProjection:
 
     def save(self, run_dir: str | Path) -> Path:
         path = Path(run_dir) / FEATURES_FILE
-        payload = {"mean": torch.from_numpy(self.mean), "components": torch.from_numpy(self.components),
-                   "encoder": self.encoder, "frame_codec": self.frame_codec}
+        payload = {
+            "mean": torch.from_numpy(self.mean),
+            "components": torch.from_numpy(self.components),
+            "encoder": self.encoder,
+            "frame_codec": self.frame_codec,
+        }
         atomic_write_bytes(path, lambda f: torch.save(payload, f))
         return path
 
@@ -67,7 +73,9 @@ class FeatureProjection:
     def load(cls, run_dir: str | Path) -> "FeatureProjection":
         path = Path(run_dir) / FEATURES_FILE
         if not path.is_file():
-            raise FileNotFoundError(f"run {run_dir}: no {FEATURES_FILE} (a video run's projection, written by 'vgsd pretrain')")
+            raise FileNotFoundError(
+                f"run {run_dir}: no {FEATURES_FILE} (a video run's projection, written by 'vgsd pretrain')"
+            )
         try:
             z = torch.load(path, map_location="cpu", weights_only=True)
             # runs pretrained before the codec was recorded: frames as they come
@@ -102,8 +110,10 @@ class FrameObserver:
 
     def __init__(self, encoder: "FrameEncoder", projection: FeatureProjection) -> None:
         if projection.encoder != encoder.identity:
-            raise ValueError(f"the run's projection was fitted on features of {projection.encoder}, "
-                             f"the encoder here is {encoder.identity}; pretrain the run again")
+            raise ValueError(
+                f"the run's projection was fitted on features of {projection.encoder}, "
+                f"the encoder here is {encoder.identity}; pretrain the run again"
+            )
         self.encoder, self.projection = encoder, projection
 
     @classmethod

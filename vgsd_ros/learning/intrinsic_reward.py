@@ -32,9 +32,13 @@ class IntrinsicReward:
 
         The matching term is read on the state the action led to, so it credits that action.
         """
-        return self.reward_of_terms(self.value.phi(x, skill), skill, self.value.psi(x_future), self.skills.encode(x_next))
+        return self.reward_of_terms(
+            self.value.phi(x, skill), skill, self.value.psi(x_future), self.skills.encode(x_next)
+        )
 
-    def reward_of_terms(self, phi: torch.Tensor, skill: torch.Tensor, psi_future: torch.Tensor, q_next: torch.Tensor) -> torch.Tensor:
+    def reward_of_terms(
+        self, phi: torch.Tensor, skill: torch.Tensor, psi_future: torch.Tensor, q_next: torch.Tensor
+    ) -> torch.Tensor:
         """``compute_intr_reward`` from its per-state terms: phi(x, z), psi(x_future) and q_enc(x_next)."""
         return self.cfg.value_weight * ValueModel.similarity(phi, psi_future) + self.match_term(skill, q_next)
 
@@ -89,7 +93,9 @@ class IntrinsicReward:
         return self.compute_intr_reward(x[t], z, x[(t + k).clamp_max(T)], x[t + 1]).numpy()
 
     @torch.no_grad()
-    def batch_intr_reward(self, b: dict[str, np.ndarray], skill: torch.Tensor, cache: FrozenRewardCache | None = None) -> torch.Tensor:
+    def batch_intr_reward(
+        self, b: dict[str, np.ndarray], skill: torch.Tensor, cache: FrozenRewardCache | None = None
+    ) -> torch.Tensor:
         """The n intrinsic rewards of each row of a replay batch ``b`` under ``skill`` (B × n),
         read by ``reward_timing``; from the states' cached terms where ``cache`` is given."""
         n = b["obs_seq"].shape[1] - 1

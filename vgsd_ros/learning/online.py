@@ -29,8 +29,16 @@ class OnlineEpisodes:
     """One skill an episode: ``start_episode`` → ``begin`` (the sim's episode marker) → ``T + 1``
     states via ``add_state`` and ``T`` commands via ``add_command`` → ``finish``."""
 
-    def __init__(self, agent: VGSDAgent, prior: EpisodeIndex, episode_length: int, action_dim: int,
-                 env_steps: int = 0, save_every_episodes: int = 20) -> None:
+    def __init__(
+        self,
+        agent: VGSDAgent,
+        prior: EpisodeIndex,
+        *,
+        episode_length: int,
+        action_dim: int,
+        env_steps: int = 0,
+        save_every_episodes: int = 20,
+    ) -> None:
         cfg = agent.cfg
         self.agent, self.prior, self.T, self.action_dim = agent, prior, episode_length, action_dim
         self.replay = EpisodeReplay(cfg.replay_size, episode_length, agent.obs_dim, action_dim)
@@ -78,7 +86,7 @@ class OnlineEpisodes:
         """Store the complete episode, learn from the replay once the seed phase's worth of
         steps is in, and say whether a checkpoint is due."""
         self.collecting = False
-        commands = self.commands[-self.T:]  # a stale command from before the reset comes first
+        commands = self.commands[-self.T :]  # a stale command from before the reset comes first
         if len(commands) != self.T:
             return EpisodeResult(False, reason=f"episode dropped: {len(commands)} commands for {self.T} steps")
         obs = np.stack(self.states)
@@ -86,8 +94,10 @@ class OnlineEpisodes:
         self.env_steps += self.T
         self.episodes_done += 1
         cfg = self.agent.cfg
-        metrics = {"live_intrinsic_reward": float(np.mean(self.rewards)) if self.rewards else 0.0,
-                   **episode_distances(obs, self.skill)}
+        metrics = {
+            "live_intrinsic_reward": float(np.mean(self.rewards)) if self.rewards else 0.0,
+            **episode_distances(obs, self.skill),
+        }
         if self.replay.num_steps >= min(cfg.seed_frames, cfg.train_steps // 2):
             metrics.update(self.agent.learn(self.replay, self.prior, self.rng))
         finished = self.env_steps >= self.target_steps

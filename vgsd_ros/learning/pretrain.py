@@ -16,8 +16,11 @@ Logger = Callable[[str, dict[str, float], int], None]
 
 
 def train_skills_on_prior(
-    agent: VGSDAgent, index: EpisodeIndex, rng: np.random.Generator,
-    log: Logger | None = None, progress: Callable[[int], None] | None = None,
+    agent: VGSDAgent,
+    index: EpisodeIndex,
+    rng: np.random.Generator,
+    log: Logger | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> list[int]:
     """Train q_enc/q_dec for ``pretrain_steps``, copying live codes into dead ones
     ``skill_splits`` times on the way, then merging the skills that part no behaviours; returns

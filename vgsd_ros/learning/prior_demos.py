@@ -6,7 +6,10 @@ could have made: its observation is the frame's features and those joints, as th
 and encoders give them, and its command is what an inverse dynamics model, fitted on the robot's
 own phase-2 steps (the seed phase's random commands), infers from the joints before and after —
 or, where the robot's controller is specified (``Env.commands_between``: a velocity-controlled
-arm), the commands that controller is given for those joint moves (``demo_actions``).
+arm), the commands that controller is given for those joint moves (``demo_actions``); or, where
+it gives one-step commands (``Env.command_towards``), the robot rehearses each demonstration in
+its seed phase, tracking its joint path closed loop, and what it did there replaces it
+(``rehearsal_paths``).
 The skill of each demonstration is the one q_enc gives most of its frames (labels are never read),
 and its reward the intrinsic reward, as for the robot's own episodes (docs/kitchen.md).
 """
@@ -52,7 +55,15 @@ class InverseDynamics(nn.Module):
         """``forward`` on arrays: commands E × T × A for joints E × T+1 × J."""
         return self(torch.as_tensor(joints, dtype=torch.float32)).numpy()
 
-    def fit(self, joints: np.ndarray, actions: np.ndarray, steps: int, rng: np.random.Generator, batch: int = 256, lr: float = 1e-3) -> float:
+    def fit(
+        self,
+        joints: np.ndarray,
+        actions: np.ndarray,
+        steps: int,
+        rng: np.random.Generator,
+        batch: int = 256,
+        lr: float = 1e-3,
+    ) -> float:
         """Regress the commands ``actions`` (E × T × A) on episodes' joints (E × T+1 × J);
         returns the last batch's mean squared error."""
         x = joint_windows(torch.as_tensor(joints, dtype=torch.float32)).flatten(0, 1)
@@ -76,8 +87,10 @@ def first_steps(episodes: list[np.ndarray], length: int) -> np.ndarray:
     kitchen's 50-step tasks in its 60-step episodes)."""
     if not episodes:
         raise ValueError("prior: no episodes to turn into demonstrations")
-    out = [e[:length + 1] if len(e) > length else np.concatenate([e, np.repeat(e[-1:], length + 1 - len(e), 0)])
-           for e in episodes]
+    out = [
+        e[: length + 1] if len(e) > length else np.concatenate([e, np.repeat(e[-1:], length + 1 - len(e), 0)])
+        for e in episodes
+    ]
     return np.stack(out).astype(np.float32)
 
 
@@ -89,11 +102,15 @@ def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.n
     the joint reading nearest its stamp. A ValueError where the bag holds no joint readings or
     the two readings do not cut the same episodes."""
     if not joints.episodes:
-        raise ValueError("prior: demo_fraction needs the prior's joint_states beside its frames (a video alone has no joint "
-                         "readings to pair them with); record them, or set demo_fraction: 0")
+        raise ValueError(
+            "prior: demo_fraction needs the prior's joint_states beside its frames (a video alone has no joint "
+            "readings to pair them with); record them, or set demo_fraction: 0"
+        )
     if len(frames) != len(joints):
-        raise ValueError(f"prior: its frames form {len(frames)} episodes and its joint_states {len(joints)}; "
-                         "expected the same episodes on both topics")
+        raise ValueError(
+            f"prior: its frames form {len(frames)} episodes and its joint_states {len(joints)}; "
+            "expected the same episodes on both topics"
+        )
     paired = []
     for i, (f, q) in enumerate(zip(frames.episodes, joints.episodes)):
         if frames.stamps_ns and joints.stamps_ns:
@@ -102,7 +119,9 @@ def demo_observations(frames: PriorData, joints: PriorData, length: int) -> np.n
             at = np.where(np.abs(js[at - 1] - frames.stamps_ns[i]) <= np.abs(js[at] - frames.stamps_ns[i]), at - 1, at)
             q = q[at]
         elif len(q) != len(f):
-            raise ValueError(f"prior: episode {i} has {len(f)} frames and {len(q)} joint readings and no stamps to pair them by")
+            raise ValueError(
+                f"prior: episode {i} has {len(f)} frames and {len(q)} joint readings and no stamps to pair them by"
+            )
         paired.append(np.concatenate([f, q], 1))
     return first_steps(paired, length)
 
@@ -125,14 +144,39 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
         return
     if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
         # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
-        print(f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without demonstrations (demo_fraction ignored)")
+        print(
+            f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without "
+            "demonstrations (demo_fraction ignored)"
+        )
         return
     demos = prior_demo_observations(data, paths, env)
     commands = None
-    if agent.cfg.demo_actions == "controller":
-        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names):]]
+    if agent.cfg.demo_actions in ("controller", "rehearsal"):  # rehearsal: until the robot has rehearsed them
+        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
         commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
     agent.use_prior_demos(demos, commands)
+
+
+def rehearsal_paths(agent, env) -> np.ndarray | None:
+    """The joint paths (E × T+1 × J) of ``agent``'s demonstrations for the robot to rehearse
+    (``demo_actions: rehearsal``), or None: no demonstrations, already labelled, or a controller
+    without one-step commands (``Env.command_towards``; their commands then come from its
+    specification as with ``demo_actions: controller``).
+
+    Why: the prior's moves are not always ones the robot's commands make. PointMass executes each
+    axis snapped to 5 levels, so a reach along 210° (command (−0.69, −0.40)) executes as the 225°
+    diagonal; imitated open loop, a skill follows the diagonal, and a critic that learnt from
+    demonstrations whose commands moved along 210° cannot correct it. Tracked closed loop, the
+    robot's own controller turns each drift into the next command's correction (on PointMass a
+    mix of (−1, −0.5) and (−0.5, −0.5) along the 210° line); what the robot did there, its states
+    and its commands, is a demonstration it can execute, and the actor learns the correction with
+    it (docs/decisions.md)."""
+    if agent.cfg.demo_actions != "rehearsal" or getattr(agent, "demo_obs", None) is None or agent.demos is not None:
+        return None  # a baseline has no demonstrations
+    joints = agent.demo_obs[..., -len(env.joint_names) :]
+    if env.command_towards(joints[0, 0], joints[0, 1]) is None:
+        return None
+    return joints
 
 
 def prior_demo_observations(data: PriorData, paths: Sequence[Path], env) -> np.ndarray:

@@ -55,4 +55,8 @@ class FrozenRewardCache:
         """phi(x, z), psi(x_future) and q_enc(x_next) of n rewards a row: replay slots ``episode``
         and skills ``skill`` (B), time indices B × n."""
         ep = torch.as_tensor(episode)[:, None]
-        return self.phi_at(ep, x_t, skill[:, None]), self.psi[ep, torch.as_tensor(future_t)], self.q[ep, torch.as_tensor(next_t)]
+        return (
+            self.phi_at(ep, x_t, skill[:, None]),
+            self.psi[ep, torch.as_tensor(future_t)],
+            self.q[ep, torch.as_tensor(next_t)],
+        )

@@ -42,7 +42,11 @@ class SkillDiscovery:
             # forward pairs only, q_enc was free to give a path's first and second half codes of
             # their own (docs/method.md), and a skill for the first half stops half way.
             a, b, episode = sample_episode_pairs(index, self.cfg.pretrain_batch, rng)
-            x, xf, ep = self.normalizer(torch.as_tensor(a)), self.normalizer(torch.as_tensor(b)), torch.as_tensor(episode)
+            x, xf, ep = (
+                self.normalizer(torch.as_tensor(a)),
+                self.normalizer(torch.as_tensor(b)),
+                torch.as_tensor(episode),
+            )
         else:
             x, xf, ep, *_ = self._prior_batch(index, rng)
         loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), same_ids(ep))
@@ -74,7 +78,9 @@ class SkillDiscovery:
             return []
         counts = torch.bincount(self.skills.skill_of(self._prior_frames(index)), minlength=self.num_skills)
         sources = sorted(live, key=lambda k: -int(counts[k]))
-        self.skills.split_skills([sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed))
+        self.skills.split_skills(
+            [sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed)
+        )
         self._phase1_models_changed()
         # fresh moments: the copies' rows had none, the sources' belong to the unsplit code
         self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
@@ -138,8 +144,10 @@ class SkillDiscovery:
             for _ in range(100):
                 rows = torch.as_tensor(rng.integers(0, len(frames), self.cfg.pretrain_batch))
                 x, z = frames[rows], target[rows][:, None]
-                loss = -(self.skills.encode(x).gather(1, z).clamp_min(1e-8).log().mean()
-                         + self.skills.decode(x).gather(1, z).clamp_min(1e-8).log().mean())
+                loss = -(
+                    self.skills.encode(x).gather(1, z).clamp_min(1e-8).log().mean()
+                    + self.skills.decode(x).gather(1, z).clamp_min(1e-8).log().mean()
+                )
                 fit.zero_grad(set_to_none=True)
                 loss.backward()
                 fit.step()
@@ -152,8 +160,14 @@ class SkillDiscovery:
         the cost stays flat as the prior grows (all E² pairs of 10 000 episodes would take hours)."""
         rng = np.random.default_rng(self.cfg.seed)
         cap = self.cfg.skill_gap_sample
-        sample = np.sort(np.concatenate([rng.choice(g, min(len(g), cap), replace=False)
-                                         for g in (np.flatnonzero(owner == z) for z in np.unique(owner))]))
+        sample = np.sort(
+            np.concatenate(
+                [
+                    rng.choice(g, min(len(g), cap), replace=False)
+                    for g in (np.flatnonzero(owner == z) for z in np.unique(owner))
+                ]
+            )
+        )
         # raw frames: per-dimension standardising would blow up a dimension that varies only
         # within a behaviour (a fan of lines along one axis), and every spread with it
         return sample, episode_distances(self._episodes(index, sample))
@@ -161,7 +175,7 @@ class SkillDiscovery:
     @staticmethod
     def _episodes(index: EpisodeIndex, which: np.ndarray) -> list[np.ndarray]:
         """The raw frames of episodes ``which``."""
-        return [index.frames[index.starts[i]:index.starts[i] + index.lengths[i]] for i in which]
+        return [index.frames[index.starts[i] : index.starts[i] + index.lengths[i]] for i in which]
 
     def _prior_frames(self, index: EpisodeIndex) -> torch.Tensor:
         """Every prior frame, flat and normalised."""
@@ -171,13 +185,19 @@ class SkillDiscovery:
     def episode_skills(self, index: EpisodeIndex) -> np.ndarray:
         """The skill each prior episode expresses: the code most of its frames read."""
         codes = self.skills.skill_of(self._prior_frames(index)).numpy()
-        return np.array([np.bincount(codes[s:s + n], minlength=self.num_skills).argmax()
-                         for s, n in zip(index.starts, index.lengths)])
+        return np.array(
+            [
+                np.bincount(codes[s : s + n], minlength=self.num_skills).argmax()
+                for s, n in zip(index.starts, index.lengths)
+            ]
+        )
 
     @torch.no_grad()
     def episode_skill_share(self, frames: np.ndarray) -> tuple[int, float]:
         """The live skill q_enc gives most of one episode's raw ``frames`` and the share of frames it gives it."""
-        codes = self.live_skill_of(self.normalizer(torch.as_tensor(np.asarray(frames, dtype=np.float32)).reshape(len(frames), -1)))
+        codes = self.live_skill_of(
+            self.normalizer(torch.as_tensor(np.asarray(frames, dtype=np.float32)).reshape(len(frames), -1))
+        )
         counts = torch.bincount(codes, minlength=self.num_skills)
         return int(counts.argmax()), float(counts.max()) / len(frames)
 
@@ -204,8 +224,12 @@ class SkillDiscovery:
         merges = []
         while True:
             groups = {int(z): np.flatnonzero(owner[sample] == z) for z in np.unique(owner[sample])}
-            ratios = [(r, a, b) for a in groups for b in groups if a < b
-                      and (r := gap_ratio(dist, groups[a], groups[b])) is not None]
+            ratios = [
+                (r, a, b)
+                for a in groups
+                for b in groups
+                if a < b and (r := gap_ratio(dist, groups[a], groups[b])) is not None
+            ]
             if not ratios or min(ratios)[0] >= self.cfg.skill_gap:
                 break
             ratio, a, b = min(ratios)

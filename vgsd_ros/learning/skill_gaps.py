@@ -15,7 +15,7 @@ def episode_distances(episodes: Sequence[np.ndarray]) -> np.ndarray:
     if E and len({len(f) for f in flat}) == 1:  # one length: each row against all later ones at once
         stacked = np.stack(flat)
         for i in range(E - 1):
-            dist[i, i + 1:] = dist[i + 1:, i] = np.linalg.norm(stacked[i + 1:] - stacked[i], axis=2).mean(1)
+            dist[i, i + 1 :] = dist[i + 1 :, i] = np.linalg.norm(stacked[i + 1 :] - stacked[i], axis=2).mean(1)
         return dist
     for i in range(E):
         for j in range(i + 1, E):
@@ -27,7 +27,7 @@ def episode_distances(episodes: Sequence[np.ndarray]) -> np.ndarray:
 def nearest_episodes(episodes: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> np.ndarray:
     """For each of ``episodes``, the index of the nearest of ``refs`` (``episode_distances``'s measure)."""
     dist = episode_distances(list(episodes) + list(refs))
-    return dist[:len(episodes), len(episodes):].argmin(1)
+    return dist[: len(episodes), len(episodes) :].argmin(1)
 
 
 def neighbour_spacing(dist: np.ndarray, group: np.ndarray) -> float | None:

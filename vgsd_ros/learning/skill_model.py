@@ -29,11 +29,11 @@ class SkillModel(nn.Module):
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """q_enc(z | x): skill probabilities of the current state."""
-        return self._probabilities(self.encoder(x[..., :self.in_dim]))
+        return self._probabilities(self.encoder(x[..., : self.in_dim]))
 
     def decode(self, x_future: torch.Tensor) -> torch.Tensor:
         """q_dec(z | x_{t+k}): skill probabilities of a future state."""
-        return self._probabilities(self.decoder(x_future[..., :self.in_dim]))
+        return self._probabilities(self.decoder(x_future[..., : self.in_dim]))
 
     @torch.no_grad()
     def merge_skills(self, sources: Sequence[int], target: int) -> None:
@@ -53,7 +53,9 @@ class SkillModel(nn.Module):
         return self.encode(x).argmax(dim=-1)
 
     @torch.no_grad()
-    def split_skills(self, sources: Sequence[int], targets: Sequence[int], generator: torch.Generator | None = None) -> None:
+    def split_skills(
+        self, sources: Sequence[int], targets: Sequence[int], generator: torch.Generator | None = None
+    ) -> None:
         """Give each skill of ``targets`` a copy of the code of the same place in ``sources``,
         slightly perturbed, in q_enc and q_dec alike; the two share the source's probability.
 

@@ -25,6 +25,7 @@ from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weigh
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import DDPG
 from vgsd_ros.learning.finite import check_finite_metrics
+from vgsd_ros.learning.prior_demos import rehearsal_paths
 
 Logger = Callable[[str, dict[str, float], int], None]
 
@@ -61,13 +62,15 @@ def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Gen
     return held_draws(steps, hold_max, rng, lambda: rng.uniform(-1.0, 1.0, size=dim), (dim,))
 
 
-def held_draws(steps: int, hold_max: int, rng: np.random.Generator, draw: Callable[[], Any], shape: tuple[int, ...] = ()) -> np.ndarray:
+def held_draws(
+    steps: int, hold_max: int, rng: np.random.Generator, draw: Callable[[], Any], shape: tuple[int, ...] = ()
+) -> np.ndarray:
     """``steps`` values of ``draw()``, each held for a duration drawn uniformly in 1..``hold_max``."""
     out = np.empty((steps, *shape))
     t = 0
     while t < steps:
         hold = int(rng.integers(1, max(hold_max, 1) + 1))
-        out[t:t + hold] = draw()
+        out[t : t + hold] = draw()
         t += hold
     return out
 
@@ -95,22 +98,34 @@ def episode_distances(obs: np.ndarray, skill: int) -> dict[str, float]:
 
 
 def collect_episode(
-    env: Env, agent: SkillLearner, skill: int, explore: bool, rng: np.random.Generator, uniform: bool = False,
+    env: Env,
+    agent: SkillLearner,
+    skill: int,
+    explore: bool,
+    rng: np.random.Generator,
+    uniform: bool = False,
     observe: Callable[[Env], None] | None = None,
     skill_path: np.ndarray | None = None,
+    track: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One episode under ``skill``: observations (T+1) × D and actions T × A (``uniform``: the
     seed phase's held random actions instead of the policy's; ``skill_path``: a skill for each
-    step instead, T of them, where with ``uniform`` a negative one takes the held random action; ``observe(env)`` is called after the reset and after every step, to record
-    more than the observations)."""
+    step instead, T of them, where with ``uniform`` a negative one takes the held random action;
+    ``track``: joint positions T+1 × J to follow closed loop with the controller's one-step
+    commands instead, ``Env.command_towards``; ``observe(env)`` is called after the reset and
+    after every step, to record more than the observations)."""
     obs = [env.reset(seed=int(rng.integers(2**31)))]
     if observe:
         observe(env)
     actions = []
     history = agent.act_history  # a policy that reads recent states gets them
-    seed_actions = held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
+    seed_actions = (
+        held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
+    )
     for t in range(env.episode_length):
-        if seed_actions is not None and (skill_path is None or skill_path[t] < 0):
+        if track is not None:
+            a = env.command_towards(env.joint_positions(), track[min(t + 1, len(track) - 1)])
+        elif seed_actions is not None and (skill_path is None or skill_path[t] < 0):
             a = seed_actions[t]
         else:
             z = skill if skill_path is None else int(skill_path[t])
@@ -136,7 +151,8 @@ def train_skills(
     actor: ActorPool | None = None,
 ) -> EpisodeReplay:
     """Collect episodes under skills from ``init_meta`` (held random actions for the first
-    ``seed_frames`` steps), and after each one run the learner's updates.
+    ``seed_frames`` steps, the first of them rehearsing the prior's demonstrations where the
+    learner has them: ``prior_demos.rehearsal_paths``), and after each one run the learner's updates.
 
     ``replay`` continues an earlier call's (a run resumed from its run directory); ``checkpoint
     (replay, step)`` is called every ``checkpoint_every`` env steps, so a long run that stops
@@ -144,17 +160,35 @@ def train_skills(
     next ones while the learner learns from the last (``env`` is then read for its shape only)."""
     cfg = agent.cfg
     torch.manual_seed(cfg.seed + 1 + start_step)
-    rng = np.random.default_rng(cfg.seed + 1 + start_step)  # a resumed run draws afresh, not its first episodes' draws again
+    rng = np.random.default_rng(
+        cfg.seed + 1 + start_step
+    )  # a resumed run draws afresh, not its first episodes' draws again
     if replay is None:
-        replay = EpisodeReplay(min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim)
+        replay = EpisodeReplay(
+            min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim
+        )
     planned: list[int] = []  # the skills of the episodes asked of ``actor``, oldest first
     T = env.episode_length
+    # the seed phase's first episodes rehearse the prior's demonstrations (prior_demos.rehearsal_paths)
+    rehearse = rehearsal_paths(agent, env) if start_step < cfg.seed_frames else None
+    rehearsed: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def track(episode: int) -> np.ndarray | None:
+        return rehearse[episode] if rehearse is not None and episode < len(rehearse) else None
 
     def submit(at: int) -> None:  # the episode from env step ``at``, with the actor's newest weights
         skill = agent.init_meta(rng)
         planned.append(skill)
-        actor.submit(EpisodePlan(skill, at < cfg.seed_frames, exploration_stddev(cfg, at), int(rng.integers(2**31)),
-                                 module_weights(agent.ddpg.actor)))
+        actor.submit(
+            EpisodePlan(
+                skill,
+                at < cfg.seed_frames,
+                exploration_stddev(cfg, at),
+                int(rng.integers(2**31)),
+                module_weights(agent.ddpg.actor),
+                track((at - start_step) // T),
+            )
+        )
 
     step = 0
     if actor is not None:
@@ -166,13 +200,21 @@ def train_skills(
             skill = agent.init_meta(rng)
             agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
             seeding = start_step + step < cfg.seed_frames
-            obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding)
+            obs, act = collect_episode(
+                env, agent, skill, explore=True, rng=rng, uniform=seeding, track=track(step // T)
+            )
         else:
             obs, act = actor.receive()
             skill = planned.pop(0)
             if step + actor.depth * T < steps:  # keep ``depth`` episodes asked for ahead
                 submit(start_step + step + actor.depth * T)
         replay.add_episode(obs, act, skill)
+        if track(step // T) is not None:
+            rehearsed.append((obs, act))
+            if len(rehearsed) == len(rehearse):  # what the robot did replaces the prior's demonstrations
+                agent.use_prior_demos(
+                    np.stack([o for o, _ in rehearsed]), np.stack([a for _, a in rehearsed]).astype(np.float32)
+                )
         step += env.episode_length
         if progress:
             progress(env.episode_length)
@@ -184,6 +226,11 @@ def train_skills(
         check_finite_metrics(m, "train", start_step + step)
         if log:
             log("train", m, start_step + step)
-        if checkpoint and checkpoint_every and step < steps and step // checkpoint_every != (step - env.episode_length) // checkpoint_every:
+        if (
+            checkpoint
+            and checkpoint_every
+            and step < steps
+            and step // checkpoint_every != (step - env.episode_length) // checkpoint_every
+        ):
             checkpoint(replay, start_step + step)
     return replay

@@ -18,10 +18,12 @@ class ValueModel(nn.Module):
         self.psi_net = mlp(obs_dim, hidden, repr_dim)
 
     def phi(self, x: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        return F.normalize(self.phi_net(torch.cat([x[..., :self.in_dim], one_hot(skill, self.num_skills)], -1)), dim=-1)
+        return F.normalize(
+            self.phi_net(torch.cat([x[..., : self.in_dim], one_hot(skill, self.num_skills)], -1)), dim=-1
+        )
 
     def psi(self, x_future: torch.Tensor) -> torch.Tensor:
-        return F.normalize(self.psi_net(x_future[..., :self.in_dim]), dim=-1)
+        return F.normalize(self.psi_net(x_future[..., : self.in_dim]), dim=-1)
 
     def value(self, x: torch.Tensor, skill: torch.Tensor, x_future: torch.Tensor) -> torch.Tensor:
         """Cosine similarity in [-1, 1]: how well x_future continues the prior's skill from x."""

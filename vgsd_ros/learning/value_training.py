@@ -45,7 +45,9 @@ class ValueTraining:
         The value model has no data on states the prior never visits; left alone there, it
         extrapolated a mode's direction past the mode's end, and skills ran on into the walls.
         """
-        z = self.normalizer(torch.as_tensor(states, dtype=torch.float32).reshape(-1, self.obs_dim))[:, :self.reward_dim]
+        z = self.normalizer(torch.as_tensor(states, dtype=torch.float32).reshape(-1, self.obs_dim))[
+            :, : self.reward_dim
+        ]
         self.noise_low.copy_(torch.minimum(self.noise_low, z.min(0).values))
         self.noise_high.copy_(torch.maximum(self.noise_high, z.max(0).values))
 
@@ -61,7 +63,9 @@ class ValueTraining:
         n = lambda a: self.normalizer(torch.as_tensor(a))  # noqa: E731
         return n(b.x), n(b.x_future), torch.as_tensor(b.episode), n(b.x_past), torch.as_tensor(b.has_past), n(b.x_step)
 
-    def value_loss(self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None) -> torch.Tensor:
+    def value_loss(
+        self, index: EpisodeIndex, rng: np.random.Generator, agent_futures: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Cosine InfoNCE on prior pairs, each labelled with the skill its future expresses.
 
         ``agent_futures`` (normalised states the agent reached) join as negatives of every prior
@@ -85,8 +89,16 @@ class ValueTraining:
         extra = self.value.psi(torch.cat(negatives)) if negatives else None
         past = self.value.psi(xp) if self.cfg.past_negatives else None
         psi_future = self.value.psi(x_pos)
-        loss = value_infonce_loss(self.value.phi(x, skill), psi_future, same_ids(ep), self.cfg.value_temperature,
-                                  extra, self.cfg.adaptation_weight, past, has_past)
+        loss = value_infonce_loss(
+            self.value.phi(x, skill),
+            psi_future,
+            same_ids(ep),
+            self.cfg.value_temperature,
+            extra,
+            self.cfg.adaptation_weight,
+            past,
+            has_past,
+        )
         if self.cfg.noise_anchor_weight > 0:
             # From states the prior never visits, no future is likely: lower phi there for all.
             noise = self.noise_states(len(x))
@@ -104,18 +116,23 @@ class ValueTraining:
                 # sphere, so phi(x)ᵀpsi(x) rose wherever the agent went off the prior (diagonal:
                 # staying at the wall beyond a mode, from about 0 to +1.7–2.0 a step, nearly a
                 # mode end's value), and skills ran on into the walls. ``extra`` starts with them.
-                futures = torch.cat([futures, extra[:len(agent_futures)]])
+                futures = torch.cat([futures, extra[: len(agent_futures)]])
             every = torch.ones(len(x), len(futures), dtype=torch.bool)
             loss = loss + self.cfg.noise_anchor_weight * negatives_only_loss(
-                self.value.phi(noise, z), futures, every, self.cfg.value_temperature)
+                self.value.phi(noise, z), futures, every, self.cfg.value_temperature
+            )
         return loss
 
-    def value_step(self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None) -> dict[str, float]:
+    def value_step(
+        self, index: EpisodeIndex, rng: np.random.Generator, replay: EpisodeReplay | None = None
+    ) -> dict[str, float]:
         mode = self.cfg.adaptation_negatives if replay is not None and replay.size > 1 else "none"
         agent = None
         if mode != "none":  # one sample of agent pairs serves both adaptation terms
             agent = replay.sample_pairs(self.cfg.pretrain_batch, self.cfg.horizon, rng, self.cfg.adapt_recent_episodes)
-        agent_futures = self.normalizer(torch.as_tensor(agent["x_future"])) if mode in ("prior_anchors", "both") else None
+        agent_futures = (
+            self.normalizer(torch.as_tensor(agent["x_future"])) if mode in ("prior_anchors", "both") else None
+        )
         loss = self.value_loss(index, rng, agent_futures)
         out = {"value_loss": loss.item()}
         if mode in ("reached", "unreached", "both"):
@@ -146,4 +163,6 @@ class ValueTraining:
             is_negative = torch.ones(len(skill), len(skill), dtype=torch.bool)
         else:
             is_negative = skill[:, None] != skill[None, :]
-        return negatives_only_loss(self.value.phi(x, skill), self.value.psi(xf), is_negative, self.cfg.value_temperature)
+        return negatives_only_loss(
+            self.value.phi(x, skill), self.value.psi(xf), is_negative, self.cfg.value_temperature
+        )

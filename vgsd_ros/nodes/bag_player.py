@@ -46,7 +46,11 @@ class BagPlayer(Node):
         reader = open_bag(Path(self.bag))  # a ValueError naming the bag: main() exits 1
         sent = 0
         try:
-            conns = [c for c in reader.connections if not self.topics or c.topic in self.topics or c.topic.lstrip("/") in self.topics]
+            conns = [
+                c
+                for c in reader.connections
+                if not self.topics or c.topic in self.topics or c.topic.lstrip("/") in self.topics
+            ]
             pubs = {}
             for c in conns:
                 if c.topic not in pubs:

@@ -68,7 +68,9 @@ class BadInputLog:
         if now - self._last.get(key, -float("inf")) >= self.period_s:
             self._last[key] = now
             n = self.counts[key]
-            self._logger.error(f"dropped a message on {topic}: {exc} ({n} like it so far; logged at most every {self.period_s:g} s)")
+            self._logger.error(
+                f"dropped a message on {topic}: {exc} ({n} like it so far; logged at most every {self.period_s:g} s)"
+            )
 
 
 def declare_ranged(node: Any, name: str, default: Any, low: float, high: float, description: str = "") -> Any:
@@ -86,9 +88,15 @@ def declare_ranged(node: Any, name: str, default: Any, low: float, high: float, 
         return node.declare_parameter(name, default, ParameterDescriptor(description=description, **rng)).value
     except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
         # ROS types a parameter by how it is written: 5 is an integer, 5.0 a float
-        hint = f"; write it with a decimal point, e.g. {name}:={default!r}" if isinstance(exc, InvalidParameterTypeException) and isinstance(default, float) else ""
-        raise SystemExit(f"{node.get_name()}: parameter {name} must be a {type(default).__name__} in [{low:g}, {high:g}] "
-                         f"({exc.__class__.__name__.replace('InvalidParameter', '').replace('Exception', '').lower()}: {exc}){hint}") from None
+        hint = (
+            f"; write it with a decimal point, e.g. {name}:={default!r}"
+            if isinstance(exc, InvalidParameterTypeException) and isinstance(default, float)
+            else ""
+        )
+        raise SystemExit(
+            f"{node.get_name()}: parameter {name} must be a {type(default).__name__} in [{low:g}, {high:g}] "
+            f"({exc.__class__.__name__.replace('InvalidParameter', '').replace('Exception', '').lower()}: {exc}){hint}"
+        ) from None
 
 
 def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...], description: str = "") -> str:
@@ -96,7 +104,9 @@ def declare_choice(node: Any, name: str, default: str, choices: tuple[str, ...],
     with one line naming them."""
     from rcl_interfaces.msg import ParameterDescriptor
 
-    value = node.declare_parameter(name, default, ParameterDescriptor(description=f"{description} (one of {', '.join(choices)})")).value
+    value = node.declare_parameter(
+        name, default, ParameterDescriptor(description=f"{description} (one of {', '.join(choices)})")
+    ).value
     if value not in choices:
         raise SystemExit(f"{node.get_name()}: parameter {name} must be one of {', '.join(choices)}, got {value!r}")
     return value
@@ -118,8 +128,10 @@ def warn_undeclared_parameters(node: Any) -> list[str]:
     declared = set(node.list_parameters([], 0).names)
     unknown = sorted(set(node._parameter_overrides) - declared)  # rclpy has no public accessor for these
     if unknown:
-        node.get_logger().warning(f"parameters {unknown} are given but {node.get_name()} declares no such parameter; "
-                                  f"they are ignored (declared: {', '.join(sorted(declared))})")
+        node.get_logger().warning(
+            f"parameters {unknown} are given but {node.get_name()} declares no such parameter; "
+            f"they are ignored (declared: {', '.join(sorted(declared))})"
+        )
     return unknown
 
 
@@ -129,7 +141,6 @@ def spin_node(make_node: Callable[[], Any], args: list[str] | None = None) -> in
     for (``trainer_node`` in ``bags`` mode)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
     from rclpy.signals import SignalHandlerOptions
 
     check_discovery_range()

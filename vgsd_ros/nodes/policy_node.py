@@ -28,8 +28,14 @@ class PolicyNode(SkillNode):
     def __init__(self) -> None:
         super().__init__("policy_node")
         self.explore = bool(self.declare_parameter("explore", False).value)
-        period = declare_ranged(self, "control_period_s", control_period_of(self.agent.cfg.env), 1e-4, 60.0,
-                                "an answer later than this after its state counts late")
+        period = declare_ranged(
+            self,
+            "control_period_s",
+            control_period_of(self.agent.cfg.env),
+            1e-4,
+            60.0,
+            "an answer later than this after its state counts late",
+        )
         self.period_ns = int(period * 1e9)
         self.answered = 0
         self.late = 0
@@ -92,7 +98,8 @@ class PolicyNode(SkillNode):
             self.get_logger().warning(
                 f"answered a state {delay_ns / 1e6:.0f} ms after it was published, later than the control period "
                 f"({self.period_ns / 1e6:.0f} ms); {self.late} of {self.answered} answers late so far",
-                throttle_duration_sec=LATE_LOG_PERIOD_S)
+                throttle_duration_sec=LATE_LOG_PERIOD_S,
+            )
 
 
 def main(args: list[str] | None = None) -> None:

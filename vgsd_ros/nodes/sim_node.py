@@ -21,7 +21,16 @@ from msg_adapters import (
     rclpy_types,
 )
 from vgsd_ros.envs import ENV_NAMES, make_env
-from vgsd_ros.nodes.common import BadInputLog, declare_choice, declare_ranged, reliable_qos, sensor_qos, service_qos, spin_node, wall_timer
+from vgsd_ros.nodes.common import (
+    BadInputLog,
+    declare_choice,
+    declare_ranged,
+    reliable_qos,
+    sensor_qos,
+    service_qos,
+    spin_node,
+    wall_timer,
+)
 
 
 class SimNode(Node):
@@ -34,22 +43,30 @@ class SimNode(Node):
             # camera: "default" (a free view of the whole workspace) or a camera of the model;
             # fast_render: shadows, reflections and multisampling off (several times faster on a CPU);
             # lean_geometry: lighter visual meshes (4x faster again; the physics is the same)
-            env_kwargs = {"camera": p("camera", "default").value, "fast_render": bool(p("fast_render", True).value),
-                          "lean_geometry": bool(p("lean_geometry", True).value)}
+            env_kwargs = {
+                "camera": p("camera", "default").value,
+                "fast_render": bool(p("fast_render", True).value),
+                "lean_geometry": bool(p("lean_geometry", True).value),
+            }
         self.env = make_env(self.env_name, **env_kwargs)
         self.lockstep = bool(p("lockstep", False).value)
-        self.rate_hz = declare_ranged(self, "rate_hz", 1.0 / self.env.control_period, 1e-3, 1e4, "steps a second in real time")
+        self.rate_hz = declare_ranged(
+            self, "rate_hz", 1.0 / self.env.control_period, 1e-3, 1e4, "steps a second in real time"
+        )
         self.publish_images = bool(p("publish_images", True).value)
         self.width = declare_ranged(self, "image_width", 64, 1, 4096, "camera image width, pixels")
         self.height = declare_ranged(self, "image_height", 64, 1, 4096, "camera image height, pixels")
         self.frame_id = p("frame_id", "camera").value
         self.auto_reset = bool(p("auto_reset", True).value)
         self.seed = int(p("seed", 0).value)
-        self.episode_length = declare_ranged(self, "episode_length", self.env.episode_length, 1, 10**7, "control steps an episode")
+        self.episode_length = declare_ranged(
+            self, "episode_length", self.env.episode_length, 1, 10**7, "control steps an episode"
+        )
         # Real time: a command older than this is not applied (the robot holds still), as robot
         # drivers do when their commander stops: a policy that died must not steer the robot.
-        self.command_timeout_s = declare_ranged(self, "command_timeout_s", 3 * self.env.control_period, 1e-3, 3600.0,
-                                                "seconds a command is applied for")
+        self.command_timeout_s = declare_ranged(
+            self, "command_timeout_s", 3 * self.env.control_period, 1e-3, 3600.0, "seconds a command is applied for"
+        )
         self.types = rclpy_types()
         self.bad = BadInputLog(self.get_logger())
 
@@ -96,13 +113,21 @@ class SimNode(Node):
         ns = self.sim_time_ns
         stamp = ns_to_stamp(ns, self.types.Time)
         self.clock_pub.publish(Clock(clock=stamp))
-        self.joint_pub.publish(array_to_joint_state(self.env.joint_names, self.env.joint_positions(), self.types, stamp_ns=ns))
+        self.joint_pub.publish(
+            array_to_joint_state(self.env.joint_names, self.env.joint_positions(), self.types, stamp_ns=ns)
+        )
         if self.object_pub is not None:
-            self.object_pub.publish(array_to_joint_state(self.env.object_joint_names, self.env.object_positions(), self.types, stamp_ns=ns))
+            self.object_pub.publish(
+                array_to_joint_state(self.env.object_joint_names, self.env.object_positions(), self.types, stamp_ns=ns)
+            )
         if self.publish_images:
             rgb = self.env.render(self.width, self.height)
             self.image_pub.publish(array_to_image(rgb, self.types, stamp_ns=ns, frame_id=self.frame_id))
-            self.info_pub.publish(camera_info_from_intrinsics(self._k, self.width, self.height, self.types, stamp_ns=ns, frame_id=self.frame_id))
+            self.info_pub.publish(
+                camera_info_from_intrinsics(
+                    self._k, self.width, self.height, self.types, stamp_ns=ns, frame_id=self.frame_id
+                )
+            )
 
     def step_once(self) -> None:
         if self.step_in_episode >= self.episode_length:
@@ -133,7 +158,8 @@ class SimNode(Node):
             self.command = [0.0] * self.env.action_spec.dim
             self.get_logger().warning(
                 f"no command for {stale:.2f} s (command_timeout_s {self.command_timeout_s:.2f}): holding still",
-                throttle_duration_sec=5.0)
+                throttle_duration_sec=5.0,
+            )
         self.step_once()
 
     def heartbeat(self) -> None:

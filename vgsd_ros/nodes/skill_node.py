@@ -56,14 +56,22 @@ class SkillNode(Node):
         self.selector = JointSelector(agent.cfg.joint_names or meta.get("joint_names", []))
         if self.skill not in agent.live_skills:
             self.skill = agent.live_skills[0]
-        reads = f"{agent.cfg.observation_topic} through {observer.encoder.name}" if observer else f"joints {agent.cfg.joint_names}"
-        msg = (f"loaded {self.checkpoint} from {resolve_model_path(path)}: skills {agent.live_skills} of {agent.num_skills}, {reads}, "
-               f"env steps {meta.get('env_steps', 0)}")
+        reads = (
+            f"{agent.cfg.observation_topic} through {observer.encoder.name}"
+            if observer
+            else f"joints {agent.cfg.joint_names}"
+        )
+        msg = (
+            f"loaded {self.checkpoint} from {resolve_model_path(path)}: skills {agent.live_skills} of "
+            f"{agent.num_skills}, {reads}, "
+            f"env steps {meta.get('env_steps', 0)}"
+        )
         self.get_logger().info(msg)
         return msg
 
     def observation(self, msg: JointState) -> np.ndarray | None:
-        """The checkpoint's joints from a JointState, or None (logged, throttled) if it does not fit or the model cannot read it."""
+        """The checkpoint's joints from a JointState, or None (logged, throttled) if it does not fit
+        or the model cannot read it."""
         try:
             return self.agent.check_observation(self.selector(msg))
         except ValueError as exc:

@@ -23,9 +23,16 @@ class SkillRewardNode(SkillNode):
         self.reward_pub = self.create_publisher(Float32, "intrinsic_reward", reliable_qos())
         self.estimate_pub = self.create_publisher(Int32, "skill_estimate", reliable_qos())
         if self.observer is not None:
-            self.create_subscription(Image, self.agent.cfg.observation_topic, lambda m: self.on_observation(self.image_features(m)), sensor_qos())
+            self.create_subscription(
+                Image,
+                self.agent.cfg.observation_topic,
+                lambda m: self.on_observation(self.image_features(m)),
+                sensor_qos(),
+            )
         else:
-            self.create_subscription(JointState, "joint_states", lambda m: self.on_observation(self.observation(m)), reliable_qos())
+            self.create_subscription(
+                JointState, "joint_states", lambda m: self.on_observation(self.observation(m)), reliable_qos()
+            )
 
     def on_observation(self, obs) -> None:
         if obs is None:

@@ -91,6 +91,7 @@ class TrainerNode(Node):
     def start_worker(self, target, exit_after: bool = False) -> None:
         """Run ``target`` in a thread; with ``exit_after`` the node ends once it returns (exit 0)
         or fails (exit 1), a second after its last status so that subscribers receive it."""
+
         def run() -> None:
             failed = False
             try:
@@ -149,7 +150,11 @@ class TrainerNode(Node):
             self.last_message = time.monotonic()
 
     def check_idle(self) -> None:
-        if self.ingesting and self.last_message is not None and time.monotonic() - self.last_message > self.idle_timeout_s:
+        if (
+            self.ingesting
+            and self.last_message is not None
+            and time.monotonic() - self.last_message > self.idle_timeout_s
+        ):
             self.finish_ingestion()
 
     def on_finish(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -173,7 +178,9 @@ class TrainerNode(Node):
         env = make_env(self.cfg.env)
         cfg = self.cfg.updated({"joint_names": list(self.ingestion.joint_names)})
         agent = pretrain(cfg, episodes, env.action_spec.dim, log=self.log_metrics)
-        save_checkpoint(self.out, agent, {"env": cfg.env, "phase": "pretrain", "env_steps": 0, "prior": [], "source": "live topics"})
+        save_checkpoint(
+            self.out, agent, {"env": cfg.env, "phase": "pretrain", "env_steps": 0, "prior": [], "source": "live topics"}
+        )
         self.set_status("done", 2 * cfg.pretrain_steps)
 
     # ----- mode "online" -----
@@ -186,23 +193,39 @@ class TrainerNode(Node):
         prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
         env = make_env(self.cfg.env)
         self.action_dim = env.action_spec.dim
-        self.online = OnlineEpisodes(self.agent, prior, env.episode_length, self.action_dim,
-                                     int(self.meta.get("env_steps", 0)), self.save_every_episodes)
+        self.online = OnlineEpisodes(
+            self.agent,
+            prior,
+            episode_length=env.episode_length,
+            action_dim=self.action_dim,
+            env_steps=int(self.meta.get("env_steps", 0)),
+            save_every_episodes=self.save_every_episodes,
+        )
         self.selector = JointSelector(self.cfg.joint_names)
         self.skill_pub = self.create_publisher(Int32, "skill", reliable_qos())
         self.create_subscription(JointState, "joint_states", self.on_online_state, reliable_qos(depth=100))
         self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
-        self.create_subscription(Float32, "intrinsic_reward", lambda m: self.online.add_reward(m.data), reliable_qos(depth=100))
+        self.create_subscription(
+            Float32, "intrinsic_reward", lambda m: self.online.add_reward(m.data), reliable_qos(depth=100)
+        )
         self.create_subscription(String, "episode", self.on_online_marker, reliable_qos())
         self.reset_client = self.create_client(Trigger, "reset", qos_profile=service_qos())
-        self.reload_clients = [self.create_client(Trigger, n, qos_profile=service_qos()) for n in ("policy_node/reload", "skill_reward_node/reload")]
+        self.reload_clients = [
+            self.create_client(Trigger, n, qos_profile=service_qos())
+            for n in ("policy_node/reload", "skill_reward_node/reload")
+        ]
         self.awaiting_reset = False
         wall_timer(self, 0.5, self.maybe_start_episode)
         self.set_status("online", self.online.env_steps)
 
     def maybe_start_episode(self) -> None:
         """Pick a skill, tell the policy, reset the sim; collecting starts at its episode marker."""
-        if self.online.collecting or self.awaiting_reset or self.done.is_set() or not self.reset_client.service_is_ready():
+        if (
+            self.online.collecting
+            or self.awaiting_reset
+            or self.done.is_set()
+            or not self.reset_client.service_is_ready()
+        ):
             return
         self.skill_pub.publish(Int32(data=self.online.start_episode()))
         self.awaiting_reset = True

@@ -43,8 +43,15 @@ class Budget:
 
 FULL = Budget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
-QUICK = Budget(steps=300, pretrain_steps=10, seed_frames=150, episodes_per_skill=1, finetune_steps=200,
-               finetune_eval_every=100, finetune_eval_episodes=2)
+QUICK = Budget(
+    steps=300,
+    pretrain_steps=10,
+    seed_frames=150,
+    episodes_per_skill=1,
+    finetune_steps=200,
+    finetune_eval_every=100,
+    finetune_eval_episodes=2,
+)
 
 
 @dataclass(frozen=True)

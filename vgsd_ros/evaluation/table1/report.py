@@ -13,6 +13,32 @@ from vgsd_ros.evaluation.comparison import prior_bag
 from vgsd_ros.evaluation.table1.cells import ABLATIONS, FINETUNE_DIST, FINETUNE_TASK, METHODS, Cell
 
 
+def rescored(result: dict, cell_dir: Path) -> dict:
+    """``result`` (a cell) scored with the thresholds of evaluation.metrics as they are now, from the
+    rollouts its .npz kept (each skill's intrinsic reward as it was): a cell scored before the
+    thresholds last changed then counts as its training earned under today's rules, not those
+    of its day. Unchanged where the thresholds are the same or the cell kept no rollouts."""
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.evaluation import metrics as mt
+
+    m = result.get("metrics")
+    f = cell_dir / f"{Cell(**result['cell']).name}.npz"
+    now = {
+        "path_threshold_m": mt.PATH_THRESHOLD,
+        "end_threshold_m": mt.END_THRESHOLD,
+        "timed_threshold_m": mt.TIMED_THRESHOLD,
+    }
+    if m is None or all(m.get(k) == v for k, v in now.items()) or not f.exists():
+        return result
+    prior = read_prior(prior_bag(result["cell"]["dist"]), topic="joint_states")
+    modes = mt.mode_mean_paths(prior.episodes, prior.labels)
+    paths = {int(z): list(v.astype(np.float64)) for z, v in np.load(f).items()}
+    rewards = {
+        s["skill"]: [s["mean_intrinsic_reward"]] for s in m["skills"] if s.get("mean_intrinsic_reward") is not None
+    }
+    return result | {"metrics": mt.evaluate_skills(paths, modes, rewards), "scored_before": {k: m.get(k) for k in now}}
+
+
 def _mean_std(values: list[float]) -> dict[str, float] | None:
     return {"mean": float(np.mean(values)), "std": float(np.std(values)), "n": len(values)} if values else None
 
@@ -30,7 +56,9 @@ def summarise(results: list[dict], methods: Sequence[str], dists: Sequence[str],
             rows[m][d] = {
                 "coverage": _mean_std([r["metrics"]["coverage"] for r in rs]),
                 "consistency": _mean_std([r["metrics"]["consistency"] for r in rs]),
-                "path_distance": _mean_std([float(np.mean([v["best_path_distance"] for v in r["metrics"]["modes"].values()])) for r in rs]),
+                "path_distance": _mean_std(
+                    [float(np.mean([v["best_path_distance"] for v in r["metrics"]["modes"].values()])) for r in rs]
+                ),
                 "modes_reproduced": [sum(bool(v["skills"]) for v in r["metrics"]["modes"].values()) for r in rs],
                 "modes": len(next(iter(rs))["metrics"]["modes"]) if rs else None,
                 "seconds": _mean_std([r["seconds"] for r in rs]),
@@ -40,7 +68,10 @@ def summarise(results: list[dict], methods: Sequence[str], dists: Sequence[str],
         if "finetune" in r:
             finetune.setdefault(r["cell"]["method"], []).append({"seed": r["cell"]["seed"], **r["finetune"]})
     return {
-        "methods": list(methods), "distributions": list(dists), "seeds": list(seeds), "rows": rows,
+        "methods": list(methods),
+        "distributions": list(dists),
+        "seeds": list(seeds),
+        "rows": rows,
         "finetune": {"task": FINETUNE_TASK, "dist": FINETUNE_DIST, "runs": finetune},
         "cell_seconds_total": round(sum(r["seconds"] for r in results), 1),
     }
@@ -76,12 +107,25 @@ def markdown(table: dict) -> str:
         block(f"{group}path distance to each mode's best skill, mean over modes (m)", methods, "path_distance", 3)
         lines.extend(["modes reproduced per seed:", ""])
         for m in methods:
-            lines.append(f"- {m}: " + "; ".join(f"{d} {rows[m][d]['modes_reproduced']} of {rows[m][d]['modes']}" for d in dists if rows[m][d]["modes"]))
+            lines.append(
+                f"- {m}: "
+                + "; ".join(
+                    f"{d} {rows[m][d]['modes_reproduced']} of {rows[m][d]['modes']}"
+                    for d in dists
+                    if rows[m][d]["modes"]
+                )
+            )
         lines.append("")
     ft = table["finetune"]
     if ft["runs"]:
-        lines.extend([f"## finetuning on `{ft['task']}` (prior {ft['dist']}): steps to a success rate of 0.8", "",
-                      "| start from | steps to 0.8 success, per seed | final success rate |", "|---|---|---|"])
+        lines.extend(
+            [
+                f"## finetuning on `{ft['task']}` (prior {ft['dist']}): steps to a success rate of 0.8",
+                "",
+                "| start from | steps to 0.8 success, per seed | final success rate |",
+                "|---|---|---|",
+            ]
+        )
         for m, runs in ft["runs"].items():
             steps = ", ".join("never" if r["steps_to_success"] is None else str(r["steps_to_success"]) for r in runs)
             final = _fmt(_mean_std([r["curve"][-1][1] for r in runs]))
@@ -89,14 +133,17 @@ def markdown(table: dict) -> str:
         lines.append("")
     if table.get("cells_missing"):
         lines.append(f"Not run yet ({len(table['cells_missing'])} cells): {', '.join(table['cells_missing'])}.\n")
-    lines.append(f"Cells: {table['cell_seconds_total']:.0f} s of compute in all; this call ran "
-                 f"{table['cells_run_this_call']} of them in {table['wall_seconds_this_call']:.0f} s wall with {table['jobs']} jobs.")
+    lines.append(
+        f"Cells: {table['cell_seconds_total']:.0f} s of compute in all; this call ran "
+        f"{table['cells_run_this_call']} of them in {table['wall_seconds_this_call']:.0f} s wall with "
+        f"{table['jobs']} jobs."
+    )
     return "\n".join(lines) + "\n"
 
 
 def write_outputs(out: Path, table: dict, results: list[dict], cell_dir: Path) -> None:
-    from vgsd_ros.evaluation.plots import plot_finetune
     from vgsd_ros.data.atomic import atomic_write_text
+    from vgsd_ros.evaluation.plots import plot_finetune
 
     atomic_write_text(out / "table1.json", json.dumps(table, indent=1))
     atomic_write_text(out / "table1.md", markdown(table))
@@ -130,9 +177,20 @@ def plot_table(path: Path, table: dict, cell_dir: Path, methods: Sequence[str], 
             f = cell_dir / f"{Cell(m, d, seed).name}.npz"
             paths = {int(z): list(v) for z, v in np.load(f).items()} if f.exists() else {}
             cov = table["rows"][m][d]["coverage"]
-            plot_trajectories(None, prior, paths, title=f"{m} · {d}" + (f"\ncoverage {cov['mean']:.2f}" if cov else ""), ax=ax)
+            plot_trajectories(
+                None, prior, paths, title=f"{m} · {d}" + (f"\ncoverage {cov['mean']:.2f}" if cov else ""), ax=ax
+            )
             if not f.exists():  # say so, rather than an empty panel that reads as skills that went nowhere
-                ax.text(0, 0, "not run", ha="center", va="center", fontsize=9, color="0.3", bbox={"facecolor": "white", "edgecolor": "none"})
+                ax.text(
+                    0,
+                    0,
+                    "not run",
+                    ha="center",
+                    va="center",
+                    fontsize=9,
+                    color="0.3",
+                    bbox={"facecolor": "white", "edgecolor": "none"},
+                )
             ax.set_xticks([-1, 0, 1])  # the walls and the start: enough to read where a path ends
             ax.set_yticks([-1, 0, 1])
             ax.tick_params(labelsize=7)

@@ -25,8 +25,16 @@ class DDPGLearner(nn.Module):
     each of the n steps), and may add their own ``learn_aux``.
     """
 
-    def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex | None, action_dim: int, num_policies: int, cond_dim: int = 0,
-                 obs_dim: int | None = None) -> None:
+    def __init__(
+        self,
+        cfg: VGSDConfig,
+        prior: EpisodeIndex | None,
+        action_dim: int,
+        *,
+        num_policies: int,
+        cond_dim: int = 0,
+        obs_dim: int | None = None,
+    ) -> None:
         super().__init__()
         self.cfg = cfg
         self.obs_dim = obs_dim if obs_dim is not None else prior.obs_dim
@@ -35,17 +43,16 @@ class DDPGLearner(nn.Module):
         self.normalizer = ObsNormalizer(self.obs_dim)
         if prior is not None:
             self.normalizer.fit(prior.frames.reshape(len(prior.frames), -1))
-        self.ddpg = DDPG(
-            self.obs_dim + cond_dim, num_policies, action_dim, cfg.policy_width, cfg.actor_lr, cfg.critic_lr,
-            cfg.gamma, cfg.nstep, cfg.critic_tau, cfg.stddev, cfg.stddev_clip, cfg.action_l2, cfg.skill_heads,
-        )
+        self.ddpg = DDPG.from_config(cfg, self.obs_dim + cond_dim, num_policies, action_dim)
 
     # ----- what subclasses define -----
     def meta_condition(self, skills: torch.Tensor) -> torch.Tensor:
         """What the policy is conditioned on under ``init_meta``'s values (one per row)."""
         return skills
 
-    def batch_condition(self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator) -> torch.Tensor:
+    def batch_condition(
+        self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator
+    ) -> torch.Tensor:
         """What each sampled transition is trained for (default: its episode's skill or goal)."""
         return self.meta_condition(torch.as_tensor(b["skill"]))
 
@@ -90,7 +97,9 @@ class DDPGLearner(nn.Module):
             metrics.update(self.update(replay, rng))
         return metrics
 
-    def update(self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None) -> dict[str, float]:
+    def update(
+        self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None
+    ) -> dict[str, float]:
         """One DDPG update on the method's reward, or on ``task_reward`` (phase 3; no relabelling)."""
         n = self.cfg.nstep
         b = replay.sample(self.cfg.batch_size, n, self.cfg.reward_horizon, rng)

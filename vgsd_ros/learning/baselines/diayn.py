@@ -33,7 +33,9 @@ class DIAYNSettings:
 class DIAYN(DDPGLearner):
     """K skills rewarded for being told apart by q(z | x')."""
 
-    def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: DIAYNSettings = DIAYNSettings()) -> None:
+    def __init__(
+        self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: DIAYNSettings = DIAYNSettings()
+    ) -> None:
         # the prior only tells the observation size; DIAYN never reads its states
         super().__init__(cfg, None, action_dim, num_policies=cfg.num_skills, obs_dim=prior.obs_dim)
         self.settings = settings
@@ -41,7 +43,9 @@ class DIAYN(DDPGLearner):
         self.disc_opt = adam(self.disc.parameters(), settings.disc_lr)
         self.every_skill = torch.ones(self.num_skills, dtype=torch.bool)  # relabelling draws from all K
 
-    def batch_condition(self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator) -> torch.Tensor:
+    def batch_condition(
+        self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator
+    ) -> torch.Tensor:
         return relabel_skills(torch.as_tensor(b["skill"]), self.every_skill, self.cfg.skill_relabel)
 
     def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:

@@ -39,7 +39,9 @@ def prior_transitions(prior: EpisodeIndex, batch: int, rng: np.random.Generator)
 class GAIfo(DDPGLearner):
     """One policy rewarded for transitions the discriminator takes for prior ones."""
 
-    def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GAIfoSettings = GAIfoSettings()) -> None:
+    def __init__(
+        self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GAIfoSettings = GAIfoSettings()
+    ) -> None:
         super().__init__(cfg, prior, action_dim, num_policies=1)
         self.settings = settings
         self.disc = mlp(2 * prior.obs_dim, cfg.hidden, 1)
@@ -65,11 +67,17 @@ class GAIfo(DDPGLearner):
             px.requires_grad_(True)
             pn.requires_grad_(True)
             real, fake = self.logit(px, pn), self.logit(ax, an)
-            loss = F.binary_cross_entropy_with_logits(real, torch.ones_like(real)) + F.binary_cross_entropy_with_logits(fake, torch.zeros_like(fake))
+            loss = F.binary_cross_entropy_with_logits(real, torch.ones_like(real)) + F.binary_cross_entropy_with_logits(
+                fake, torch.zeros_like(fake)
+            )
             grads = torch.autograd.grad(real.sum(), [px, pn], create_graph=True)
             penalty = sum(g.pow(2).sum(-1) for g in grads).mean()
             total = loss + s.grad_penalty * penalty
             self.disc_opt.zero_grad(set_to_none=True)
             total.backward()
             self.disc_opt.step()
-        return {"disc_loss": loss.item(), "disc_prior_acc": (real > 0).float().mean().item(), "disc_agent_acc": (fake < 0).float().mean().item()}
+        return {
+            "disc_loss": loss.item(),
+            "disc_prior_acc": (real > 0).float().mean().item(),
+            "disc_agent_acc": (fake < 0).float().mean().item(),
+        }

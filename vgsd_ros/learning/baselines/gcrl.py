@@ -45,7 +45,9 @@ class GoalSettings:
 class GCRL(DDPGLearner):
     """Goal-conditioned DDPG + HER; a "skill" is an index into the goal bank (prior states)."""
 
-    def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()) -> None:
+    def __init__(
+        self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()
+    ) -> None:
         super().__init__(cfg, prior, action_dim, num_policies=1, cond_dim=prior.obs_dim)
         self.settings = settings
         # goal bank: every prior state; the episode's int "skill" indexes it
@@ -77,7 +79,9 @@ class GCRL(DDPGLearner):
         """``[x, g]`` (the goal a raw state, normalised like x) and the one policy."""
         return torch.cat([x, self.normalizer(goal)], -1), torch.zeros(len(x), dtype=torch.long)
 
-    def batch_condition(self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator) -> torch.Tensor:
+    def batch_condition(
+        self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator
+    ) -> torch.Tensor:
         """Raw goals: HER's "future" (a state the episode reached after x_{t+1}), prior states, or the episode's own."""
         s = self.settings
         goal = self.meta_condition(torch.as_tensor(b["skill"])).clone()
@@ -85,10 +89,14 @@ class GCRL(DDPGLearner):
         future = u < s.her_future
         if future.any():
             t = b["t"][future]
-            goal[torch.as_tensor(future)] = torch.as_tensor(replay.obs[b["episode"][future], rng.integers(t + 1, replay.T + 1)])
+            goal[torch.as_tensor(future)] = torch.as_tensor(
+                replay.obs[b["episode"][future], rng.integers(t + 1, replay.T + 1)]
+            )
         from_prior = (u >= s.her_future) & (u < s.her_future + s.prior_goals)
         if from_prior.any():
-            goal[torch.as_tensor(from_prior)] = self.goals[torch.as_tensor(rng.integers(len(self.goals), size=int(from_prior.sum())))]
+            goal[torch.as_tensor(from_prior)] = self.goals[
+                torch.as_tensor(rng.integers(len(self.goals), size=int(from_prior.sum())))
+            ]
         return goal
 
     def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
@@ -99,7 +107,9 @@ class GCRL(DDPGLearner):
 class DISCERN(GCRL):
     """GCRL whose reward is a learned goal-achievement similarity."""
 
-    def __init__(self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()) -> None:
+    def __init__(
+        self, cfg: VGSDConfig, prior: EpisodeIndex, action_dim: int, settings: GoalSettings = GoalSettings()
+    ) -> None:
         super().__init__(cfg, prior, action_dim, settings)
         self.embed = mlp(prior.obs_dim, cfg.hidden, settings.embed_dim)
         self.embed_opt = adam(self.embed.parameters(), settings.embed_lr)

@@ -1,0 +1,154 @@
+"""Every probe, run as a user runs it (a subprocess from the repository root) on a tiny budget: a
+probe that no longer runs against today's code fails here, not in the next experiment."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+CHECKPOINT = REPO / "checkpoints" / "pointmass_cardinal"
+KITCHEN = REPO / "checkpoints" / "kitchen"
+
+
+def probe(*args: str, timeout: float = 300) -> str:
+    """Run ``probes/<args[0]>`` with the rest as its arguments; its stdout (a failure shows its stderr)."""
+    script = REPO / "probes" / args[0]
+    cmd = ["bash", str(script)] if script.suffix == ".sh" else [sys.executable, str(script)]
+    env = os.environ | {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
+    done = subprocess.run([*cmd, *args[1:]], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, f"{args[0]} failed:\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}"
+    return done.stdout
+
+
+@pytest.fixture(scope="module")
+def kitchen_prior(tmp_path_factory) -> Path:
+    """Two kitchen tasks, two 20-step episodes each (JPEG, with joint readings)."""
+    out = tmp_path_factory.mktemp("probe_kitchen") / "prior"
+    cmd = ["prior", "kitchen", "--tasks", "light_on,sdoor_open", "--episodes", "2", "--steps", "20"]
+    from vgsd_ros.cli import main
+
+    assert main([*cmd, "--compressed", "jpeg", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def bench_cache(tmp_path_factory) -> Path:
+    """Where the finetuning probes keep the skills they train (the bench's --quick budget)."""
+    return tmp_path_factory.mktemp("probe_bench")
+
+
+def test_critic_accuracy():
+    out = probe(
+        "critic_accuracy.py", str(CHECKPOINT), "--every", "25", "--commands-at-step", "40", "--actions-at", "0.3"
+    )
+    assert "Q − return over all steps" in out and "best by return" in out and "full out Q" in out
+
+
+def test_pointmass_returns():
+    out = probe("pointmass_returns.py", str(CHECKPOINT), str(REPO / "bags/pointmass_cardinal"))
+    assert out.count("mode path") == 4  # one line per mode of the cardinal prior
+
+
+def test_skill_codes():
+    out = probe("skill_codes.py", str(REPO / "bags/pointmass_cardinal"), "--seeds", "0", "--pretrain-steps", "60")
+    assert "cardinal_0" in out and "live skills" in out
+
+
+def test_unseen_priors(tmp_path):
+    out = probe("unseen_priors.py", str(tmp_path), "--episodes", "6")
+    assert {p.name for p in tmp_path.iterdir()} == {"three_stops", "out_and_stay", "corners", "rays_120"}
+    assert "6 episodes" in out
+
+
+def test_behaviour_tests(tmp_path):
+    from vgsd_ros.data.prior import write_pointmass_prior
+
+    bag = write_pointmass_prior("rays", 6, tmp_path / "rays", seed=1, mover="free")
+    settings = "pretrain_steps=20 train_steps=100 seed_frames=50 eval_episodes_per_skill=1 checkpoint_every=0"
+    env = {"OUT": str(tmp_path / "out"), "RUNS": str(tmp_path / "runs"), "SETTINGS": settings}
+    os.environ.update(env)
+    try:
+        probe("behaviour_tests.sh", f"{bag}:0")
+    finally:
+        for k in env:
+            del os.environ[k]
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "| rays_s0 |" in summary and (tmp_path / "out" / "rays_s0" / "metrics.json").exists()
+
+
+def test_kitchen_experts(tmp_path):
+    out = probe("kitchen_experts.py", "--seeds", "1", "--tasks", "light_on", "--out", str(tmp_path / "e.json"))
+    assert "light_on" in out and json.loads((tmp_path / "e.json").read_text())
+
+
+def test_kitchen_returns(tmp_path):
+    out = probe(
+        "kitchen_returns.py", str(KITCHEN), "--seeds", "1", "--tasks", "light_on", "--out", str(tmp_path / "r.json")
+    )
+    assert "light_on" in out and "expert" in json.loads((tmp_path / "r.json").read_text())["tasks"]["light_on"]
+
+
+@pytest.mark.slow
+def test_kitchen_imitation(tmp_path):
+    args = ["--labels", "controller", "--camera", "prior", "--steps", "10", "--episodes", "1"]
+    out = probe("kitchen_imitation.py", str(KITCHEN), *args, "--out", str(tmp_path / "i.json"))
+    assert "controller, camera prior" in out
+
+
+@pytest.mark.slow
+def test_kitchen_seeds(tmp_path, kitchen_prior):
+    tiny = ["--pretrain-set", "pretrain_steps=20", "--pretrain-set", "feature_dim=8"]
+    tiny += ["--pretrain-set", f"feature_cache={tmp_path / 'cache'}"]
+    tiny += ["--set", "train_steps=120", "--set", "seed_frames=60", "--set", "checkpoint_every=0", "--actor", "inline"]
+    out = probe(
+        "kitchen_seeds.py",
+        "--work",
+        str(tmp_path),
+        "--seeds",
+        "0",
+        "--prior",
+        str(kitchen_prior),
+        *tiny,
+        "--episodes-per-skill",
+        "1",
+    )
+    assert "seed 0:" in out and json.loads((tmp_path / "seeds.json").read_text())["seeds"][0]["env_steps"] == 120
+
+
+def test_kitchen_skills(tmp_path, kitchen_prior):
+    args = ["--work", str(tmp_path), "--prior", str(kitchen_prior), "--tasks", "light_on,sdoor_open"]
+    args += ["--unseen-episodes", "1", "--variants", "default", "--set", "pretrain_steps=20", "--set", "feature_dim=8"]
+    out = probe("kitchen_skills.py", *args, "--out", str(tmp_path / "s.json"))
+    assert "JPEG moves features" in out and "default" in json.loads((tmp_path / "s.json").read_text())["variants"]
+
+
+def test_finetune_variants(bench_cache):
+    out = probe("finetune_variants.py", str(bench_cache), "--quick", "--tasks", "between")
+    assert json.loads(out.splitlines()[-1])["task"] == "between"
+
+
+def test_finetune_exploration(bench_cache):
+    out = probe("finetune_exploration.py", str(bench_cache), "--quick", "--episodes", "2", "--schemes", "random,skills")
+    assert all("random" in json.loads(line) for line in out.splitlines())
+
+
+def test_code_searches(bench_cache):
+    for design in ("model",):  # the grid is finetuning's own search, tested with it
+        out = probe(
+            "code_searches.py",
+            str(bench_cache),
+            "--quick",
+            "--episodes",
+            "3",
+            "--methods",
+            "vgsd",
+            "--seeds",
+            "0",
+            "--design",
+            design,
+        )
+        assert {json.loads(line)["design"] for line in out.splitlines()} == {design}
