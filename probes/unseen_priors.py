@@ -15,7 +15,10 @@ Writes OUT_DIR/<shape> for each shape below (the scripted experts of `vgsd prior
   straight reach to the L's corner — paths that share a start and part at a corner;
 - ``rays_120``: three straight reaches of 0.85 m along 90°, 210° and 330°, by a free mover (not
   the robot: ``vgsd prior --mover free``) — two off the 45° grid, at a speed PointMass's snapped
-  commands cannot give.
+  commands cannot give;
+- ``loops``: one circle of 0.3 m across, from the start and back, run counter-clockwise and
+  clockwise, beside a reach of 0.5 m along 180°, by a free mover — two modes that visit the same
+  states in opposite orders.
 
 Random layouts of the same kinds come from ``vgsd prior pointmass --dist rays|arcs|returns
 --mover free --seed N``.
@@ -37,7 +40,7 @@ def unit(deg: float) -> np.ndarray:
     return np.array([np.cos(r), np.sin(r)])
 
 
-FREE_MOVER = {"rays_120"}  # shapes a free mover glides along; the others the robot itself moves
+FREE_MOVER = {"rays_120", "loops"}  # shapes a free mover glides along; the others the robot itself moves
 
 
 def shapes():
@@ -52,6 +55,11 @@ def shapes():
             for m in (Mode(f"back_{a}", np.stack([0.6 * unit(a), np.zeros(2)])), Mode(f"stay_{a}", 0.6 * unit(a)[None]))
         ],
         "rays_120": [Mode(f"reach_{a}", 0.85 * unit(a)[None]) for a in (90, 210, 330)],
+        "loops": [
+            Mode(f"loop_{name}", np.stack([0.15 * (unit(sign * a - 180) + unit(0)) for a in range(20, 361, 20)]))
+            for name, sign in (("ccw", 1), ("cw", -1))
+        ]
+        + [Mode("reach_180", 0.5 * unit(180)[None])],
         "corners": [
             Mode("corner_right", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(0)])),
             Mode("corner_left", np.stack([0.5 * unit(90), 0.5 * unit(90) + 0.5 * unit(180)])),

@@ -60,7 +60,7 @@ def test_skill_codes():
 
 def test_unseen_priors(tmp_path):
     out = probe("unseen_priors.py", str(tmp_path), "--episodes", "6")
-    assert {p.name for p in tmp_path.iterdir()} == {"three_stops", "out_and_stay", "corners", "rays_120"}
+    assert {p.name for p in tmp_path.iterdir()} == {"three_stops", "out_and_stay", "corners", "rays_120", "loops"}
     assert "6 episodes" in out
 
 
