@@ -288,9 +288,8 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
         == 0
     )
     assert json.loads((out / "table1.json").read_text())["cells_missing"] == ["vgsd_cardinal_s1", "scratch_cardinal_s1"]
-    assert (
-        "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()
-    )  # no spread of one seed
+    # no spread of one seed
+    assert "(1 seed)" in (out / "table1.md").read_text() and "± 0.00" not in (out / "table1.md").read_text()
     assert main(["table1", "--quick", "--out", str(out), "--methods", "bc"]) == 2
     assert "unknown methods ['bc']" in capsys.readouterr().err
 

@@ -28,6 +28,5 @@ def test_a_relative_shipped_path_resolves_from_any_directory(tmp_path, monkeypat
     )
     assert paths.resolve_shipped("runs/mine") == paths.Path("runs/mine")  # not shipped: as given, for the error to name
     (tmp_path / "checkpoints" / "pointmass_cardinal").mkdir(parents=True)
-    assert paths.resolve_shipped("checkpoints/pointmass_cardinal") == paths.Path(
-        "checkpoints/pointmass_cardinal"
-    )  # the user's own first
+    # the user's own first
+    assert paths.resolve_shipped("checkpoints/pointmass_cardinal") == paths.Path("checkpoints/pointmass_cardinal")

@@ -213,9 +213,8 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
             shutil.rmtree(run, ignore_errors=True)
             shutil.copytree(source, run, ignore=shutil.ignore_patterns("tb", "log.jsonl"))
             prior = [resolve_shipped(p) for p in json.loads((run / "run.json").read_text())["prior"]]
-            p = phase2_of(
-                run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean
-            )  # room for the warm-up episode
+            # room for the warm-up episode
+            p = phase2_of(run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean)
             encoder = encoder_for(p.agent.cfg)
             encoder.folded = lean
             try:

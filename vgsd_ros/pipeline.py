@@ -133,9 +133,8 @@ def pretrain_run(
         from vgsd_ros.learning.encoders import encoder_for
         from vgsd_ros.learning.frame_features import FeatureProjection
 
-        codec = frame_codec(
-            priors[0], cfg.observation_topic
-        )  # the robot's camera frames are coded alike (frame_features.py)
+        # the robot's camera frames are coded alike (frame_features.py)
+        codec = frame_codec(priors[0], cfg.observation_topic)
         projection = FeatureProjection.fit(
             np.concatenate(prior.episodes), cfg.feature_dim, encoder_for(cfg).identity, codec
         )

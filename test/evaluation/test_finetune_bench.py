@@ -63,9 +63,8 @@ def test_summary_counts_the_skill_choice_and_never_as_the_budget_and_finds_a_col
     text = markdown(bench)
     assert "| vgsd | 500, 1500 | 1000 | 500, 500 | 1.0, 0.9 | 0.9, 0.5 | –, – |" in text
     assert "| scratch | > 3000 | 3000 | 0 | 0.4 | – | – |" in text
-    assert (
-        "| task | vgsd | diayn | scratch |" in text and "| `off` | 1000 | 3000 | 3000 |" in text
-    )  # the means, a row per task
+    # the means, a row per task
+    assert "| task | vgsd | diayn | scratch |" in text and "| `off` | 1000 | 3000 | 3000 |" in text
     assert "| `off` | 500 | 3000 | 3000 |" in text  # and from finetuning's first step
 
 
@@ -156,6 +155,5 @@ def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():
     assert skill_text(3, None) == "3" and skill_text(3, {"3": 1.0}) == "3"  # a plain skill
     assert skill_text(3, {"3": 0.75, "5": 0.75}) == "3×0.75 + 5×0.75"
     assert skill_text(6, {"6": 1.25}) == "6×1.25"  # past the skill's own path
-    assert (
-        skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"
-    )  # as finetune returns it
+    # as finetune returns it
+    assert skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"

@@ -40,9 +40,8 @@ def test_returns_to_start():
     assert returns_to_start(out_and_back)
     assert not returns_to_start(line([0.5, 0], 40))  # out and stay
     assert not returns_to_start(np.zeros((41, 2)))  # never left
-    assert not returns_to_start(
-        np.concatenate([line([2 * RETURN_RADIUS, 0], 5), np.zeros((1, 2))])
-    )  # not out far enough
+    # not out far enough
+    assert not returns_to_start(np.concatenate([line([2 * RETURN_RADIUS, 0], 5), np.zeros((1, 2))]))
 
 
 def test_mode_mean_paths_cut_to_the_common_length_and_averaged():

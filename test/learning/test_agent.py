@@ -57,9 +57,8 @@ def test_window_fill_tells_an_episode_start_from_a_return_to_it():
     assert (
         agent.policy_input(start)[0, -1].item() == pytest.approx(0.1) and agent.policy_input(back)[0, -1].item() == 1.0
     )
-    torch.testing.assert_close(
-        agent.policy_input(start)[:, :-1], agent.policy_input(back)[:, :-1]
-    )  # the states alone agree
+    # the states alone agree
+    torch.testing.assert_close(agent.policy_input(start)[:, :-1], agent.policy_input(back)[:, :-1])
     replay = EpisodeReplay(500, 50, 2, 2)
     for _ in range(4):
         replay.add_episode(np.cumsum(np.full((51, 2), 0.01), 0).astype(np.float32), np.zeros((50, 2)), 0)

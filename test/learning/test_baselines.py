@@ -298,9 +298,8 @@ def test_finetune_seed_search_tries_codes_in_the_seed_phase_then_finetunes_the_b
     env = make_env("pointmass")
     out = finetune(learner, env, parse_task("reach:0.3,0.3"), 500, pretrained=True, eval_every=500, eval_episodes=1)
     assert out["code"] and set(out["code"]) <= set(learner.eval_skills()) and out["skill"] in out["code"]
-    assert (
-        out["selection_steps"] == len(learner.eval_skills()) * SELECTION_TRIALS * env.episode_length
-    )  # the choice's rollouts
+    # the choice's rollouts
+    assert out["selection_steps"] == len(learner.eval_skills()) * SELECTION_TRIALS * env.episode_length
     # a skill given (GCRL's goal, or --skill) is finetuned as it is: nothing to mix
     given = finetune(
         make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_seed="search"), line_prior(), 2),

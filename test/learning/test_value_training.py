@@ -49,9 +49,8 @@ def test_noise_box_widens_to_the_states_the_agent_reached():
     assert torch.all(agent.noise_high >= torch.maximum(prior_high, reached)) and torch.all(
         agent.noise_low <= torch.minimum(prior_low, reached)
     )
-    assert (
-        agent.noise_high[0] == reached[0] and agent.noise_low[1] == reached[1]
-    )  # where the agent went past the prior's box
+    # where the agent went past the prior's box
+    assert agent.noise_high[0] == reached[0] and agent.noise_low[1] == reached[1]
     noise = agent.noise_states(2000)
     assert noise[:, 0].max() > 0.9 * reached[0]
     agent.widen_noise_box(np.zeros((3, 2), np.float32))  # states inside the box never shrink it

@@ -119,9 +119,8 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
             skill.publish(Int32(data=99))  # out of range
             states.publish(JointState(name=["elbow"], position=[1.0]))  # wrong joints
             states.publish(JointState(name=["root_x", "root_y"], position=[float("nan"), 0.0]))
-            states.publish(
-                JointState(name=["root_x", "root_y"], position=[1e308, 0.0])
-            )  # finite, but not once standardised
+            # finite, but not once standardised
+            states.publish(JointState(name=["root_x", "root_y"], position=[1e308, 0.0]))
             time.sleep(0.2)
             return (
                 "dropped a message on commands" in sim.log()
@@ -203,9 +202,8 @@ def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint
         graph.wait_for(lambda: status and status[-1]["phase"] == "done", 120, "online training to finish")
         _, meta = load_checkpoint(run)
         _, before = load_checkpoint(shipped_checkpoint)
-        assert (
-            meta["env_steps"] == before["env_steps"] + 150
-        )  # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
+        # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
+        assert meta["env_steps"] == before["env_steps"] + 150
         assert "critic_loss" in status[-1]["losses"]
         assert "loaded" in policy.log().split("loaded", 1)[1]  # reloaded at least once after the start
     finally:
@@ -334,9 +332,8 @@ def test_the_shipped_parameter_file_serves_a_namespaced_robot(graph, tmp_path, r
         skill = node.create_publisher(Int32, "/robot1/skill", reliable_qos())
         graph.wait_for(lambda: skill.get_subscription_count() >= 1, 30, "policy_node under /robot1")
         assert "loaded checkpoints/pointmass_cardinal" in policy.log()
-        graph.wait_for(
-            lambda: len(got) >= 3, 30, "commands from the namespaced policy"
-        )  # the lockstep sim and policy drive each other
+        # the lockstep sim and policy drive each other
+        graph.wait_for(lambda: len(got) >= 3, 30, "commands from the namespaced policy")
         graph.wait_for(lambda: len(clock) >= 1, 10, "the sim's /clock")
         assert sim.alive() and policy.alive()
     finally:

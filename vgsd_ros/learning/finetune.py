@@ -365,9 +365,8 @@ def finetune(
             if scheme == "search" and search is not None and search.live:
                 obs, act = search.episode(learner, env, task, rng)
             else:
-                scheme = (
-                    "springboard" if scheme == "search" else scheme
-                )  # every code tried (or none to mix): from the best
+                # every code tried (or none to mix): from the best
+                scheme = "springboard" if scheme == "search" else scheme
                 obs, act = exploration_episode(
                     learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng
                 )

@@ -160,9 +160,8 @@ def train_skills(
     next ones while the learner learns from the last (``env`` is then read for its shape only)."""
     cfg = agent.cfg
     torch.manual_seed(cfg.seed + 1 + start_step)
-    rng = np.random.default_rng(
-        cfg.seed + 1 + start_step
-    )  # a resumed run draws afresh, not its first episodes' draws again
+    # a resumed run draws afresh, not its first episodes' draws again
+    rng = np.random.default_rng(cfg.seed + 1 + start_step)
     if replay is None:
         replay = EpisodeReplay(
             min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim
