@@ -14,11 +14,12 @@ CHECKPOINT = REPO / "checkpoints" / "pointmass_cardinal"
 KITCHEN = REPO / "checkpoints" / "kitchen"
 
 
-def probe(*args: str, timeout: float = 300) -> str:
-    """Run ``probes/<args[0]>`` with the rest as its arguments; its stdout (a failure shows its stderr)."""
+def probe(*args: str, timeout: float = 300, env: dict[str, str] | None = None) -> str:
+    """Run ``probes/<args[0]>`` with the rest as its arguments (``env``: variables beside this
+    process's); its stdout (a failure shows its stderr)."""
     script = REPO / "probes" / args[0]
     cmd = ["bash", str(script)] if script.suffix == ".sh" else [sys.executable, str(script)]
-    env = os.environ | {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
+    env = os.environ | {"OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"} | (env or {})
     done = subprocess.run([*cmd, *args[1:]], cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, f"{args[0]} failed:\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}"
     return done.stdout
@@ -70,12 +71,7 @@ def test_behaviour_tests(tmp_path):
     bag = write_pointmass_prior("rays", 6, tmp_path / "rays", seed=1, mover="free")
     settings = "pretrain_steps=20 train_steps=100 seed_frames=50 eval_episodes_per_skill=1 checkpoint_every=0"
     env = {"OUT": str(tmp_path / "out"), "RUNS": str(tmp_path / "runs"), "SETTINGS": settings}
-    os.environ.update(env)
-    try:
-        probe("behaviour_tests.sh", f"{bag}:0")
-    finally:
-        for k in env:
-            del os.environ[k]
+    probe("behaviour_tests.sh", f"{bag}:0", env=env)
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| rays_s0 |" in summary and (tmp_path / "out" / "rays_s0" / "metrics.json").exists()
 

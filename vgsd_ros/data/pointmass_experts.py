@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vgsd_ros.envs.pointmass import MAX_SPEED, PointMass
+from vgsd_ros.envs.pointmass import MAX_SPEED, START_NOISE, PointMass
 
 RADIUS = 0.8  # end radius of cardinal and diagonal lines
 SHORT_RADIUS = 0.4  # where the short reaches of ``stops`` stop
@@ -106,11 +106,8 @@ def random_modes(layout: str, seed: int) -> list[Mode]:
         return out
     if layout == "returns":
         lengths = rng.uniform(0.3, 0.45, 3)
-        return [
-            Mode(f"return_{angles[0]:.0f}", np.stack([lengths[0] * _unit(angles[0]), np.zeros(2)])),
-            Mode(f"return_{angles[1]:.0f}", np.stack([lengths[1] * _unit(angles[1]), np.zeros(2)])),
-            Mode(f"stay_{angles[2]:.0f}", lengths[2] * _unit(angles[2])[None]),
-        ]
+        out = [Mode(f"return_{a:.0f}", np.stack([r * _unit(a), np.zeros(2)])) for a, r in zip(angles[:2], lengths[:2])]
+        return out + [Mode(f"stay_{angles[2]:.0f}", lengths[2] * _unit(angles[2])[None])]
     raise ValueError(f"layout: expected one of {', '.join(RANDOM_LAYOUTS)}, got {layout!r}")
 
 
@@ -133,6 +130,14 @@ def waypoint_action(position: np.ndarray, target: np.ndarray, control_period: fl
     return np.clip(delta / step, -1.0, 1.0)
 
 
+def jittered_waypoints(mode: Mode, rng: np.random.Generator, angle_jitter_deg: float) -> np.ndarray:
+    """``mode``'s waypoints turned about the start by a random angle within ±``angle_jitter_deg``,
+    so a prior is a distribution, not one path repeated."""
+    theta = np.radians(rng.uniform(-angle_jitter_deg, angle_jitter_deg))
+    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    return mode.waypoints @ rot.T
+
+
 def glide_path(
     mode: Mode,
     rng: np.random.Generator,
@@ -144,10 +149,8 @@ def glide_path(
     """One episode of a free mover along ``mode`` (``MOVERS``): straight lines between the
     waypoints at ``speed`` × the robot's top axis speed, in any direction, whatever commands the
     robot can give; positions (episode_length + 1) × 2, turned by a small random angle."""
-    theta = np.radians(rng.uniform(-angle_jitter_deg, angle_jitter_deg))
-    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-    waypoints = mode.waypoints @ rot.T
-    x = rng.uniform(-0.01, 0.01, size=2)
+    waypoints = jittered_waypoints(mode, rng, angle_jitter_deg)
+    x = rng.uniform(-START_NOISE, START_NOISE, size=2)  # where the robot's own episodes start
     path, w, step = [x], 0, speed * MAX_SPEED * control_period
     for _ in range(episode_length):
         left = step
@@ -163,14 +166,9 @@ def glide_path(
 
 
 def rollout_expert(env: PointMass, mode: Mode, rng: np.random.Generator, angle_jitter_deg: float = 3.0) -> np.ndarray:
-    """One expert episode along ``mode``: positions, shape (episode_length + 1, 2).
-
-    Each episode turns the mode's waypoints by a small random angle so the prior is a
-    distribution, not one path repeated.
-    """
-    theta = np.radians(rng.uniform(-angle_jitter_deg, angle_jitter_deg))
-    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
-    waypoints = mode.waypoints @ rot.T
+    """One expert episode along ``mode``, its waypoints turned by a small random angle
+    (``jittered_waypoints``): positions, shape (episode_length + 1, 2)."""
+    waypoints = jittered_waypoints(mode, rng, angle_jitter_deg)
     x = env.reset(seed=int(rng.integers(2**31)))
     path = [x]
     w = 0

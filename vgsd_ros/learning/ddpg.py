@@ -5,11 +5,15 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
 
 from vgsd_ros.learning.nets import adam, mlp, one_hot, soft_update
+
+if TYPE_CHECKING:
+    from vgsd_ros.learning.config import VGSDConfig
 
 #: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
 TaskReward = Callable[[torch.Tensor], torch.Tensor]
@@ -131,7 +135,7 @@ class DDPG(nn.Module):
     @classmethod
     def from_config(
         cls,
-        cfg,
+        cfg: VGSDConfig,
         obs_dim: int,
         num_skills: int,
         action_dim: int,

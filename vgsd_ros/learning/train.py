@@ -195,20 +195,19 @@ def train_skills(
         for ahead in range(0, min(actor.depth * T, steps), T):
             submit(start_step + ahead)
     while step < steps:
+        tracked = track(step // T)  # this episode's demonstration to rehearse, or None
         if actor is None:
             skill = agent.init_meta(rng)
             agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
             seeding = start_step + step < cfg.seed_frames
-            obs, act = collect_episode(
-                env, agent, skill, explore=True, rng=rng, uniform=seeding, track=track(step // T)
-            )
+            obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding, track=tracked)
         else:
             obs, act = actor.receive()
             skill = planned.pop(0)
             if step + actor.depth * T < steps:  # keep ``depth`` episodes asked for ahead
                 submit(start_step + step + actor.depth * T)
         replay.add_episode(obs, act, skill)
-        if track(step // T) is not None:
+        if tracked is not None:
             rehearsed.append((obs, act))
             if len(rehearsed) == len(rehearse):  # what the robot did replaces the prior's demonstrations
                 agent.use_prior_demos(

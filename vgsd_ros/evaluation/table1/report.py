@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,12 +14,21 @@ from vgsd_ros.evaluation.comparison import prior_bag
 from vgsd_ros.evaluation.table1.cells import ABLATIONS, FINETUNE_DIST, FINETUNE_TASK, METHODS, Cell
 
 
+@functools.lru_cache(maxsize=None)
+def _mode_paths(dist: str) -> dict[str, np.ndarray]:
+    """The mean path of each mode of prior ``dist``, read once however many cells re-score on it."""
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.evaluation.metrics import mode_mean_paths
+
+    prior = read_prior(prior_bag(dist), topic="joint_states")
+    return mode_mean_paths(prior.episodes, prior.labels)
+
+
 def rescored(result: dict, cell_dir: Path) -> dict:
     """``result`` (a cell) scored with the thresholds of evaluation.metrics as they are now, from the
     rollouts its .npz kept (each skill's intrinsic reward as it was): a cell scored before the
     thresholds last changed then counts as its training earned under today's rules, not those
     of its day. Unchanged where the thresholds are the same or the cell kept no rollouts."""
-    from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.evaluation import metrics as mt
 
     m = result.get("metrics")
@@ -30,8 +40,7 @@ def rescored(result: dict, cell_dir: Path) -> dict:
     }
     if m is None or all(m.get(k) == v for k, v in now.items()) or not f.exists():
         return result
-    prior = read_prior(prior_bag(result["cell"]["dist"]), topic="joint_states")
-    modes = mt.mode_mean_paths(prior.episodes, prior.labels)
+    modes = _mode_paths(result["cell"]["dist"])
     paths = {int(z): list(v.astype(np.float64)) for z, v in np.load(f).items()}
     rewards = {
         s["skill"]: [s["mean_intrinsic_reward"]] for s in m["skills"] if s.get("mean_intrinsic_reward") is not None
