@@ -34,8 +34,7 @@
     # A Markov critic and actor on the current observation, the reward read forward
     # (phi(x_t)·psi(x_t+k)): with the causal reward and 10 states of history (730 inputs) the
     # actor's commands sat at the bound (39-80 %); with these, 10-40 %, trained 30 % faster (docs/kitchen.md)
-    critic_history: false
-    actor_history: false
+    history: false
     reward_timing: forward
     # the prior's episodes as demonstrations: their frames beside the joint readings the bag
     # recorded, their commands from the arm's controller (joint speeds; the fingers' last move);

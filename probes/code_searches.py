@@ -89,7 +89,7 @@ class ModelSearch(ft.CodeSearch):
 def ranked_search(learner, env, task, seed: int, design: str, step: float) -> ft.CodeSearch:
     """The search ``design`` over the two skills ``rank_skills`` puts first, as ``finetune`` ranks them."""
     torch.manual_seed(seed + 11)  # as finetune seeds the choice's exploration noise
-    search = ft.CodeSearch.over(learner.ddpg.actor, ft.rank_skills(learner, env, task, seed))
+    search = ft.CodeSearch.over(learner.actor, ft.rank_skills(learner, env, task, seed))
     if design == "compass":
         search.codes, search.step, search.refine_left = search.codes[:1], step, 60
     elif design == "model":
@@ -131,8 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         for a in weights:
             cells = []
             for b in weights:
-                learner.ddpg.actor.set_skill_code(
-                    first, pair_code(learner.ddpg.actor.num_skills, search.pair, (a, b)), search.columns
+                learner.actor.set_skill_code(
+                    first, pair_code(learner.actor.num_skills, search.pair, (a, b)), search.columns
                 )
                 obs, _ = ft.collect_episode(env, learner, first, explore=False, rng=np.random.default_rng(0))
                 cells.append(f"{obs[-1, 0]:+.2f},{obs[-1, 1]:+.2f}{'*' if task.success(obs) else ' '}")

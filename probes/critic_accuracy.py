@@ -53,11 +53,11 @@ def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
 @torch.no_grad()
 def critic_values(agent, obs: np.ndarray, skill: int, actions: torch.Tensor | None = None) -> np.ndarray:
     """min(Q1, Q2)(window_t, z, a_t) for t = 0..T−1 of one episode (``obs``: T+1 raw states),
-    the window being the last ``critic_history`` states, clipped at the start as in training;
+    the window being the last ``history`` states, clipped at the start as in training;
     a_t is π(x_t) unless ``actions`` (T × A) are given."""
-    critic_input, actor_input = agent.episode_inputs(obs)
+    inputs = agent.episode_inputs(obs)
     z = torch.full((len(obs) - 1,), skill)
-    q1, q2 = agent.ddpg.critic(critic_input, z, agent.ddpg.actor(actor_input, z) if actions is None else actions)
+    q1, q2 = agent.critic_values(inputs, z, agent.actor(inputs, z) if actions is None else actions)
     return torch.min(q1, q2).numpy()
 
 
@@ -72,7 +72,7 @@ def action_value(agent, env, obs: np.ndarray, skill: int, t0: int, a: np.ndarray
     path, x = list(obs[: t0 + 1]), env.step(a)
     for _ in range(t0 + 1, T):
         path.append(x)
-        x = env.step(agent.act(np.stack(path[-agent.policy_history :]), skill))
+        x = env.step(agent.act(np.stack(path[-agent.act_history :]), skill))
     path.append(x)
     return float(q), float(discounted_returns(agent.episode_rewards(np.stack(path), skill), agent.cfg.gamma)[t0])
 
@@ -87,7 +87,7 @@ def action_values(agent, env, obs: np.ndarray, skill: int, radius: float) -> tup
     out = (obs[t0] - obs[0]) / max(np.abs(obs[t0] - obs[0]).max(), 1e-9)
     candidates = {
         "stop": np.zeros_like(out),
-        "policy": agent.act(obs[max(t0 + 1 - agent.policy_history, 0) : t0 + 1], skill),
+        "policy": agent.act(obs[max(t0 + 1 - agent.act_history, 0) : t0 + 1], skill),
         "half out": 0.5 * out,
         "full out": out,
     }
@@ -119,7 +119,7 @@ def evaluate_policy(agent, env, paths: dict[int, list[np.ndarray]], updates: int
     from vgsd_ros.data.replay import EpisodeReplay
     from vgsd_ros.learning.train import collect_episode
 
-    agent.ddpg.actor.requires_grad_(False)  # the actor step then has nothing to change
+    agent.set_actor_learning(False)  # the critic alone learns
     rng = np.random.default_rng(0)
     torch.manual_seed(0)
     replay = EpisodeReplay(episodes * env.episode_length, env.episode_length, agent.obs_dim, agent.action_dim)

@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     learner, env, _ = trained_skills(args.method, args.seed, QUICK if args.quick else FULL, args.cache, 1)
-    learner.ddpg.stddev = learner.cfg.stddev  # the noise phase 3's seed phase acts with (finetune_keep: actor)
+    learner.set_exploration(learner.cfg.stddev)  # the noise phase 3's seed phase acts with (finetune_keep: actor)
     for name, spec in TASKS.items():
         task = parse_task(spec)
         chosen = best_skill(learner, env, task, args.seed)  # the one finetune picks: springboard's

@@ -43,9 +43,10 @@ def main() -> None:
 
     from vgsd_ros.envs.kitchen import Kitchen
     from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills
+    from vgsd_ros.learning.agent import INVERSE_DYNAMICS_STEPS
     from vgsd_ros.learning.checkpoint import load_checkpoint
     from vgsd_ros.learning.prior_demos import InverseDynamics, prior_demo_observations
-    from vgsd_ros.learning.train import held_uniform_actions
+    from vgsd_ros.learning.train import SEED_HOLD_MAX, held_uniform_actions
     from vgsd_ros.pipeline import observed_prior, prior_paths, run_env
 
     torch.set_num_threads(1)
@@ -66,18 +67,18 @@ def main() -> None:
                 commands = np.stack([env.commands_between(q) for q in joints])
             else:
                 arm = Kitchen()
-                seed_cmds = np.stack([held_uniform_actions(50, 9, agent.cfg.seed_hold_max, rng) for _ in range(80)])
+                seed_cmds = np.stack([held_uniform_actions(50, 9, SEED_HOLD_MAX, rng) for _ in range(80)])
                 paths = []
                 for a in seed_cmds:
                     paths.append(np.stack([arm.reset(seed=int(rng.integers(2**31)))] + [arm.step(x) for x in a]))
                 idm = InverseDynamics(9, 9)
-                idm.fit(np.stack(paths), seed_cmds, agent.cfg.inverse_dynamics_steps, rng)
+                idm.fit(np.stack(paths), seed_cmds, INVERSE_DYNAMICS_STEPS, rng)
                 commands = idm.commands(joints)
             skills = [agent.episode_skill_share(d[:, : agent.reward_dim])[0] for d in demos]
             x = agent.normalizer(torch.as_tensor(demos[:, :-1].reshape(-1, demos.shape[-1])))
             z = torch.as_tensor(np.repeat(skills, demos.shape[1] - 1))
             a = torch.as_tensor(commands.reshape(-1, commands.shape[-1]), dtype=torch.float32).clamp(-0.9, 0.9)
-            actor = agent.ddpg.actor
+            actor = agent.actor
             opt = torch.optim.Adam(actor.parameters(), 3e-4)
             for _ in range(args.steps):
                 i = torch.as_tensor(rng.integers(len(x), size=256))

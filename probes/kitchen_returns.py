@@ -52,7 +52,7 @@ def main() -> None:
         """The reward's matching part alone (a function of the next state: Markov), per step."""
         x = agent.normalizer(torch.as_tensor(obs[1:], dtype=torch.float32))
         with torch.no_grad():
-            return float(agent.match_term(torch.full((len(x),), z), agent.skills.encode(x)).mean())
+            return float(agent.intrinsic.match_term(torch.full((len(x),), z), agent.skills.encode(x)).mean())
 
     rows = {}
     for task in args.tasks.split(",") if args.tasks else TASKS:

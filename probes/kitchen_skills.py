@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -122,8 +123,9 @@ def main() -> int:
     work.mkdir(parents=True, exist_ok=True)
     bags = unseen_bags(work, args.tasks, args.unseen_episodes)
     report = {"compression_shift": compression_shift(bags, [0, 56, 42]), "variants": {}}
+    os.environ["VGSD_CACHE_DIR"] = str(work / "cache")  # the encoded priors of this probe's work only
     for name in args.variants.split(","):
-        settings = VARIANTS[name] | parse_overrides(args.set) | {"feature_cache": str(work / "cache")}
+        settings = VARIANTS[name] | parse_overrides(args.set)
         cfg = load_config(ROOT / "config/kitchen.yaml", settings)
         t = time.perf_counter()
         run = pretrain_run(cfg, [prior], work / name, quiet=True, force=True)

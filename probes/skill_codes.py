@@ -36,7 +36,6 @@ def main() -> int:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--skill-splits", type=int, default=VGSDConfig.skill_splits)
     parser.add_argument("--skill-gap", type=float, default=VGSDConfig.skill_gap)
-    parser.add_argument("--skill-pairs", default=VGSDConfig.skill_pairs, choices=("episode", "future"))
     parser.add_argument("--pretrain-steps", type=int, default=VGSDConfig.pretrain_steps)
     args = parser.parse_args()
     prior = read_prior(args.bag)
@@ -46,7 +45,6 @@ def main() -> int:
             seed=seed,
             skill_splits=args.skill_splits,
             skill_gap=args.skill_gap,
-            skill_pairs=args.skill_pairs,
             pretrain_steps=args.pretrain_steps,
         )
         torch.manual_seed(seed)
@@ -60,7 +58,7 @@ def main() -> int:
             log=lambda _, m, __: merges.append(m) if "merged_skill" in m or "split_skill" in m else None,
         )
         by_mode: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
-        for skill, label in zip(agent.episode_skills(index), prior.labels):
+        for skill, label in zip(agent.discovery.episode_skills(index), prior.labels):
             by_mode[label][int(skill)] += 1
         owners: collections.Counter = collections.Counter()  # episodes per skill, over all modes
         for c in by_mode.values():

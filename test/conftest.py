@@ -4,6 +4,7 @@ Every ROS process in the tests (this one and the nodes it starts) discovers on l
 in a domain of its own, so that parallel runs and other graphs on the machine never meet.
 """
 
+import contextlib
 import os
 import random
 
@@ -29,6 +30,20 @@ def shipped_checkpoint() -> Path:
     return REPO / "checkpoints" / "pointmass_cardinal"
 
 
+@contextlib.contextmanager
+def feature_cache(path: Path):
+    """Encoded priors kept in ``path`` inside (``$VGSD_CACHE_DIR``), as before outside."""
+    before = os.environ.get("VGSD_CACHE_DIR")
+    os.environ["VGSD_CACHE_DIR"] = str(path)
+    try:
+        yield path
+    finally:
+        if before is None:
+            del os.environ["VGSD_CACHE_DIR"]
+        else:
+            os.environ["VGSD_CACHE_DIR"] = before
+
+
 @pytest.fixture(scope="session")
 def video_run(tmp_path_factory) -> Path:
     """A kitchen run pretrained, briefly, on a small video-only bag (``test_video_skills``'s
@@ -41,8 +56,8 @@ def video_run(tmp_path_factory) -> Path:
     base = tmp_path_factory.mktemp("video_run")
     prior = write_video_bag(base / "prior", range(3), compressed=False)
     run = base / "run"
-    assert (
-        main(
+    with feature_cache(base / "cache"):
+        done = main(
             [
                 "pretrain",
                 "--config",
@@ -58,12 +73,9 @@ def video_run(tmp_path_factory) -> Path:
                 "num_skills=2",
                 "--set",
                 "feature_dim=8",
-                "--set",
-                f"feature_cache={base / 'cache'}",
             ]
         )
-        == 0
-    )
+    assert done == 0
     return run
 
 
@@ -79,8 +91,8 @@ def video_skills_run(tmp_path_factory) -> tuple[Path, Path]:
     base = tmp_path_factory.mktemp("video_skills_run")
     prior = write_video_bag(base / "prior", range(6), compressed=True)
     run = base / "run"
-    assert (
-        main(
+    with feature_cache(base / "cache"):
+        done = main(
             [
                 "pretrain",
                 "--config",
@@ -94,12 +106,7 @@ def video_skills_run(tmp_path_factory) -> tuple[Path, Path]:
                 "pretrain_steps=300",
                 "--set",
                 "num_skills=2",
-                "--set",
-                f"feature_cache={base / 'cache'}",
-                "--set",
-                "noise_negatives=16",
             ]
         )
-        == 0
-    )
+    assert done == 0
     return run, prior

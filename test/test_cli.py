@@ -67,11 +67,11 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     assert main(["pretrain", "--prior", str(bag), "--out", str(run), "--quiet", *tiny]) == 0
     config = run / "config.yaml"
     # an edited setting applies; a missing one (an older run's file) keeps the checkpoint's value
-    lines = config.read_text().replace("value_adaptation: false", "value_adaptation: true").splitlines()
-    config.write_text("\n".join(line for line in lines if "critic_history" not in line) + "\n")
+    lines = config.read_text().replace("demo_bc: 1.0", "demo_bc: 0.5").splitlines()
+    config.write_text("\n".join(line for line in lines if "skill_relabel" not in line) + "\n")
     assert main(["train", "--run", str(run), "--quiet", "--set", "train_steps=100"]) == 0
     agent, meta = load_checkpoint(run)
-    assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and agent.cfg.value_adaptation
+    assert meta["env_steps"] == 100 and agent.cfg.train_steps == 100 and agent.cfg.demo_bc == 0.5
     assert main(["train", "--run", str(run), "--quiet", "--set", "num_skills=3"]) == 2
     assert "num_skills is 2 there, 3 in the config" in capsys.readouterr().err
     assert load_checkpoint(run)[1]["env_steps"] == 100  # the failed call lost nothing
@@ -94,7 +94,7 @@ def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):
     )
     assert load_checkpoint(run)[0].cfg.stddev_final == 0.1
     assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e"), "--set", "act_by=lookahead"]) == 2
-    assert "'act_by' is no longer a setting" in capsys.readouterr().err
+    assert "unknown parameter 'act_by'" in capsys.readouterr().err
 
 
 class _Payload:
@@ -185,7 +185,7 @@ def test_finetune_takes_the_benchs_phase3_settings_and_refuses_others(tmp_path, 
                 "--quiet",
                 "--bench-settings",
                 "--set",
-                "finetune_seed_frames=100",
+                "seed_frames=100",
             ]
         )
         == 0
@@ -194,7 +194,7 @@ def test_finetune_takes_the_benchs_phase3_settings_and_refuses_others(tmp_path, 
     # the seed phase's one skill episode tried the first code of the search: the chosen skill itself
     assert result["code"] == {str(result["skill"]): 1.0}
     agent, meta = load_checkpoint(out)
-    assert meta["finetune_settings"] == FULL.phase3() | {"finetune_seed_frames": 100}
+    assert meta["finetune_settings"] == FULL.phase3() | {"seed_frames": 100}
     assert agent.cfg.finetune_seed == "search" and agent.cfg.finetune_keep == "actor"
     assert f"finetuned skill {result['skill']} on reach:0.57,0.57" in capsys.readouterr().out
     assert (
@@ -297,7 +297,7 @@ def test_table1_quick_runs_every_cell_and_resumes(tmp_path, capsys):
 def test_set_reads_values_as_yaml_and_an_exponent_as_a_number():
     from vgsd_ros.cli import parse_overrides
 
-    got = parse_overrides(["actor_lr=1e-4", "stddev=0.2", "window_fill=true", "env=pointmass", "seed=3", "x=2.5E+3"])
-    assert got == {"actor_lr": 1e-4, "stddev": 0.2, "window_fill": True, "env": "pointmass", "seed": 3, "x": 2500.0}
+    got = parse_overrides(["lr=1e-4", "stddev=0.2", "history=true", "env=pointmass", "seed=3", "x=2.5E+3"])
+    assert got == {"lr": 1e-4, "stddev": 0.2, "history": True, "env": "pointmass", "seed": 3, "x": 2500.0}
     with pytest.raises(ValueError, match="expected KEY=VALUE"):
-        parse_overrides(["actor_lr"])
+        parse_overrides(["lr"])

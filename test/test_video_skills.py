@@ -40,13 +40,14 @@ def write_video_bag(path, seeds, compressed: bool, storage: str = "mcap"):
     return path
 
 
-def test_pretrain_on_video_then_skills_of_unseen_episodes(tmp_path, capsys, video_skills_run):
+def test_pretrain_on_video_then_skills_of_unseen_episodes(tmp_path, capsys, video_skills_run, monkeypatch):
     run, _ = video_skills_run  # `vgsd pretrain --config config/kitchen.yaml` on a video-only JPEG bag
     meta = json.loads((run / "run.json").read_text())
     assert meta["observation"] == "features" and meta["encoder"].startswith("efficientnet-lite0|")
     cache = run.parent / "cache"
     assert len(list(cache.glob("*.npz"))) >= 1  # the prior, encoded once
     before = len(list(cache.glob("*.npz")))
+    monkeypatch.setenv("VGSD_CACHE_DIR", str(cache))
 
     unseen = write_video_bag(tmp_path / "unseen", range(100, 103), compressed=False, storage="sqlite3")
     out = tmp_path / "skills.json"

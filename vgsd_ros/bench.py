@@ -108,8 +108,8 @@ def bench_learning() -> dict[str, float]:
         learner.use_prior_demos(demos, commands)
         learner.label_demos(replay, rng)
     return {
-        "skill step ms": timeit(lambda: agent.skill_step(index, rng)) * 1e3,
-        "value step ms": timeit(lambda: agent.value_step(index, rng)) * 1e3,
+        "skill step ms": timeit(lambda: agent.discovery.skill_step(index, rng)) * 1e3,
+        "value step ms": timeit(lambda: agent.value_training.value_step(index, rng)) * 1e3,
         f"ddpg update ms (width {cfg.policy_width})": timeit(lambda: agent.update(replay, rng)) * 1e3,
         f"ddpg update ms (width {wide.cfg.policy_width})": timeit(lambda: wide.update(replay, rng)) * 1e3,
         **{f"gcrl update ms (width {w})": timeit(lambda g=g: g.update(replay, rng)) * 1e3 for w, g in gcrl.items()},

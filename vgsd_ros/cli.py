@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, MOVERS, PRIORS
+from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL
 from vgsd_ros.paths import default_config_path
 
 
@@ -102,6 +103,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         overrides=parse_overrides(args.set),
         actor=args.actor,
         actor_processes=args.actor_processes,
+        checkpoint_every=args.checkpoint_every,
     )
     print(f"trained {run}")
     return 0
@@ -329,13 +331,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="with the actor in processes of its own: how many (default 2: on 2 cores a second one fills the "
         "learner's waits)",
     )
+    tr.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=CHECKPOINT_EVERY,
+        metavar="N",
+        help=f"save the model and the replay every N env steps, so a stopped run continues from there; 0: at the "
+        f"end only (default {CHECKPOINT_EVERY})",
+    )
     add_set_option(tr, "override one phase 2 parameter (after the run's config.yaml)")
     tr.set_defaults(func=_cmd_train)
 
     ev = sub.add_parser("eval", help="rollouts per skill, metrics and a plot")
     ev.add_argument("--run", required=True)
     ev.add_argument("--out", required=True)
-    ev.add_argument("--episodes-per-skill", type=int)
+    ev.add_argument("--episodes-per-skill", type=int, help=f"default {EVAL_EPISODES_PER_SKILL}")
     ev.add_argument("--prior", nargs="+", help="labelled prior bags (default: the run's)")
     add_set_option(ev, "override a saved setting for these rollouts only")
     ev.set_defaults(func=_cmd_eval)
@@ -391,8 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--set",
         action="append",
         metavar="KEY=VALUE",
-        help="a field of the bench's budget (finetune_bench.BenchBudget: finetune_seed, finetune_seed_frames, "
-        "eval_every, ...)",
+        help="a field of the bench's budget (finetune_bench.BenchBudget: finetune_seed, seed_frames, eval_every, ...)",
     )
     fb.set_defaults(func=_cmd_finetune_bench)
 

@@ -21,10 +21,10 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
 from vgsd_ros.learning.actor_process import ACTOR_PROCESSES
 from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
-from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL, VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.prior_demos import give_prior_demos
-from vgsd_ros.learning.train import train_skills
+from vgsd_ros.learning.train import REPLAY_SIZE, train_skills
 
 if TYPE_CHECKING:
     from vgsd_ros.learning.agent import VGSDAgent
@@ -84,7 +84,6 @@ def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path], quiet: bool = 
         encode,
         encoder.identity,
         reading=f"topic={cfg.observation_topic}",
-        cache_dir=Path(cfg.feature_cache) if cfg.feature_cache else None,
         log=None if quiet else print,
     )
 
@@ -256,6 +255,7 @@ def train_run(
     overrides: dict[str, Any] | None = None,
     actor: str = "auto",
     actor_processes: int | None = None,
+    checkpoint_every: int = CHECKPOINT_EVERY,
 ) -> Path:
     """Phase 2; continues from the run's checkpoint and saves over it. With ``actor`` (see
     ``uses_actor_process``) the robot acts in ``actor_processes`` processes of its own while this
@@ -295,7 +295,7 @@ def train_run(
             start_step=p.start,
             replay=p.replay,
             checkpoint=checkpoint,
-            checkpoint_every=agent.cfg.checkpoint_every,
+            checkpoint_every=checkpoint_every,
             actor=acting,
         )
     log.close()
@@ -309,7 +309,7 @@ def _saved_replay(run: Path, agent, env, start: int, steps: int) -> EpisodeRepla
     path = run / REPLAY_FILE
     if start == 0 or not path.is_file():
         return None
-    saved = EpisodeReplay.load(path, room_steps=steps + env.episode_length, max_steps=agent.cfg.replay_size)
+    saved = EpisodeReplay.load(path, room_steps=steps + env.episode_length, max_steps=REPLAY_SIZE)
     if saved.obs.shape[2] != agent.obs_dim or saved.T != env.episode_length:
         print(
             f"{path}: episodes of {saved.T} steps of {saved.obs.shape[2]} values do not fit this run; starting "
@@ -334,7 +334,7 @@ def eval_run(
     from vgsd_ros.evaluation.rollouts import rollout_skills
 
     agent, meta = load_checkpoint(run, overrides)
-    n = agent.cfg.eval_episodes_per_skill if episodes_per_skill is None else episodes_per_skill
+    n = EVAL_EPISODES_PER_SKILL if episodes_per_skill is None else episodes_per_skill
     if n < 1:
         raise ValueError(f"--episodes-per-skill: expected at least 1, got {n}")
     out = Path(out)
@@ -420,8 +420,10 @@ def finetune_run(
 
     reach = parse_task(task)
     settings = dict(settings or {})
-    if other := sorted(k for k in settings if not k.startswith("finetune_")):
-        raise ValueError(f"finetune settings: {other} are not phase 3's; expected finetune_* fields of the config")
+    if other := sorted(k for k in settings if not k.startswith("finetune_") and k != "seed_frames"):
+        raise ValueError(
+            f"finetune settings: {other} are not phase 3's; expected finetune_* fields of the config, or seed_frames"
+        )
     run = Path(run)
     agent, meta = load_checkpoint(run, run_settings(run))
     agent.cfg = agent.cfg.updated(settings)  # the config's own checks name a bad value

@@ -16,72 +16,36 @@ trainer_node:
     encoder_size: 42
     feature_dim: 64
     obs_scaling: shared
-    feature_cache: ''
     seed: 2
     num_skills: 8
     hidden: 256
-    policy_hidden: 0
-    repr_dim: 64
-    skill_pairs: episode
-    skill_splits: 2
-    skill_gap: 2.0
-    skill_gap_sample: 200
-    live_skills: true
-    horizon: 50
     pretrain_steps: 3000
     pretrain_batch: 256
-    skill_lr: 0.0003
-    skill_fit_lr: 0.003
-    value_lr: 0.0003
+    pretrain_lr: 0.0003
+    skill_splits: 2
+    skill_gap: 2.0
+    repr_dim: 64
     value_temperature: 0.1
-    noise_negatives: 256
-    noise_margin: 0.25
-    noise_anchor_weight: 0.1
-    noise_self_negatives: false
-    noise_agent_negatives: true
-    noise_covers_replay: true
-    past_negatives: true
-    value_labels: episode
-    value_future: reward_horizon
+    reward_horizon: 10
     train_steps: 20000
-    actor_lr: 0.0003
-    critic_lr: 0.0003
+    seed_frames: 4000
+    policy_hidden: 0
+    lr: 0.0003
     batch_size: 256
     gamma: 0.98
     nstep: 3
-    critic_tau: 0.01
     update_every: 2
     stddev: 0.4
     stddev_final: 0.1
-    stddev_clip: 0.3
-    finetune_stddev: 0.0
-    finetune_keep: actor_and_critic
-    finetune_seed: random
-    finetune_seed_frames: 0
-    finetune_actor_lr: 0.0
-    finetune_critic_warmup: 2000
-    action_l2: 1.0
-    checkpoint_every: 5000
-    seed_frames: 4000
-    seed_hold_max: 50
-    replay_size: 1000000
-    skill_heads: false
-    critic_history: false
-    actor_history: false
-    window_fill: true
+    history: false
     skill_relabel: 0.5
     demo_fraction: 0.5
     demo_bc: 0.02
-    demo_actions: controller
-    inverse_dynamics_steps: 3000
     value_weight: 3.0
     match_weight: 1.0
-    match_sign: -1.0
-    reward_horizon: 10
     reward_timing: forward
-    value_adaptation: false
-    adaptation_negatives: prior_anchors
-    adaptation_weight: 1.0
-    adapt_every: 2
-    adapt_recent_episodes: 20
-    eval_episodes_per_skill: 3
+    finetune_keep: actor_and_critic
+    finetune_seed: random
+    finetune_stddev: 0.0
+    finetune_actor_lr: 0.0
+    finetune_critic_warmup: 2000

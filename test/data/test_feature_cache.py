@@ -117,9 +117,10 @@ def test_every_image_encoding_gives_the_rgb_features(tmp_path, encoding, storage
         np.testing.assert_allclose(a, b, atol=1e-5)
 
 
-def test_load_prior_for_a_video_bag_gives_features_and_a_state_bag_positions(tmp_path):
+def test_load_prior_for_a_video_bag_gives_features_and_a_state_bag_positions(tmp_path, monkeypatch):
     bag = write_video(tmp_path / "video", video())
-    cfg = VGSDConfig(env="kitchen", observation_topic=TOPIC, feature_cache=str(tmp_path / "cache"))
+    monkeypatch.setenv("VGSD_CACHE_DIR", str(tmp_path / "cache"))
+    cfg = VGSDConfig(env="kitchen", observation_topic=TOPIC)
     prior = load_prior_for(cfg, [bag])
     assert prior.kind == "features" and [e.shape for e in prior.episodes] == [(4, 1280), (4, 1280)]
     with pytest.raises(ValueError, match="no observation topic 'joint_states'"):

@@ -109,7 +109,7 @@ def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
                 "--out",
                 str(out),
                 "--set",
-                "finetune_seed_frames=100",
+                "seed_frames=100",
                 "--set",
                 "steps=200",
             ]
@@ -117,7 +117,7 @@ def test_one_cell_runs_end_to_end_and_writes_the_results(tmp_path, capsys):
         == 0
     )
     bench = json.loads((out / "finetune.json").read_text())
-    assert bench["budget"]["finetune_seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
+    assert bench["budget"]["seed_frames"] == 100 and len(bench["tasks"]["around"]["gcrl"]["curves"][0]) == 5
     assert skills.stat().st_mtime_ns == trained_at
     cell = json.loads((out / "finetune" / "cells" / "gcrl_s0.json").read_text())
     assert cell["train_seconds"] > 0 and cell["skills_code"]
@@ -157,3 +157,25 @@ def test_the_table_names_a_skill_that_acted_as_a_code_by_its_weights():
     assert skill_text(6, {"6": 1.25}) == "6×1.25"  # past the skill's own path
     # as finetune returns it
     assert skill_text(6, {6: 1.0}) == "6" and skill_text(1, {1: 0.75, 6: 0.75}) == "1×0.75 + 6×0.75"
+
+
+def test_the_benchs_settings_come_from_its_yaml_file_and_bad_ones_name_it(tmp_path, repo):
+    from vgsd_ros.evaluation.finetune_bench import FULL, load_budget
+
+    assert load_budget(repo / "config" / "finetune_bench.yaml") == FULL
+    assert (FULL.finetune_keep, FULL.finetune_seed, FULL.finetune_stddev) == ("actor", "search", 0.3)
+    bad = tmp_path / "bench.yaml"
+    bad.write_text("finetune_bench:\n  finetune_actor_lr: -1e-4\n")
+    with pytest.raises(ValueError, match=f"{bad}: config: finetune_actor_lr must be >= 0"):
+        load_budget(bad)
+    bad.write_text("steps: 100\n")
+    with pytest.raises(ValueError, match="expected a mapping 'finetune_bench:'"):
+        load_budget(bad)
+
+
+def test_a_cell_written_with_a_budget_field_since_removed_still_counts(tmp_path):
+    budget, tasks = BenchBudget(), {"off": "reach:-0.4,0.3"}
+    stored = asdict(budget) | {"finetune_seed_frames": 4000}  # a setting that is no more
+    cell = tmp_path / "vgsd_s0.json"
+    cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3", "selection_steps": 0}}}))
+    assert cell_done(cell, budget, tasks)

@@ -12,6 +12,7 @@ from vgsd_ros.envs import make_env
 from vgsd_ros.learning.baselines import BASELINES, DIAYN, DISCERN, GCRL, GAIfo, ScratchDDPG, make_baseline
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.finetune import ReachTask, finetune, parse_task, steps_to
+from vgsd_ros.learning.learner import Batch
 from vgsd_ros.learning.train import train_skills
 
 
@@ -34,19 +35,24 @@ def replay_of(prior: EpisodeIndex, T=20):
     return r
 
 
+def states(obs_seq: torch.Tensor) -> Batch:
+    """A batch of normalised state sequences alone (B × n+1 × D), for a reward that reads nothing else."""
+    return Batch({}, None, obs_seq, obs_seq)
+
+
 def test_gcrl_relabels_with_futures_of_the_same_episode_and_rewards_reaching():
     torch.manual_seed(0)
     prior = line_prior()
     gcrl = GCRL(small_cfg(), prior, 2)
     r = replay_of(prior)
     rng = np.random.default_rng(0)
-    b = r.sample(256, 3, 10, rng)
-    goals = gcrl.batch_condition(r, b, rng).numpy()
+    batch = gcrl.sample(r, 256, rng)
+    b = batch.rows
+    goals = gcrl.batch_condition(batch, rng).numpy()
     # a HER goal is a state of the transition's own episode, after x_{t+1}
     in_episode = [np.isclose(r.obs[e, t + 1 :], g).all(1).any() for e, t, g in zip(b["episode"], b["t"], goals)]
     assert 0.3 < np.mean(in_episode) < 0.8  # her_future = 0.5 (plus prior goals that happen to lie there)
-    raw = torch.as_tensor(b["obs_seq"])
-    reward = gcrl.rewards(gcrl.normalizer(raw), raw, raw[:, 3])  # the goal is x_{t+3}, 4 cm a step apart
+    reward = gcrl.rewards(batch, batch.raw_seq[:, 3])  # the goal is x_{t+3}, 4 cm a step apart
     assert reward.shape == (256, 3)
     assert torch.all(reward[:, 2] == 0) and torch.all(reward[:, 0] == -1)
     assert len(gcrl.eval_skills()) == 4
@@ -60,11 +66,11 @@ def test_diayn_reward_is_log_q_plus_log_k_and_grows_with_training():
     diayn = DIAYN(small_cfg(), prior, 2)
     assert torch.all(diayn.normalizer.std == 1)  # DIAYN never reads the prior's states
     r = replay_of(prior)
-    b = r.sample(64, 3, 10, np.random.default_rng(0))
-    raw = torch.as_tensor(b["obs_seq"])
-    skill = torch.as_tensor(b["skill"])
+    batch = diayn.sample(r, 64, np.random.default_rng(0))
+    raw = batch.raw_seq
+    skill = torch.as_tensor(batch.rows["skill"])
     with torch.no_grad():
-        before = diayn.rewards(raw, raw, skill)
+        before = diayn.rewards(batch, skill)
         logq = (
             torch.log_softmax(diayn.disc(raw[:, 1:]), -1).gather(-1, skill[:, None, None].expand(-1, 3, 1)).squeeze(-1)
         )
@@ -73,7 +79,7 @@ def test_diayn_reward_is_log_q_plus_log_k_and_grows_with_training():
     for _ in range(150):
         diayn.learn_aux(r, prior, rng)
     with torch.no_grad():
-        after = diayn.rewards(raw, raw, skill)
+        after = diayn.rewards(batch, skill)
     assert after.mean() > before.mean() + 0.3
 
 
@@ -90,8 +96,8 @@ def test_gaifo_discriminator_tells_prior_from_agent_transitions():
     assert m["disc_prior_acc"] > 0.7 and m["disc_agent_acc"] > 0.7  # the prior's starts overlap the agent's jitter
     seq = lambda a: gaifo.normalizer(torch.as_tensor(a[None]))  # noqa: E731
     with torch.no_grad():
-        on_prior = gaifo.rewards(seq(prior.frames[:4]), None, None).mean()
-        off_prior = gaifo.rewards(seq(r.obs[0, :4]), None, None).mean()
+        on_prior = gaifo.rewards(states(seq(prior.frames[:4])), None).mean()
+        off_prior = gaifo.rewards(states(seq(r.obs[0, :4])), None).mean()
     assert on_prior > off_prior
 
 
@@ -108,7 +114,7 @@ def test_discern_embedding_learns_which_goal_an_episode_reached():
     assert losses[-1] < 0.5 * losses[0]
     goal = discern.goals[[int(ends[0])]]
     with torch.no_grad():
-        reward = discern.rewards(discern.normalizer(torch.as_tensor(r.obs[:2, -2:])), None, goal.expand(2, -1))
+        reward = discern.rewards(states(discern.normalizer(torch.as_tensor(r.obs[:2, -2:]))), goal.expand(2, -1))
     assert reward[0].min() > reward[1].max()  # its own end is closer to goal 0 than episode 1's
 
 
@@ -186,7 +192,7 @@ def test_best_skill_is_the_one_earning_the_task_reward_else_ending_nearest():
 def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
     torch.manual_seed(0)
     learner = make_baseline("diayn", small_cfg(finetune_keep="actor", finetune_critic_warmup=100), line_prior(), 2)
-    actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
+    actor = {k: v.clone() for k, v in learner.actor.state_dict().items()}
     finetune(
         learner,
         make_env("pointmass"),
@@ -198,7 +204,7 @@ def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
         skill=1,
     )
     # seed phase 0..100, then the critic alone to 200: the actor has not moved
-    assert all(torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
+    assert all(torch.equal(learner.actor.state_dict()[k], v) for k, v in actor.items())
     finetune(
         learner,
         make_env("pointmass"),
@@ -209,7 +215,7 @@ def test_a_kept_actor_waits_for_the_fresh_critic_warmup_after_the_seed_phase():
         eval_episodes=1,
         skill=1,
     )
-    assert any(not torch.equal(learner.ddpg.actor.state_dict()[k], v) for k, v in actor.items())
+    assert any(not torch.equal(learner.actor.state_dict()[k], v) for k, v in actor.items())
 
 
 def test_a_path_that_ends_in_the_target_scores_above_one_that_passes_through_it():
@@ -248,9 +254,9 @@ def test_code_search_acts_as_the_best_scoring_code_tried():
     learner = make_baseline("diayn", small_cfg(), line_prior(), 2)
     env, task = make_env("pointmass"), parse_task("reach:0.1,0.1,r=0.3")
     ranked = rank_skills(learner, env, task)
-    search = CodeSearch.over(learner.ddpg.actor, ranked)
+    search = CodeSearch.over(learner.actor, ranked)
     first = ranked[0][0]
-    columns = learner.ddpg.actor.skill_columns()
+    columns = learner.actor.skill_columns()
     tried = []
     rng = np.random.default_rng(0)
     for _ in range(6):
@@ -260,10 +266,10 @@ def test_code_search_acts_as_the_best_scoring_code_tried():
     best = max(tried, key=lambda t: t[0])[1]
     assert torch.equal(search.best, best) and len(search.codes) == len(CODE_WEIGHTS) ** 2 - 2 - 6
     assert torch.equal(tried[0][1], torch.nn.functional.one_hot(torch.tensor(first), len(best)).float())
-    x = torch.randn(5, learner.ddpg.actor.net[0].in_features - len(best))
-    acts = learner.ddpg.actor(x, torch.full((5,), first))
-    learner.ddpg.actor.set_skill_code(first, best, columns)  # what it should already be
-    torch.testing.assert_close(acts, learner.ddpg.actor(x, torch.full((5,), first)))
+    x = torch.randn(5, learner.actor.net[0].in_features - len(best))
+    acts = learner.actor(x, torch.full((5,), first))
+    learner.actor.set_skill_code(first, best, columns)  # what it should already be
+    torch.testing.assert_close(acts, learner.actor(x, torch.full((5,), first)))
     assert search.found() == {z: round(float(w), 4) for z, w in enumerate(best) if w}
 
 
@@ -320,7 +326,7 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     learner = make_baseline(
         "diayn", small_cfg(finetune_keep="actor", finetune_actor_lr=1e-5, finetune_critic_warmup=0), prior, 2
     )
-    actor = {k: v.clone() for k, v in learner.ddpg.actor.state_dict().items()}
+    actor = {k: v.clone() for k, v in learner.actor.state_dict().items()}
     critic = learner.ddpg.critic
     out = finetune(
         learner, make_env("pointmass"), parse_task("reach:0.3,0"), 150, pretrained=True, eval_every=150, eval_episodes=1
@@ -328,7 +334,7 @@ def test_finetune_keep_actor_starts_from_the_actor_with_a_fresh_critic_and_scrat
     assert out["curve"][0][0] == 0 and learner.ddpg.stddev == learner.cfg.stddev  # phase 2's starting noise
     assert learner.ddpg.critic is not critic and learner.ddpg.critic_target is not critic  # re-initialised
     assert all(p.requires_grad for p in learner.ddpg.critic.parameters())
-    moved = learner.ddpg.actor.state_dict()
+    moved = learner.actor.state_dict()
     assert any(not torch.equal(moved[k], v) for k, v in actor.items())  # the kept actor learnt after the seed phase
     assert [g["lr"] for g in learner.ddpg.actor_opt.param_groups] == [1e-5]  # finetune_actor_lr
 
@@ -363,7 +369,7 @@ def test_finetune_seed_skills_explores_by_the_other_skills_in_every_other_seed_e
         switches = (np.diff(episodes, axis=1) != 0).any(axis=1)
         if seed_phase == "skills":  # one skill an episode
             assert not switches.any()
-        else:  # a path of skills, each held a while (seed_hold_max 50: about two an episode)
+        else:  # a path of skills, each held a while (SEED_HOLD_MAX 50: about two an episode)
             assert switches.any()
     assert out["skill"] == 2
 

@@ -6,9 +6,10 @@ import torch
 from learning_helpers import agent_on_a_line_prior, small_cfg
 
 from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.learning.ablations import AdaptingVGSD, VGSDWithoutFill
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.baselines import BASELINES, ScratchDDPG, make_baseline
-from vgsd_ros.learning.checkpoint import load_checkpoint, load_learner, save_checkpoint
+from vgsd_ros.learning.checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_learner, save_checkpoint
 from vgsd_ros.learning.config import VGSDConfig
 
 
@@ -34,7 +35,7 @@ def test_every_learner_acts_the_same_after_a_save_and_load(tmp_path, method):
     learner = _learner(method, cfg)
     # weights unlike a fresh learner's, so that a load that kept the fresh ones would fail
     with torch.no_grad():
-        for p in learner.ddpg.actor.parameters():
+        for p in learner.actor.parameters():
             p.add_(torch.randn_like(p))
     save_checkpoint(tmp_path, learner, {"env": "pointmass"})
     loaded, meta = load_learner(tmp_path)
@@ -63,42 +64,40 @@ def test_checkpoint_round_trip_and_errors(tmp_path):
         torch.testing.assert_close(loaded.state_dict()[k], v)
     with pytest.raises(FileNotFoundError, match="no model.pt"):
         load_checkpoint(tmp_path / "nowhere")
-    # a checkpoint from before live skills offers all K
-    payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
-    del payload["state_dict"]["live"]
-    torch.save(payload, tmp_path / "old.pt")
-    assert load_checkpoint(tmp_path / "old.pt")[0].live_skills == [0, 1, 2, 3]
     (tmp_path / "bad.pt").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a vgsd_ros model"):
         load_checkpoint(tmp_path / "bad.pt")
     # the DDPG width fixes the actor's and critic's shapes: a clear message, not a state_dict error
     with pytest.raises(ValueError, match="policy_hidden is 0 there, 16 in the config"):
         load_checkpoint(tmp_path / "run", {"policy_hidden": 16})
-    # a checkpoint from before policy_hidden used the phase-1 width
-    del payload["config"]["policy_hidden"]
-    torch.save(payload, tmp_path / "old.pt")
-    assert load_checkpoint(tmp_path / "old.pt")[0].cfg.policy_hidden == 0
 
 
-def test_a_checkpoint_trained_with_the_removed_planner(tmp_path):
-    """One whose actor acts (the planner only taught it) loads, the planner's settings and its
-    dynamics model dropped, and acts as saved; one whose skills acted by the planner is refused,
-    naming the file and what to do."""
-    agent = VGSDAgent(small_cfg(), 2, 2)
-    save_checkpoint(tmp_path / "run", agent, {})
+def test_a_checkpoint_of_another_format_is_refused_with_what_to_do(tmp_path):
+    """A model file written before the settings were cut (format 1: no format, 76 settings) or by
+    a later version is refused, naming the file, its format and what to do."""
+    save_checkpoint(tmp_path / "run", VGSDAgent(small_cfg(), 2, 2), {})
     payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
-    payload["config"] |= {"lookahead": "reward", "act_by": "actor", "teacher_every": 4, "dynamics_hidden": 64}
-    payload["state_dict"]["dynamics.net.0.weight"] = torch.zeros(64, 4)
-    torch.save(payload, tmp_path / "taught.pt")
-    loaded, _ = load_checkpoint(tmp_path / "taught.pt")
-    obs = np.array([0.3, -0.2])
+    assert payload["format"] == CHECKPOINT_FORMAT
+    del payload["format"]
+    payload["config"] |= {"skill_heads": False, "value_adaptation": False}
+    torch.save(payload, tmp_path / "old.pt")
+    with pytest.raises(ValueError, match=r"old.pt: written in checkpoint format 1, .* reads format 2 only.*retrain it"):
+        load_checkpoint(tmp_path / "old.pt")
+    payload["format"] = CHECKPOINT_FORMAT + 1
+    torch.save(payload, tmp_path / "newer.pt")
+    with pytest.raises(ValueError, match=f"format {CHECKPOINT_FORMAT + 1}"):
+        load_learner(tmp_path / "newer.pt")
+
+
+@pytest.mark.parametrize("learner", [AdaptingVGSD, VGSDWithoutFill])
+def test_an_ablation_is_saved_and_loaded_as_its_own_learner(tmp_path, learner):
+    torch.manual_seed(0)
+    agent = learner(small_cfg(reward_horizon=3), 2, 2)
+    save_checkpoint(tmp_path, agent, {})
+    loaded, _ = load_checkpoint(tmp_path)
+    assert type(loaded) is learner
+    obs = np.zeros((3, 2))
     np.testing.assert_array_equal(loaded.act(obs, 1), agent.act(obs, 1))
-    payload["config"]["act_by"] = "lookahead"
-    torch.save(payload, tmp_path / "planned.pt")
-    with pytest.raises(
-        ValueError, match=r"planned.pt: its skills act by the planner \(act_by: lookahead\).*retrain it"
-    ):
-        load_checkpoint(tmp_path / "planned.pt")
 
 
 def test_a_save_removes_the_temp_files_of_killed_saves(tmp_path):

@@ -17,18 +17,17 @@ BAD_SETTINGS = [
     ({"train_steps": 100.5}, "train_steps must be a whole number, got 100.5"),
     ({"num_skills": [1, 2]}, "num_skills must be a whole number, got [1, 2]"),
     ({"value_temperature": 0}, "value_temperature must be > 0, got 0.0"),
-    ({"actor_lr": float("nan")}, "actor_lr must be > 0, got nan"),
+    ({"lr": float("nan")}, "lr must be > 0, got nan"),
     ({"gamma": 1.5}, "gamma must be in (0, 1], got 1.5"),
-    ({"live_skills": "yes"}, "live_skills must be true or false, got 'yes'"),
+    ({"history": "yes"}, "history must be true or false, got 'yes'"),
     ({"joint_names": "root_x"}, "joint_names must be a list of names, got 'root_x'"),
     ({"reward_timing": "later"}, "reward_timing must be one of causal, forward"),
-    ({"lookahead": "reward"}, "'lookahead' is no longer a setting"),
+    ({"skill_heads": True}, "unknown parameter 'skill_heads'"),
     ({"seed_frames": -1}, "seed_frames must be >= 0, got -1"),
     ({"encoder": "resnet18"}, "encoder must be efficientnet-lite0 or r3m:PATH, got 'resnet18'"),
     ({"encoder": "r3m:"}, "encoder must be efficientnet-lite0 or r3m:PATH, got 'r3m:'"),
     ({"feature_dim": -1}, "feature_dim must be >= 0, got -1"),
     ({"obs_scaling": "global"}, "obs_scaling must be one of per_dimension, shared"),
-    ({"finetune_seed": "search", "skill_heads": True}, "finetune_seed search mixes the skills' one-hot inputs"),
 ]
 
 
@@ -93,14 +92,14 @@ def test_config_rejects_unknown_choices():
         VGSDConfig(policy_hidden=-1)
     # the DDPG nets take policy_hidden where it is set, the shared hidden width otherwise
     assert VGSDConfig(hidden=64).policy_width == 64 and VGSDConfig(hidden=64, policy_hidden=32).policy_width == 32
-    assert VGSDAgent(small_cfg(policy_hidden=16), 2, 2).ddpg.actor.net[0].out_features == 16
+    assert VGSDAgent(small_cfg(policy_hidden=16), 2, 2).actor.net[0].out_features == 16
 
 
 def test_an_exponent_without_a_decimal_point_is_a_number_in_a_parameter_file(tmp_path):
     # PyYAML (YAML 1.1) reads 1e-4 as a string; the config reads it as the number it spells
     path = tmp_path / "params.yaml"
-    path.write_text("trainer_node:\n  ros__parameters:\n    actor_lr: 1e-4\n    critic_lr: 3.0e-4\n")
+    path.write_text("trainer_node:\n  ros__parameters:\n    lr: 1e-4\n    pretrain_lr: 3.0e-4\n")
     cfg = load_config(path)
-    assert cfg.actor_lr == 1e-4 and cfg.critic_lr == 3e-4
-    with pytest.raises(ValueError, match="actor_lr must be a number, got 'fast'"):
-        load_config(None, {"actor_lr": "fast"})
+    assert cfg.lr == 1e-4 and cfg.pretrain_lr == 3e-4
+    with pytest.raises(ValueError, match="lr must be a number, got 'fast'"):
+        load_config(None, {"lr": "fast"})

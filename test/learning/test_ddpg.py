@@ -84,5 +84,3 @@ def test_a_skill_set_to_a_code_acts_as_that_input_would():
     )
     with pytest.raises(ValueError, match="4 weights"):
         actor.set_skill_code(1, torch.zeros(3), actor.skill_columns())
-    with pytest.raises(ValueError, match="skill_heads"):
-        Actor(3, 4, 2, hidden=32, skill_heads=True).set_skill_code(1, code, actor.skill_columns())

@@ -18,29 +18,29 @@ def test_cached_reward_terms_give_the_computed_rewards(timing):
     index = EpisodeIndex([np.cumsum(rng.normal(size=(20, 2)), 0) for _ in range(6)])
     agent.fit_normalizer(index)
     for _ in range(20):
-        agent.skill_step(index, rng), agent.value_step(index, rng)
+        agent.discovery.skill_step(index, rng), agent.value_training.value_step(index, rng)
     r = EpisodeReplay(50, 10, 2, 2)  # 5 slots: the later episodes overwrite the first
     episodes = [(rng.normal(size=(11, 2)).astype(np.float32), z % 4) for z in range(8)]
     for added, (obs, z) in enumerate(episodes):
         r.add_episode(obs, rng.uniform(-1, 1, (10, 2)), z)
         if added in (2, 3):  # synced part way, then the ring wraps past those slots
-            agent.frozen_reward_cache(r)
-        cache = agent.frozen_reward_cache(r)
+            agent.intrinsic.frozen_reward_cache(r)
+        cache = agent.intrinsic.frozen_reward_cache(r)
     assert cache.synced == r.added == 8
     b = r.sample(64, 3, agent.cfg.reward_horizon, rng)
     skill = torch.as_tensor(rng.integers(4, size=64))
-    torch.testing.assert_close(
-        agent.batch_intr_reward(b, skill, cache), agent.batch_intr_reward(b, skill), atol=1e-5, rtol=1e-5
-    )
+    cached = agent.intrinsic.batch_rewards(b, skill, r)
+    agent.intrinsic.cached = False  # every term computed afresh from the models
+    torch.testing.assert_close(cached, agent.intrinsic.batch_rewards(b, skill, r), atol=1e-5, rtol=1e-5)
+    assert agent.intrinsic.frozen_reward_cache(r) is None
+    agent.intrinsic.cached = True
     past = agent.normalizer(torch.as_tensor(b["past_seq"][:, 0]))
     torch.testing.assert_close(
         cache.phi_at(b["episode"], b["past_t"][:, 0], skill), agent.value.phi(past, skill), atol=1e-6, rtol=1e-5
     )
-    # any step of the phase-1 models drops the cache; with value_adaptation there is none
-    agent.value_step(index, rng)
-    assert agent.frozen_reward_cache(r) is not cache
-    agent.cfg = agent.cfg.updated({"value_adaptation": True})
-    assert agent.frozen_reward_cache(r) is None
+    # any step of the phase-1 models drops the cache
+    agent.value_training.value_step(index, rng)
+    assert agent.intrinsic.frozen_reward_cache(r) is not cache
 
 
 @pytest.mark.parametrize("timing", ["causal", "forward"])

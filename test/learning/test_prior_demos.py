@@ -9,6 +9,7 @@ from learning_helpers import small_cfg
 from vgsd_ros.data.bag_reader import PriorData
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.pointmass import PointMass
+from vgsd_ros.learning import agent as agent_module
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.prior_demos import InverseDynamics, demo_observations, joint_windows
 from vgsd_ros.learning.train import held_uniform_actions
@@ -79,20 +80,19 @@ def test_demo_observations_name_what_is_missing():
     assert long.shape == (1, 11, 3) and (long[0, 4:] == long[0, 3]).all()  # held to the episode's length
 
 
-def test_agent_imitates_the_demonstrations_it_labelled():
+def test_agent_imitates_the_demonstrations_it_labelled(monkeypatch):
     """After the seed phase the agent fits its inverse dynamics model on its own replay, labels
     the demonstrations (each under q_enc's skill of its frames) and, with demo_bc, its actor moves
     towards their commands; without demonstrations no imitation term is computed."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
+    monkeypatch.setattr(agent_module, "INVERSE_DYNAMICS_STEPS", 800)  # enough for these straight runs
     cfg = small_cfg(
-        critic_history=False,
-        actor_history=False,
+        history=False,
         reward_timing="forward",
         reward_horizon=3,
         demo_fraction=0.5,
         demo_bc=0.1,
-        inverse_dynamics_steps=800,
         nstep=1,
         update_every=1,
     )
@@ -110,7 +110,7 @@ def test_agent_imitates_the_demonstrations_it_labelled():
     def imitation_error():
         with torch.no_grad():
             z = torch.as_tensor(skills).repeat_interleave(10)
-            return (agent.ddpg.actor(state, z) - torch.tensor([0.9, 0.0])).pow(2).sum(-1).mean().item()
+            return (agent.actor(state, z) - torch.tensor([0.9, 0.0])).pow(2).sum(-1).mean().item()
 
     before = imitation_error()
     m = agent.learn(replay, None, rng)
@@ -132,16 +132,15 @@ def test_demo_fraction_leaves_the_robot_part_of_each_batch():
         small_cfg(demo_fraction=1.0)
 
 
-def test_demonstrations_with_a_window_of_recent_states():
+def test_demonstrations_with_a_window_of_recent_states(monkeypatch):
     """With the causal reward and actor and critic reading the last k states, the demonstration
     rows carry their windows too, and the actor imitates from its window."""
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    cfg = small_cfg(
-        reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, inverse_dynamics_steps=200, nstep=1, update_every=5
-    )
+    monkeypatch.setattr(agent_module, "INVERSE_DYNAMICS_STEPS", 200)
+    cfg = small_cfg(reward_horizon=3, demo_fraction=0.5, demo_bc=0.1, nstep=1, update_every=5)
     agent = VGSDAgent(cfg, 2, 2)
-    assert agent.critic_history == agent.policy_history == 3
+    assert agent.history == 3
     replay = EpisodeReplay(1000, 50, 2, 2)
     seed_actions = np.stack([held_uniform_actions(50, 2, 10, rng) for _ in range(10)])
     for obs, a in zip(_pointmass_episodes(seed_actions), seed_actions):
@@ -152,9 +151,9 @@ def test_demonstrations_with_a_window_of_recent_states():
 
 
 def test_given_commands_are_the_demonstrations_labels():
-    """Where the robot's controller gives the commands (demo_actions: controller), they are the
-    labels as given, and no inverse dynamics model is fitted."""
-    cfg = small_cfg(critic_history=False, actor_history=False, reward_timing="forward", demo_fraction=0.5)
+    """Where the robot's controller gives the commands, they are the labels as given, and no
+    inverse dynamics model is fitted."""
+    cfg = small_cfg(history=False, reward_timing="forward", demo_fraction=0.5)
     agent = VGSDAgent(cfg, 2, 2)
     demos = _pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))).astype(np.float32)
     commands = np.tile([[0.5, -0.5]], (2, 50, 1)).astype(np.float32)
@@ -168,9 +167,9 @@ def test_given_commands_are_the_demonstrations_labels():
 
 def test_the_robot_rehearses_demonstrations_it_cannot_execute_as_given():
     """A prior glides along 210° at a speed PointMass's snapped commands cannot give: replayed open
-    loop its commands go along the 225° diagonal; rehearsed in the seed phase (demo_actions:
-    rehearsal), the robot tracks the line within a centimetre with a mix of commands, and its own
-    episodes become the demonstrations, commands as it gave them."""
+    loop its commands go along the 225° diagonal; rehearsed in the seed phase, the robot tracks
+    the line within a centimetre with a mix of commands, and its own episodes become the
+    demonstrations, commands as it gave them."""
     from vgsd_ros.data.pointmass_experts import Mode, glide_path
     from vgsd_ros.learning.train import train_skills
 

@@ -17,8 +17,6 @@ TINY = [
     "num_skills=2",
     "--set",
     "seed_frames=100",
-    "--set",
-    "checkpoint_every=100",
 ]
 
 
@@ -33,7 +31,7 @@ def pretrained(tmp_path):
 
 def test_train_continues_with_its_replay(pretrained):
     run = pretrained
-    assert main(["train", "--run", str(run), "--steps", "200", "--quiet"]) == 0
+    assert main(["train", "--run", str(run), "--steps", "200", "--checkpoint-every", "100", "--quiet"]) == 0
     saved = EpisodeReplay.load(run / REPLAY_FILE, room_steps=0, max_steps=10_000)
     assert saved.size == 4 and json.loads((run / "run.json").read_text())["env_steps"] == 200
     first = saved.obs[:4].copy()
@@ -57,7 +55,7 @@ def test_a_stopped_run_keeps_its_last_checkpoint(pretrained, monkeypatch):
 
     monkeypatch.setattr(VGSDAgent, "learn", learn_then_stop)
     with pytest.raises(KeyboardInterrupt):
-        train_run(run, steps=500, quiet=True)
+        train_run(run, steps=500, quiet=True, checkpoint_every=100)
     assert json.loads((run / "run.json").read_text())["env_steps"] == 200  # the checkpoint at 200 steps
     assert EpisodeReplay.load(run / REPLAY_FILE, room_steps=0, max_steps=10_000).size == 4
 

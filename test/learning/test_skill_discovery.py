@@ -22,8 +22,8 @@ def test_live_skills_are_the_codes_prior_episodes_express():
     agent.fit_normalizer(index)
     rng = np.random.default_rng(0)
     for _ in range(300):
-        agent.skill_step(index, rng)
-    live = agent.find_live_skills(index)
+        agent.discovery.skill_step(index, rng)
+    live = agent.discovery.find_live_skills(index)
     assert len(live) == 2 and agent.eval_skills() == live
     assert {agent.init_meta(rng) for _ in range(50)} == set(live)
     dead = next(z for z in range(4) if z not in live)
@@ -38,9 +38,6 @@ def test_live_skills_are_the_codes_prior_episodes_express():
 
     relabelled = relabel_skills(torch.full((500,), dead), agent.live, 1.0)
     assert set(relabelled.tolist()) == set(live)
-    off = VGSDAgent(small_cfg(live_skills=False), 2, 2)
-    off.fit_normalizer(index)
-    assert off.find_live_skills(index) == [0, 1, 2, 3]
 
 
 def test_split_skills_copies_a_code_and_shares_its_probability():
@@ -138,7 +135,7 @@ def test_skills_that_part_one_behaviour_along_its_spread_are_merged():
         agent = VGSDAgent(cfg.updated(kw), 2, 2)
         agent.fit_normalizer(index)
         live = train_skills_on_prior(agent, index, np.random.default_rng(0))
-        owner = agent.episode_skills(index)
+        owner = agent.discovery.episode_skills(index)
         assert set(owner) == set(live)
         return owner
 
@@ -171,7 +168,7 @@ def test_reaches_that_differ_only_in_where_they_stop_get_skills_of_their_own():
     live = train_skills_on_prior(
         agent, index, np.random.default_rng(0), log=lambda _, m, __: splits.append(m) if "split_skill" in m else None
     )
-    owner = agent.episode_skills(index)
+    owner = agent.discovery.episode_skills(index)
     by_mode = {lab: set(owner[[i for i, x in enumerate(labels) if x == lab]]) for lab in set(labels)}
     assert all(len(s) == 1 for s in by_mode.values()) and len(set().union(*by_mode.values())) == 4 == len(live)
     assert splits and all(m["gap_ratio"] >= agent.cfg.skill_gap for m in splits)

@@ -21,7 +21,7 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     from vgsd_ros.learning.finetune import finetune, parse_task
     from vgsd_ros.learning.train import exploration_stddev, train_skills
 
-    cfg = small_cfg(stddev=0.4, stddev_final=0.1, seed_frames=100, train_steps=300, value_adaptation=False)
+    cfg = small_cfg(stddev=0.4, stddev_final=0.1, seed_frames=100, train_steps=300)
     assert exploration_stddev(cfg, 0) == exploration_stddev(cfg, 100) == pytest.approx(0.4)
     assert exploration_stddev(cfg, 200) == pytest.approx(0.25)
     assert exploration_stddev(cfg, 300) == exploration_stddev(cfg, 900) == pytest.approx(0.1)
@@ -31,7 +31,7 @@ def test_exploration_noise_falls_from_stddev_to_stddev_final_after_the_seed_phas
     assert agent.ddpg.stddev == pytest.approx(exploration_stddev(cfg, 250))  # the last episode's start
     # phase 3 explores with a constant noise, whatever was set before: from learned skills the
     # one phase 2 ends on, from scratch the one it starts with
-    agent.ddpg.stddev = 0.33
+    agent.set_exploration(0.33)
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, eval_every=50, eval_episodes=1)
     assert agent.ddpg.stddev == pytest.approx(0.1)
     finetune(agent, PointMass(), parse_task("reach:0.5,0"), 50, pretrained=False, eval_every=50, eval_episodes=1)
@@ -42,7 +42,7 @@ def test_every_phase2_episode_logs_how_far_its_skill_went():
     from vgsd_ros.envs.pointmass import PointMass
     from vgsd_ros.learning.train import train_skills
 
-    cfg = small_cfg(seed_frames=100, train_steps=200, value_adaptation=False)
+    cfg = small_cfg(seed_frames=100, train_steps=200)
     agent, index = agent_on_a_line_prior(cfg)
     logged = []
     train_skills(agent, PointMass(), index, 200, log=lambda phase, m, step: logged.append((phase, m, step)))

@@ -69,8 +69,8 @@ def test_behaviour_tests(tmp_path):
     from vgsd_ros.data.prior import write_pointmass_prior
 
     bag = write_pointmass_prior("rays", 6, tmp_path / "rays", seed=1, mover="free")
-    settings = "pretrain_steps=20 train_steps=100 seed_frames=50 eval_episodes_per_skill=1 checkpoint_every=0"
-    env = {"OUT": str(tmp_path / "out"), "RUNS": str(tmp_path / "runs"), "SETTINGS": settings}
+    settings = "pretrain_steps=20 train_steps=100 seed_frames=50"
+    env = {"OUT": str(tmp_path / "out"), "RUNS": str(tmp_path / "runs"), "SETTINGS": settings, "EPISODES": "1"}
     probe("behaviour_tests.sh", f"{bag}:0", env=env)
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| rays_s0 |" in summary and (tmp_path / "out" / "rays_s0" / "metrics.json").exists()
@@ -98,8 +98,7 @@ def test_kitchen_imitation(tmp_path):
 @pytest.mark.slow
 def test_kitchen_seeds(tmp_path, kitchen_prior):
     tiny = ["--pretrain-set", "pretrain_steps=20", "--pretrain-set", "feature_dim=8"]
-    tiny += ["--pretrain-set", f"feature_cache={tmp_path / 'cache'}"]
-    tiny += ["--set", "train_steps=120", "--set", "seed_frames=60", "--set", "checkpoint_every=0", "--actor", "inline"]
+    tiny += ["--set", "train_steps=120", "--set", "seed_frames=60", "--actor", "inline"]
     out = probe(
         "kitchen_seeds.py",
         "--work",

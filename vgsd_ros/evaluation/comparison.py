@@ -64,7 +64,7 @@ def exit_with_parent(parent: int, poll_s: float = 0.5) -> None:
 
 
 def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str | os.PathLike, threads: int):
-    """``method`` ("vgsd" and its variants through ``overrides``, a baseline's name, or
+    """``method`` ("vgsd" and its variants, learners of their own or through ``overrides``, a baseline's name, or
     "scratch": an untrained single DDPG policy) trained on the prior ``bag`` with the defaults of
     config/pointmass.yaml; returns (learner, env, prior data)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -75,6 +75,8 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
     from vgsd_ros.data.bag_reader import read_prior
     from vgsd_ros.data.pairs import EpisodeIndex
     from vgsd_ros.envs import make_env
+    from vgsd_ros.learning.ablations import VGSD_LEARNERS
+    from vgsd_ros.learning.agent import VGSDAgent
     from vgsd_ros.learning.baselines import ScratchDDPG, make_baseline
     from vgsd_ros.learning.config import load_config
     from vgsd_ros.learning.pretrain import pretrain
@@ -89,7 +91,7 @@ def trained_learner(method: str, seed: int, overrides: dict[str, Any], bag: str 
     if method == "scratch":
         return ScratchDDPG(cfg, index.obs_dim, env.action_spec.dim), env, prior
     if method.startswith("vgsd"):
-        learner = pretrain(cfg, prior.episodes, env.action_spec.dim)
+        learner = pretrain(cfg, prior.episodes, env.action_spec.dim, learner=VGSD_LEARNERS.get(method, VGSDAgent))
         give_prior_demos(learner, prior, [Path(bag)], env)  # as vgsd train does
     else:
         learner = make_baseline(method, cfg, index, env.action_spec.dim)

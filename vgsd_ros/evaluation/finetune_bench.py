@@ -17,7 +17,7 @@ import copy
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,34 +39,20 @@ METHODS = ("vgsd", "diayn", "gcrl", "scratch")
 
 @dataclass(frozen=True)
 class BenchBudget:
+    """What every method gets; a phase-3 setting left None is the config's (VGSDConfig). The
+    bench's own values, each with its reason, are in config/finetune_bench.yaml (``FULL``)."""
+
     steps: int = 15000  # finetuning env steps per task
     eval_every: int = 500
     eval_episodes: int = 10
-    # exploration from learned skills: PointMass snaps commands to levels 0.5 apart, and phase 2's
-    # final 0.1 almost never changes one, so a target off the skill's path is never found
-    # (docs/results.md, "Finetuning off the prior's modes")
-    finetune_stddev: float = 0.3
-    # keep the learned actor only (a fresh critic, scratch's schedule): with the phase-2 critic
-    # VGSD solved none of the tasks (docs/results.md); applies to every method with skills
-    finetune_keep: str = "actor"
-    # its seed phase: every other episode first tries one code mixing the two best-ranked
-    # skills (finetune.CodeSearch: the finetuned skill acts as the best so far), then, every
-    # code tried, is carried along the best one's path for a while and goes on by held random
-    # commands (the rest all held random commands, as scratch's). The cardinal skills hold to
-    # their paths through the noise, so episodes by skills alone find none of these tasks; their
-    # mixes go between and past them, and from along the chosen path the random commands find
-    # `around` (docs/results.md, probes/finetune_exploration.py)
-    finetune_seed: str = "search"
-    finetune_seed_frames: int | None = 4000  # phase 3's seed phase, the same for every method (None: seed_frames)
-    # phase 3's actor learning rate, a third of phase 2's: with a fresh critic the actor followed
-    # its early errors and lost skills that solved a task (GCRL's goal on most tasks; docs/results.md)
-    finetune_actor_lr: float | None = 1e-4
-    # steps after the seed phase in which the fresh critic learns alone: an actor that already
-    # solves the task (a code the search found) followed the untrained critic to 0.0 at once
-    finetune_critic_warmup: int | None = 1000
+    finetune_stddev: float | None = None
+    finetune_keep: str | None = None
+    finetune_seed: str | None = None
+    finetune_actor_lr: float | None = None
+    finetune_critic_warmup: int | None = None
     train_steps: int | None = None  # skill training (None: each method's default, train_steps)
     pretrain_steps: int | None = None
-    seed_frames: int | None = None
+    seed_frames: int | None = None  # phase 2's seed phase, and phase 3's with a fresh critic
 
     def training(self) -> dict[str, Any]:
         """The settings the skills are trained with (phases 1 and 2): cached skills are reused
@@ -80,7 +66,6 @@ class BenchBudget:
             "finetune_stddev": self.finetune_stddev,
             "finetune_keep": self.finetune_keep,
             "finetune_seed": self.finetune_seed,
-            "finetune_seed_frames": self.finetune_seed_frames,
             "finetune_actor_lr": self.finetune_actor_lr,
             "finetune_critic_warmup": self.finetune_critic_warmup,
         }
@@ -90,31 +75,53 @@ class BenchBudget:
         return self.training() | self.phase3()
 
 
-def with_settings(budget: BenchBudget, settings: dict[str, Any]) -> BenchBudget:
-    """``budget`` with ``settings`` (``vgsd finetune-bench --set KEY=VALUE``: a field of
-    BenchBudget); a setting the learner's config would refuse is refused here, naming it."""
+def with_settings(budget: BenchBudget, settings: dict[str, Any], source: str = "finetune-bench --set") -> BenchBudget:
+    """``budget`` with ``settings`` (a field of BenchBudget each); a setting the learner's config
+    would refuse is refused here, naming it and ``source``."""
     from dataclasses import fields, replace
 
-    from vgsd_ros.learning.config import VGSDConfig
+    from vgsd_ros.learning.config import VGSDConfig, exponent_number
 
     known = {f.name for f in fields(BenchBudget)}
     if unknown := sorted(set(settings) - known):
-        raise ValueError(f"finetune-bench --set: unknown {unknown}; expected from {sorted(known)}")
+        raise ValueError(f"{source}: unknown {unknown}; expected from {sorted(known)}")
     for key in ("steps", "eval_every", "eval_episodes"):
         if key in settings and not (isinstance(settings[key], int) and settings[key] > 0):
-            raise ValueError(f"finetune-bench --set: {key} must be a positive whole number, got {settings[key]!r}")
-    out = replace(budget, **settings)
-    VGSDConfig().updated(out.overrides())  # types and ranges: the config's own checks
+            raise ValueError(f"{source}: {key} must be a positive whole number, got {settings[key]!r}")
+    out = replace(budget, **{k: exponent_number(v) for k, v in settings.items()})
+    try:
+        VGSDConfig().updated(out.overrides())  # types and ranges: the config's own checks
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from exc
     return out
 
 
-FULL = BenchBudget()
+def load_budget(path: str | Path) -> BenchBudget:
+    """The budget in the ``finetune_bench:`` mapping of a YAML file (config/finetune_bench.yaml)."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"{path}: not a readable YAML file ({exc})") from exc
+    if not isinstance(doc, dict) or not isinstance(doc.get("finetune_bench"), dict):
+        raise ValueError(f"{path}: expected a mapping 'finetune_bench:' of the bench's budget")
+    return with_settings(BenchBudget(), doc["finetune_bench"], str(path))
+
+
+def _shipped_budget() -> BenchBudget:
+    from vgsd_ros.paths import shipped_path
+
+    return load_budget(shipped_path("config/finetune_bench.yaml"))
+
+
+FULL = _shipped_budget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
-QUICK = BenchBudget(
+QUICK = replace(
+    FULL,
     steps=100,
     eval_every=50,
     eval_episodes=1,
-    finetune_seed_frames=50,
     finetune_critic_warmup=0,
     train_steps=150,
     pretrain_steps=10,
@@ -203,10 +210,9 @@ def cell_done(path: Path, budget: BenchBudget, tasks: dict[str, str]) -> bool:
     except (OSError, ValueError):
         return False
     stored, current = result.get("budget") or {}, asdict(budget)
-    # a field added since the cell was written reads as its default, None: "as before"
-    same = set(stored) <= set(current) and all(
-        stored.get(k) == v for k, v in current.items() if k in stored or v is not None
-    )
+    # a field added since the cell was written reads as its default, None: "as before"; one
+    # removed since is no setting any more, so it is not compared
+    same = all(stored.get(k) == v for k, v in current.items() if k in stored or v is not None)
     # a cell from before the skill choice's steps were recorded would count them as none
     return (
         same

@@ -14,7 +14,8 @@ import numpy as np
 
 from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, GRIPPER_SITE, OBJECT_JOINTS, TASKS
 from vgsd_ros.learning.camera_env import CameraEnv
-from vgsd_ros.learning.train import SkillLearner, collect_episode
+from vgsd_ros.learning.learner import DDPGLearner
+from vgsd_ros.learning.train import collect_episode
 
 
 @dataclass
@@ -37,7 +38,7 @@ class Rollout:
 
 
 def rollout_kitchen_skills(
-    agent: SkillLearner, env: CameraEnv, episodes_per_skill: int, seed: int = 123
+    agent: DDPGLearner, env: CameraEnv, episodes_per_skill: int, seed: int = 123
 ) -> list[Rollout]:
     """``episodes_per_skill`` noise-free episodes of each live skill, recorded step by step."""
     rng = np.random.default_rng(seed)

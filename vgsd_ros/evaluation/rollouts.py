@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.train import SkillLearner, collect_episode
+from vgsd_ros.learning.learner import DDPGLearner
+from vgsd_ros.learning.train import collect_episode
 
 
 def rollout_skills(
-    agent: SkillLearner, env: Env, episodes_per_skill: int, seed: int = 123
+    agent: DDPGLearner, env: Env, episodes_per_skill: int, seed: int = 123
 ) -> tuple[dict[int, list[np.ndarray]], dict[int, list[float]]]:
     """``episodes_per_skill`` noise-free episodes of each of the learner's ``eval_skills()``
     (keyed by the skill, as ``act`` and the ``skill`` topic take it): paths, and mean intrinsic

@@ -70,8 +70,8 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
                 _load(learner, msg[1])
                 continue
             if msg.actor_weights is not None:
-                _load(learner.ddpg.actor, msg.actor_weights)
-            learner.ddpg.stddev = msg.stddev
+                _load(learner.actor, msg.actor_weights)
+            learner.set_exploration(msg.stddev)
             torch.manual_seed(msg.seed)
             t = time.perf_counter()
             obs, act = collect_episode(

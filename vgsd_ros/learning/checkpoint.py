@@ -12,20 +12,24 @@ from torch import nn
 
 from vgsd_ros.data.atomic import atomic_write_bytes, atomic_write_text
 from vgsd_ros.data.pairs import EpisodeIndex
+from vgsd_ros.learning.ablations import VGSD_LEARNERS
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.baselines import BASELINES, ScratchDDPG, make_baseline
-from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params, without_removed
+from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
 from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 
 MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.yaml"
 META_FILE = "run.json"
+#: what a model file holds and how (its settings, its weights' names); a file of another format is refused
+CHECKPOINT_FORMAT = 2
 
 
 def learner_method(learner: nn.Module) -> str:
-    """The name a learner is saved under: ``vgsd``, a baseline's (``BASELINES``) or ``scratch``."""
+    """The name a learner is saved under: ``vgsd`` or an ablation's (``VGSD_LEARNERS``), a
+    baseline's (``BASELINES``) or ``scratch``."""
     if isinstance(learner, VGSDAgent):
-        return "vgsd"
+        return learner.method
     if isinstance(learner, ScratchDDPG):
         return "scratch"
     for name, cls in BASELINES.items():
@@ -44,6 +48,7 @@ def save_checkpoint(run_dir: str | Path, agent: nn.Module, meta: dict[str, Any])
     if bad:
         raise NonFiniteError(f"{run_dir}: not saved: the model's {', '.join(bad[:5])} hold NaN or infinite values")
     payload = {
+        "format": CHECKPOINT_FORMAT,
         "method": learner_method(agent),
         "state_dict": agent.state_dict(),
         "config": agent.cfg.to_dict(),
@@ -90,35 +95,14 @@ ARCHITECTURE_FIELDS = (
     "num_skills",
     "hidden",
     "repr_dim",
-    "skill_heads",
-    "critic_history",
+    "history",
     "reward_horizon",
     "reward_timing",
-    "actor_history",
-    "window_fill",
     "policy_hidden",
     "encoder",
     "encoder_size",
     "feature_dim",
 )
-#: fields added after checkpoints were first written, with the value those checkpoints used
-LEGACY_VALUES = {
-    "critic_history": False,
-    "value_future": "uniform",
-    "seed_hold_max": 1,
-    "skill_pairs": "future",
-    "live_skills": False,
-    "skill_splits": 0,
-    "skill_gap": 0.0,
-    "noise_agent_negatives": False,
-    "stddev_final": 0.4,
-    "actor_history": False,
-    "value_labels": "future",
-    "policy_hidden": 0,
-    "window_fill": False,
-    "demo_fraction": 0.0,
-    "demo_bc": 2.5,
-}
 
 
 def load_checkpoint(
@@ -131,8 +115,8 @@ def load_checkpoint(
     ``config.yaml``); the architecture fields must keep their saved values.
     """
     model, payload, saved = _read_model(checkpoint)
-    method = payload.get("method", "vgsd")  # written before baselines were saved: VGSD
-    if method != "vgsd":
+    method = payload["method"]
+    if method not in VGSD_LEARNERS:
         raise ValueError(f"checkpoint {model}: holds a {method} learner, not a VGSD agent; load it with load_learner")
     cfg = saved.updated(overrides or {})
     changed = [f for f in ARCHITECTURE_FIELDS if getattr(cfg, f) != getattr(saved, f)]
@@ -143,13 +127,8 @@ def load_checkpoint(
             "these fix the models' shapes, so change them before 'vgsd pretrain'"
         )
     try:
-        agent = VGSDAgent(cfg, payload["obs_dim"], payload["action_dim"], payload.get("reward_dim"))
-        state = dict(payload["state_dict"])
-        state.setdefault("live", agent.live)  # written before live skills: every skill offered
-        state.setdefault("skills.merged_into", agent.skills.merged_into)  # before merges: none
-        for key in [k for k in state if k.startswith("dynamics.")]:  # the removed planner's model
-            del state[key]
-        agent.load_state_dict(state)
+        agent = VGSD_LEARNERS[method](cfg, payload["obs_dim"], payload["action_dim"], payload["reward_dim"])
+        agent.load_state_dict(payload["state_dict"])
     except Exception as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return _finite(model, agent), dict(payload.get("meta", {}))
@@ -170,11 +149,17 @@ def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfi
         # data only: a file carrying pickled code fails here instead of running it
         payload = torch.load(model, map_location="cpu", weights_only=True)
         values = dict(payload["config"])
+        version = payload.get("format", 1)
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
-    values = without_removed(values, f"checkpoint {model}")  # outside: its message is its own
+    if version != CHECKPOINT_FORMAT:
+        raise ValueError(
+            f"checkpoint {model}: written in checkpoint format {version}, and this version of vgsd_ros reads "
+            f"format {CHECKPOINT_FORMAT} only (its settings and weights were renamed); retrain it with 'vgsd "
+            "pretrain' and 'vgsd train', or load it with the vgsd_ros release that wrote it"
+        )
     try:
-        saved = VGSDConfig().updated(LEGACY_VALUES | values)
+        saved = VGSDConfig().updated(values)
     except ValueError as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return model, payload, saved
@@ -185,8 +170,8 @@ def load_learner(checkpoint: str | Path) -> tuple[nn.Module, dict[str, Any]]:
     what a baseline keeps of the prior (GCRL's and DISCERN's goal bank, every normaliser) is in
     its weights."""
     model, payload, cfg = _read_model(checkpoint)
-    method = payload.get("method", "vgsd")
-    if method == "vgsd":
+    method = payload["method"]
+    if method in VGSD_LEARNERS:
         return load_checkpoint(checkpoint)
     state, obs_dim, action_dim = payload["state_dict"], payload["obs_dim"], payload["action_dim"]
     try:
@@ -207,4 +192,4 @@ def load_learner(checkpoint: str | Path) -> tuple[nn.Module, dict[str, Any]]:
 def run_settings(run_dir: str | Path) -> dict[str, Any]:
     """The settings written in a run's ``config.yaml`` (none if it has no such file)."""
     path = Path(run_dir) / CONFIG_FILE
-    return without_removed(read_ros_params(path, TRAINER_SECTION), f"run {run_dir}") if path.is_file() else {}
+    return read_ros_params(path, TRAINER_SECTION) if path.is_file() else {}

@@ -19,10 +19,11 @@ if TYPE_CHECKING:
 TaskReward = Callable[[torch.Tensor], torch.Tensor]
 
 
-def _select(out: torch.Tensor, skill: torch.Tensor, width: int) -> torch.Tensor:
-    """The ``skill``'s slice of a multi-head output (B × K·width → B × width)."""
-    heads = out.reshape(len(out), -1, width)
-    return heads[torch.arange(len(out)), skill.long()]
+#: URLB's target smoothing clip and target network rate
+STDDEV_CLIP = 0.3
+CRITIC_TAU = 0.01
+#: the pull on pre-tanh actions past ±2 (not in URLB; see DDPG.update)
+ACTION_L2 = 1.0
 
 
 @contextmanager
@@ -37,20 +38,15 @@ def frozen(module: nn.Module) -> Iterator[None]:
 
 
 class Actor(nn.Module):
-    """The skill enters as a one-hot input and, with ``skill_heads``, also picks an output head:
-    a one-hot input alone only shifts the first layer's bias, and the skills' actions start out
-    all alike and separate slowly."""
+    """The skill enters as a one-hot input beside the observation (URLB's meta)."""
 
-    def __init__(
-        self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int, skill_heads: bool = False
-    ) -> None:
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int) -> None:
         super().__init__()
-        self.num_skills, self.action_dim, self.skill_heads = num_skills, action_dim, skill_heads
-        self.net = mlp(obs_dim + num_skills, hidden, action_dim * (num_skills if skill_heads else 1))
+        self.num_skills, self.action_dim = num_skills, action_dim
+        self.net = mlp(obs_dim + num_skills, hidden, action_dim)
 
     def pre_tanh(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        out = self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
-        return _select(out, skill, self.action_dim) if self.skill_heads else out
+        return self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
 
     def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.pre_tanh(obs, skill))
@@ -64,11 +60,6 @@ class Actor(nn.Module):
         """Make ``skill`` act as the input ``code`` (K weights, one per skill, in place of its
         one-hot) would under the first-layer skill weights ``columns`` (``skill_columns``).
         Exact: the skill input enters the network through that one linear layer only."""
-        if self.skill_heads:
-            raise ValueError(
-                "set_skill_code: an actor with skill_heads picks its output head by the skill; a code of "
-                "several skills has none"
-            )
         if code.shape != (self.num_skills,):
             raise ValueError(f"set_skill_code: expected {self.num_skills} weights, got shape {tuple(code.shape)}")
         self.net[0].weight[:, self.net[0].in_features - self.num_skills + skill] = columns @ code.to(columns.dtype)
@@ -77,22 +68,17 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Twin Q heads; the target is the minimum of the two."""
 
-    def __init__(
-        self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int, skill_heads: bool = False
-    ) -> None:
+    def __init__(self, obs_dim: int, num_skills: int, action_dim: int, *, hidden: int) -> None:
         super().__init__()
-        self.num_skills, self.skill_heads = num_skills, skill_heads
+        self.num_skills = num_skills
         in_dim = obs_dim + num_skills + action_dim
-        out = num_skills if skill_heads else 1
-        self.q1 = mlp(in_dim, hidden, out)
-        self.q2 = mlp(in_dim, hidden, out)
+        self.q1 = mlp(in_dim, hidden, 1)
+        self.q2 = mlp(in_dim, hidden, 1)
 
     def forward(
         self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         h = torch.cat([obs, one_hot(skill, self.num_skills), action], -1)
-        if self.skill_heads:
-            return _select(self.q1(h), skill, 1).squeeze(-1), _select(self.q2(h), skill, 1).squeeze(-1)
         return self.q1(h).squeeze(-1), self.q2(h).squeeze(-1)
 
 
@@ -108,20 +94,15 @@ class DDPG(nn.Module):
         critic_lr: float,
         gamma: float,
         nstep: int,
-        critic_tau: float,
         stddev: float,
-        stddev_clip: float,
-        action_l2: float = 0.0,
-        skill_heads: bool = False,
-        critic_obs_dim: int | None = None,
-        actor_obs_dim: int | None = None,
+        critic_tau: float = CRITIC_TAU,
+        stddev_clip: float = STDDEV_CLIP,
+        action_l2: float = ACTION_L2,
     ) -> None:
         super().__init__()
-        self.actor = Actor(actor_obs_dim or obs_dim, num_skills, action_dim, hidden=hidden, skill_heads=skill_heads)
-        # The critic may see more than the actor (asymmetric actor-critic): a window of recent
-        # states, where the reward depends on them; it is needed in training only.
-        self._critic_shape = (critic_obs_dim or obs_dim, num_skills, action_dim)
-        self._critic_options = {"hidden": hidden, "skill_heads": skill_heads}
+        self.actor = Actor(obs_dim, num_skills, action_dim, hidden=hidden)
+        self._critic_shape = (obs_dim, num_skills, action_dim)
+        self._critic_options = {"hidden": hidden}
         self.critic_lr = critic_lr
         self.critic = Critic(*self._critic_shape, **self._critic_options)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -133,33 +114,18 @@ class DDPG(nn.Module):
         self.learn_actor = True  # False: update steps train the critic alone (phase 3's warm-up)
 
     @classmethod
-    def from_config(
-        cls,
-        cfg: VGSDConfig,
-        obs_dim: int,
-        num_skills: int,
-        action_dim: int,
-        *,
-        critic_obs_dim: int | None = None,
-        actor_obs_dim: int | None = None,
-    ) -> "DDPG":
+    def from_config(cls, cfg: VGSDConfig, obs_dim: int, num_skills: int, action_dim: int) -> "DDPG":
         """The DDPG core every learner shares, with ``cfg``'s (a VGSDConfig) phase-2 settings."""
         return cls(
             obs_dim,
             num_skills,
             action_dim,
             hidden=cfg.policy_width,
-            actor_lr=cfg.actor_lr,
-            critic_lr=cfg.critic_lr,
+            actor_lr=cfg.lr,
+            critic_lr=cfg.lr,
             gamma=cfg.gamma,
             nstep=cfg.nstep,
-            critic_tau=cfg.critic_tau,
             stddev=cfg.stddev,
-            stddev_clip=cfg.stddev_clip,
-            action_l2=cfg.action_l2,
-            skill_heads=cfg.skill_heads,
-            critic_obs_dim=critic_obs_dim,
-            actor_obs_dim=actor_obs_dim,
         )
 
     def reset_critic(self) -> None:
@@ -191,26 +157,22 @@ class DDPG(nn.Module):
         action: torch.Tensor,
         reward_seq: torch.Tensor,
         next_obs: torch.Tensor,
-        critic_obs: torch.Tensor | None = None,
-        next_critic_obs: torch.Tensor | None = None,
+        *,
         imitate: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
         imitate_alpha: float = 0.0,
     ) -> dict[str, float]:
-        """One critic and one actor step on n-step returns (reward_seq: B × n). ``critic_obs`` and
-        ``next_critic_obs`` are the critic's inputs where they differ from the actor's. ``imitate``
+        """One critic and one actor step on n-step returns (reward_seq: B × n). ``imitate``
         (demonstrations' actor inputs, skills, commands) and ``imitate_alpha`` > 0 give TD3+BC's
         actor step: the critic term scaled to alpha / mean |Q| plus the squared error to those
         commands (``demo_bc``)."""
-        critic_obs = obs if critic_obs is None else critic_obs
-        next_critic_obs = next_obs if next_critic_obs is None else next_critic_obs
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
         ret = (reward_seq * discounts).sum(1)
         with torch.no_grad():
             noise = (torch.randn_like(action) * self.stddev).clamp(-self.stddev_clip, self.stddev_clip)
             next_action = (self.actor(next_obs, skill) + noise).clamp(-1.0, 1.0)
-            tq1, tq2 = self.critic_target(next_critic_obs, skill, next_action)
+            tq1, tq2 = self.critic_target(next_obs, skill, next_action)
             target = ret + self.gamma ** reward_seq.shape[1] * torch.min(tq1, tq2)
-        q1, q2 = self.critic(critic_obs, skill, action)
+        q1, q2 = self.critic(obs, skill, action)
         critic_loss = (q1 - target).pow(2).mean() + (q2 - target).pow(2).mean()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
@@ -222,7 +184,7 @@ class DDPG(nn.Module):
         extra: dict[str, float] = {}
         pre = self.actor.pre_tanh(obs, skill)
         with frozen(self.critic):
-            pq1, pq2 = self.critic(critic_obs, skill, torch.tanh(pre))
+            pq1, pq2 = self.critic(obs, skill, torch.tanh(pre))
         # A pull on pre-tanh actions beyond ±2 (tanh 0.96) keeps the actor out of tanh's flat
         # tails, where an early, still-noisy critic would otherwise pin it for good; inside that
         # range it costs nothing, so it does not bias the policy towards standing still.

@@ -21,7 +21,8 @@ import torch
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
 from vgsd_ros.learning.ddpg import Actor
-from vgsd_ros.learning.train import SkillLearner, collect_episode, held_draws
+from vgsd_ros.learning.learner import DDPGLearner
+from vgsd_ros.learning.train import SEED_HOLD_MAX, collect_episode, held_draws
 
 Logger = Callable[[str, dict[str, float], int], None]
 
@@ -108,7 +109,7 @@ def parse_task(text: str) -> ReachTask:
     return ReachTask(target, radius, tuple(regions))
 
 
-def success_rate(learner: SkillLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
+def success_rate(learner: DDPGLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
     rng = np.random.default_rng(seed)
     return float(
         np.mean(
@@ -124,7 +125,7 @@ SELECTION_TRIALS = 3  # rollouts of each skill that choose the one to finetune (
 
 
 def rank_skills(
-    learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS
+    learner: DDPGLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS
 ) -> list[tuple[int, Score]]:
     """The learner's skills, best first, each with its ``episode_score`` over ``trials`` rollouts
     with the exploration noise finetuning acts with. No labels: only the task's own success,
@@ -151,7 +152,7 @@ def episode_score(task: ReachTask, paths: list[np.ndarray]) -> Score:
     return success, max(ret, 0.0), -end
 
 
-def best_skill(learner: SkillLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> int:
+def best_skill(learner: DDPGLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> int:
     """The skill ``rank_skills`` puts first."""
     return rank_skills(learner, env, task, seed, trials)[0][0]
 
@@ -183,11 +184,11 @@ def skill_code_grid(first: int, second: int, num_skills: int) -> list[torch.Tens
 
 
 def exploration_episode(
-    learner: SkillLearner, env: Env, scheme: str, skills: list[int], rng: np.random.Generator
+    learner: DDPGLearner, env: Env, scheme: str, skills: list[int], rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
     """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``skills``
     acting with the exploration noise; ``skill_paths`` a path of them, each held
-    1..seed_hold_max steps as the random commands are; ``springboard`` the first of ``skills``
+    1..SEED_HOLD_MAX steps as the random commands are; ``springboard`` the first of ``skills``
     for a random number of steps (0..T), then held random commands."""
     T = env.episode_length
     if scheme == "random":
@@ -195,7 +196,7 @@ def exploration_episode(
     if scheme == "skills":
         return collect_episode(env, learner, int(rng.choice(skills)), explore=True, rng=rng)
     if scheme == "skill_paths":
-        path = held_draws(T, learner.cfg.seed_hold_max, rng, lambda: rng.choice(skills)).astype(int)
+        path = held_draws(T, SEED_HOLD_MAX, rng, lambda: rng.choice(skills)).astype(int)
         return collect_episode(env, learner, skills[0], explore=True, rng=rng, skill_path=path)
     if scheme == "springboard":
         switch = int(rng.integers(0, T + 1))
@@ -276,7 +277,7 @@ class CodeSearch:
         return False
 
     def episode(
-        self, learner: SkillLearner, env: Env, task: ReachTask, rng: np.random.Generator
+        self, learner: DDPGLearner, env: Env, task: ReachTask, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray]:
         """One episode by the next untried code; then the skill acts as the best code so far."""
         code = self.codes.pop(0)
@@ -297,7 +298,7 @@ class CodeSearch:
 
 
 def finetune(
-    learner: SkillLearner,
+    learner: DDPGLearner,
     env: Env,
     task: ReachTask,
     steps: int,
@@ -324,7 +325,7 @@ def finetune(
     # ``finetune_keep: actor`` keeps only the learned actor: a fresh critic, and scratch's schedule.
     fresh_critic = pretrained and cfg.finetune_keep == "actor"
     as_scratch = not pretrained or fresh_critic
-    learner.ddpg.stddev = cfg.stddev if as_scratch else (cfg.finetune_stddev or cfg.stddev_final)
+    learner.set_exploration(cfg.stddev if as_scratch else (cfg.finetune_stddev or cfg.stddev_final))
     torch.manual_seed(seed + 11)
     rng = np.random.default_rng(seed + 11)
     search, selection_steps = None, 0
@@ -333,15 +334,14 @@ def finetune(
         skill = ranked[0][0]
         selection_steps = len(ranked) * SELECTION_TRIALS * env.episode_length  # env steps on the task, before step 0
         if fresh_critic and cfg.finetune_seed == "search" and len(ranked) > 1:
-            search = CodeSearch.over(learner.ddpg.actor, ranked)
+            search = CodeSearch.over(learner.actor, ranked)
     elif skill is None:
         skill = learner.eval_skills()[0]
     if fresh_critic:
-        learner.ddpg.reset_critic()
-    for group in learner.ddpg.actor_opt.param_groups:
-        group["lr"] = cfg.finetune_actor_lr or cfg.actor_lr
+        learner.reset_critic()
+    learner.set_actor_lr(cfg.finetune_actor_lr or cfg.lr)
     replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
-    seed_frames = (cfg.finetune_seed_frames or cfg.seed_frames) if as_scratch else 0
+    seed_frames = cfg.seed_frames if as_scratch else 0
     # The pretrained critic values the intrinsic reward, a fresh one nothing yet: the actor
     # ascending either before it has learnt the task's values drops the skill it started from
     # (success 1.0 → 0.0 within 500 steps), so it waits ``finetune_critic_warmup`` steps from the
@@ -379,7 +379,7 @@ def finetune(
         if progress:
             progress(env.episode_length)
         if step >= seed_frames:
-            learner.ddpg.learn_actor = step > warmup
+            learner.set_actor_learning(step > warmup)
             for _ in range(env.episode_length // cfg.update_every):
                 metrics = learner.update(replay, rng, task_reward=task.reward)
             if log:
@@ -388,7 +388,7 @@ def finetune(
             curve.append((step, success_rate(learner, env, task, skill, eval_episodes, seed + 1000)))
             if log:
                 log("finetune", {"success_rate": curve[-1][1]}, step)
-    learner.ddpg.learn_actor = True
+    learner.set_actor_learning(True)
     return {
         "task": task.name,
         "skill": int(skill),

@@ -16,14 +16,17 @@ from vgsd_ros.learning.value_model import ValueModel
 
 
 class IntrinsicReward:
-    """The reward part of ``VGSDAgent``: it reads the agent's config, normaliser, skill model
-    (q_enc) and value model (phi, psi)."""
+    """The reward part of ``VGSDAgent``: it reads the agent's normaliser, skill model (q_enc) and
+    value model (phi, psi), and keeps their per-state terms of each replay while they are frozen
+    (``cached``; off where the value model learns in phase 2, as the adaptation ablation's does)."""
 
-    cfg: VGSDConfig
-    num_skills: int
-    normalizer: ObsNormalizer
-    skills: SkillModel
-    value: ValueModel
+    def __init__(
+        self, cfg: VGSDConfig, normalizer: ObsNormalizer, skills: SkillModel, value: ValueModel, cached: bool = True
+    ) -> None:
+        self.cfg, self.normalizer, self.skills, self.value = cfg, normalizer, skills, value
+        self.num_skills = cfg.num_skills
+        self.cached = cached
+        self._caches: list[FrozenRewardCache] = []
 
     def compute_intr_reward(
         self, x: torch.Tensor, skill: torch.Tensor, x_future: torch.Tensor, x_next: torch.Tensor
@@ -43,10 +46,10 @@ class IntrinsicReward:
         return self.cfg.value_weight * ValueModel.similarity(phi, psi_future) + self.match_term(skill, q_next)
 
     def match_term(self, skill: torch.Tensor, q_next: torch.Tensor) -> torch.Tensor:
-        """The reward's matching part, sign·w_m·||z − q_enc(x_{t+1})||², from q_enc(x_{t+1}): a
-        function of the next state alone."""
-        cfg = self.cfg
-        return cfg.match_sign * cfg.match_weight * (one_hot(skill, self.num_skills) - q_next).pow(2).sum(-1)
+        """The reward's matching part, −w_m·||z − q_enc(x_{t+1})||², from q_enc(x_{t+1}): a
+        function of the next state alone. Algorithm 1 prints +; a matching reward must penalise
+        the distance (docs/decisions.md)."""
+        return -self.cfg.match_weight * (one_hot(skill, self.num_skills) - q_next).pow(2).sum(-1)
 
     @torch.no_grad()
     def state_reward_terms(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -57,22 +60,21 @@ class IntrinsicReward:
         return phi, self.value.psi(x), self.skills.encode(x)
 
     def frozen_reward_cache(self, replay: EpisodeReplay) -> FrozenRewardCache | None:
-        """``replay``'s per-state reward terms, brought up to date; None where the value model
-        learns in phase 2 (``value_adaptation``), so the terms would go stale."""
-        if self.cfg.value_adaptation:
+        """``replay``'s per-state reward terms, brought up to date; None where they are not kept
+        (``cached`` off: the value model learns in phase 2, so the terms would go stale)."""
+        if not self.cached:
             return None
         # one cache per replay: the robot's own and the prior's demonstrations (prior_demos.py)
-        caches: list[FrozenRewardCache] = getattr(self, "_reward_caches", [])
-        cache = next((c for c in caches if c.replay is replay), None)
+        cache = next((c for c in self._caches if c.replay is replay), None)
         if cache is None:
             cache = FrozenRewardCache(replay, self.num_skills, self.cfg.repr_dim)
-            self._reward_caches = caches[-1:] + [cache]  # at most two: an earlier replay is let go
+            self._caches = self._caches[-1:] + [cache]  # at most two: an earlier replay is let go
         cache.sync(self.state_reward_terms)
         return cache
 
-    def _phase1_models_changed(self) -> None:
+    def models_changed(self) -> None:
         """Drop the cached reward terms: the skill or value model has just changed."""
-        self._reward_caches = []
+        self._caches = []
 
     @torch.no_grad()
     def reward_for(self, obs: np.ndarray, skill: int, obs_future: np.ndarray, obs_next: np.ndarray) -> float:
@@ -93,11 +95,10 @@ class IntrinsicReward:
         return self.compute_intr_reward(x[t], z, x[(t + k).clamp_max(T)], x[t + 1]).numpy()
 
     @torch.no_grad()
-    def batch_intr_reward(
-        self, b: dict[str, np.ndarray], skill: torch.Tensor, cache: FrozenRewardCache | None = None
-    ) -> torch.Tensor:
-        """The n intrinsic rewards of each row of a replay batch ``b`` under ``skill`` (B × n),
-        read by ``reward_timing``; from the states' cached terms where ``cache`` is given."""
+    def batch_rewards(self, b: dict[str, np.ndarray], skill: torch.Tensor, replay: EpisodeReplay) -> torch.Tensor:
+        """The n intrinsic rewards of each row of a batch ``b`` of ``replay`` under ``skill`` (B × n),
+        read by ``reward_timing``; from the states' cached terms where they are kept."""
+        cache = self.frozen_reward_cache(replay)
         n = b["obs_seq"].shape[1] - 1
         next_t = b["t"][:, None] + 1 + np.arange(n)
         causal = self.cfg.reward_timing == "causal"

@@ -11,7 +11,7 @@ import numpy as np
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.train import episode_distances
+from vgsd_ros.learning.train import REPLAY_SIZE, episode_distances
 
 
 @dataclass
@@ -41,7 +41,7 @@ class OnlineEpisodes:
     ) -> None:
         cfg = agent.cfg
         self.agent, self.prior, self.T, self.action_dim = agent, prior, episode_length, action_dim
-        self.replay = EpisodeReplay(cfg.replay_size, episode_length, agent.obs_dim, action_dim)
+        self.replay = EpisodeReplay(REPLAY_SIZE, episode_length, agent.obs_dim, action_dim)
         self.rng = np.random.default_rng(cfg.seed + 2)
         self.env_steps = env_steps
         self.target_steps = env_steps + cfg.train_steps

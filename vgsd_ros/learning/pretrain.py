@@ -25,27 +25,27 @@ def train_skills_on_prior(
     """Train q_enc/q_dec for ``pretrain_steps``, copying live codes into dead ones
     ``skill_splits`` times on the way, then merging the skills that part no behaviours; returns
     the live skills."""
-    cfg = agent.cfg
+    cfg, discovery = agent.cfg, agent.discovery
     split_at = {cfg.pretrain_steps * (r + 1) // (cfg.skill_splits + 1) for r in range(cfg.skill_splits)}
     for step in range(cfg.pretrain_steps):
         if step in split_at:
-            dead = agent.split_into_dead_skills(index, cfg.seed + step)
+            dead = discovery.split_into_dead_skills(index, cfg.seed + step)
             if log:
                 log("pretrain", {"skills_split": len(dead)}, step)
-        m = agent.skill_step(index, rng)
+        m = discovery.skill_step(index, rng)
         check_finite_metrics(m, "pretrain (skills)", step)
         if log and step % 100 == 0:
             log("pretrain", m, step)
         if progress:
             progress(1)
     if cfg.skill_gap > 0:
-        for skill, into, ratio in agent.merge_inseparable_skills(index):
+        for skill, into, ratio in discovery.merge_inseparable_skills(index):
             if log:
                 log("pretrain", {"merged_skill": skill, "into": into, "gap_ratio": ratio}, cfg.pretrain_steps)
-        for skill, new, ratio in agent.split_along_gaps(index, rng):
+        for skill, new, ratio in discovery.split_along_gaps(index, rng):
             if log:
                 log("pretrain", {"split_skill": skill, "into": new, "gap_ratio": ratio}, cfg.pretrain_steps)
-    return agent.find_live_skills(index)
+    return discovery.find_live_skills(index)
 
 
 def pretrain(
@@ -55,23 +55,24 @@ def pretrain(
     log: Logger | None = None,
     progress: Callable[[int], None] | None = None,
     obs_dim: int | None = None,
+    learner: type[VGSDAgent] = VGSDAgent,
 ) -> VGSDAgent:
     """The skills (``train_skills_on_prior``), then V with the skills frozen for as many steps.
 
     The skills are fixed before the value model learns, so the skill labels of its pairs do not
-    drift under it.
+    drift under it. ``learner``: VGSD's class, or one of its ablations (learning/ablations.py).
     """
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     index = EpisodeIndex(episodes)
     # the policy may observe more than the prior shows (its joints after a video's features)
-    agent = VGSDAgent(cfg, obs_dim or index.obs_dim, action_dim, reward_dim=index.obs_dim)
+    agent = learner(cfg, obs_dim or index.obs_dim, action_dim, reward_dim=index.obs_dim)
     agent.fit_normalizer(index)
     live = train_skills_on_prior(agent, index, rng, log, progress)
     if log:
         log("pretrain", {"live_skills": len(live)}, cfg.pretrain_steps)
     for step in range(cfg.pretrain_steps):
-        m = agent.value_step(index, rng)
+        m = agent.value_training.value_step(index, rng)
         check_finite_metrics(m, "pretrain (value model)", step)
         if log and step % 100 == 0:
             log("pretrain", m, cfg.pretrain_steps + step)

@@ -6,10 +6,10 @@ could have made: its observation is the frame's features and those joints, as th
 and encoders give them, and its command is what an inverse dynamics model, fitted on the robot's
 own phase-2 steps (the seed phase's random commands), infers from the joints before and after —
 or, where the robot's controller is specified (``Env.commands_between``: a velocity-controlled
-arm), the commands that controller is given for those joint moves (``demo_actions``); or, where
-it gives one-step commands (``Env.command_towards``), the robot rehearses each demonstration in
-its seed phase, tracking its joint path closed loop, and what it did there replaces it
-(``rehearsal_paths``).
+arm), the commands that controller is given for those joint moves; and where it gives one-step
+commands (``Env.command_towards``), the robot rehearses each demonstration in its seed phase,
+tracking its joint path closed loop, and what it did there replaces it (``rehearsal_paths``).
+Each source is used where the env offers it, the first of rehearsal, controller, inverse dynamics.
 The skill of each demonstration is the one q_enc gives most of its frames (labels are never read),
 and its reward the intrinsic reward, as for the robot's own episodes (docs/kitchen.md).
 """
@@ -138,8 +138,8 @@ def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) ->
 
 def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
     """Give ``agent`` the prior's episodes as demonstrations where ``demo_fraction`` asks for them,
-    their commands from the robot's controller where ``demo_actions`` asks for it and the env
-    gives them."""
+    their commands from the robot's controller where the env gives them (until the robot has
+    rehearsed them, ``rehearsal_paths``)."""
     if agent.cfg.demo_fraction <= 0:
         return
     if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
@@ -150,18 +150,15 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
         )
         return
     demos = prior_demo_observations(data, paths, env)
-    commands = None
-    if agent.cfg.demo_actions in ("controller", "rehearsal"):  # rehearsal: until the robot has rehearsed them
-        known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
-        commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
+    known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
+    commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
     agent.use_prior_demos(demos, commands)
 
 
 def rehearsal_paths(agent, env) -> np.ndarray | None:
-    """The joint paths (E × T+1 × J) of ``agent``'s demonstrations for the robot to rehearse
-    (``demo_actions: rehearsal``), or None: no demonstrations, already labelled, or a controller
-    without one-step commands (``Env.command_towards``; their commands then come from its
-    specification as with ``demo_actions: controller``).
+    """The joint paths (E × T+1 × J) of ``agent``'s demonstrations for the robot to rehearse, or
+    None: no demonstrations, already labelled, or a controller without one-step commands
+    (``Env.command_towards``; their commands then come from its specification).
 
     Why: the prior's moves are not always ones the robot's commands make. PointMass executes each
     axis snapped to 5 levels, so a reach along 210° (command (−0.69, −0.40)) executes as the 225°
@@ -171,7 +168,7 @@ def rehearsal_paths(agent, env) -> np.ndarray | None:
     mix of (−1, −0.5) and (−0.5, −0.5) along the 210° line); what the robot did there, its states
     and its commands, is a demonstration it can execute, and the actor learns the correction with
     it (docs/decisions.md)."""
-    if agent.cfg.demo_actions != "rehearsal" or getattr(agent, "demo_obs", None) is None or agent.demos is not None:
+    if getattr(agent, "demo_obs", None) is None or agent.demos is not None:
         return None  # a baseline has no demonstrations
     joints = agent.demo_obs[..., -len(env.joint_names) :]
     if env.command_towards(joints[0, 0], joints[0, 1]) is None:

@@ -17,7 +17,7 @@ class FrozenRewardCache:
     """phi(x, z) for every skill z, psi(x) and q_enc(x) of each state of one ``EpisodeReplay``,
     computed once when its episode arrives.
 
-    While the skill and value models do not learn (phase 2 without ``value_adaptation``) a state's
+    While the skill and value models do not learn (phase 2 of VGSD; not its adaptation ablation) a state's
     terms never change, so a DDPG batch's intrinsic reward is a gather and a dot product instead
     of three MLPs over its B·n states. Memory: K·R + R + K floats a replay state (K 8, R 64,
     30 000 steps: 70 MB).

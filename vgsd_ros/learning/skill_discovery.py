@@ -3,6 +3,8 @@ codes are live, splitting live codes into dead ones and merging skills no gap pa
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 
@@ -14,16 +16,35 @@ from vgsd_ros.learning.normalizer import ObsNormalizer
 from vgsd_ros.learning.skill_gaps import episode_distances, gap_ratio, nearest_episodes, widest_gap_split
 from vgsd_ros.learning.skill_model import SkillModel
 
+#: at most this many episodes of each skill are compared for the merges and splits, so their cost stays flat as the
+#: prior grows (all E² pairs of 10 000 episodes would take hours)
+GAP_SAMPLE = 200
+#: the supervised fit's step after a split along a gap (``fit_episode_skills``): ten times InfoNCE's
+FIT_LR = 3e-3
+
 
 class SkillDiscovery:
-    """The skill part of ``VGSDAgent``: its skill model (q_enc, q_dec), its optimiser and the
-    mask of live skills, on the agent's normalised prior frames."""
+    """The skill part of ``VGSDAgent``: its skill model (q_enc, q_dec), the mask of live skills
+    (a buffer of the agent's) and the skill model's optimiser, on the agent's normalised prior
+    frames; ``models_changed`` is called whenever the skill model changes."""
 
-    cfg: VGSDConfig
-    num_skills: int
-    normalizer: ObsNormalizer
-    skills: SkillModel
-    live: torch.Tensor
+    def __init__(
+        self,
+        cfg: VGSDConfig,
+        normalizer: ObsNormalizer,
+        skills: SkillModel,
+        live: torch.Tensor,
+        models_changed: Callable[[], None],
+    ) -> None:
+        self.cfg, self.normalizer, self.skills, self.live = cfg, normalizer, skills, live
+        self.num_skills = cfg.num_skills
+        self.models_changed = models_changed
+        self.optimizer = adam(skills.parameters(), cfg.pretrain_lr)
+
+    @property
+    def live_skills(self) -> list[int]:
+        """The skills this agent trains and offers: those the prior expresses."""
+        return torch.nonzero(self.live).flatten().tolist()
 
     @torch.no_grad()
     def live_skill_of(self, x: torch.Tensor) -> torch.Tensor:
@@ -37,33 +58,23 @@ class SkillDiscovery:
         return int(self.live_skill_of(self.normalizer(torch.as_tensor(obs, dtype=torch.float32)[None]))[0])
 
     def skill_step(self, index: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
-        if self.cfg.skill_pairs == "episode":
-            # Any two frames of a trajectory: a skill is what the whole trajectory does. With
-            # forward pairs only, q_enc was free to give a path's first and second half codes of
-            # their own (docs/method.md), and a skill for the first half stops half way.
-            a, b, episode = sample_episode_pairs(index, self.cfg.pretrain_batch, rng)
-            x, xf, ep = (
-                self.normalizer(torch.as_tensor(a)),
-                self.normalizer(torch.as_tensor(b)),
-                torch.as_tensor(episode),
-            )
-        else:
-            x, xf, ep, *_ = self._prior_batch(index, rng)
-        loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), same_ids(ep))
-        self._phase1_models_changed()
-        self.skill_opt.zero_grad(set_to_none=True)
+        # Any two frames of a trajectory: a skill is what the whole trajectory does. With
+        # forward pairs only, q_enc was free to give a path's first and second half codes of
+        # their own (docs/decisions.md), and a skill for the first half stops half way.
+        a, b, episode = sample_episode_pairs(index, self.cfg.pretrain_batch, rng)
+        x, xf = self.normalizer(torch.as_tensor(a)), self.normalizer(torch.as_tensor(b))
+        loss = skill_infonce_loss(self.skills.encode(x), self.skills.decode(xf), same_ids(torch.as_tensor(episode)))
+        self.models_changed()
+        self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
-        self.skill_opt.step()
+        self.optimizer.step()
         return {"skill_loss": loss.item()}
 
     @torch.no_grad()
     def find_live_skills(self, index: EpisodeIndex) -> list[int]:
         """Mark live the skills that some prior episode expresses (the skill most of its frames
-        read); with ``live_skills`` off, all K. A code no episode expresses has no behaviour in
-        the prior to learn, so it is neither trained nor offered."""
-        if not self.cfg.live_skills:
-            self.live.fill_(True)
-            return self.live_skills
+        read). A code no episode expresses has no behaviour in the prior to learn, so it is
+        neither trained nor offered."""
         live = torch.zeros_like(self.live)
         live[torch.as_tensor(self.episode_skills(index))] = True
         self.live.copy_(live)
@@ -81,9 +92,9 @@ class SkillDiscovery:
         self.skills.split_skills(
             [sources[i % len(sources)] for i in range(len(dead))], dead, torch.Generator().manual_seed(seed)
         )
-        self._phase1_models_changed()
+        self.models_changed()
         # fresh moments: the copies' rows had none, the sources' belong to the unsplit code
-        self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
+        self.optimizer = adam(self.skills.parameters(), self.cfg.pretrain_lr)
         return dead
 
     def split_along_gaps(self, index: EpisodeIndex, rng: np.random.Generator) -> list[tuple[int, int, float]]:
@@ -124,21 +135,21 @@ class SkillDiscovery:
         if splits:
             self.skills.unmerge([new for _, new, _ in splits])
             self.fit_episode_skills(index, owner, rng)
-            self.skill_opt = adam(self.skills.parameters(), self.cfg.skill_lr)
+            self.optimizer = adam(self.skills.parameters(), self.cfg.pretrain_lr)
         return splits
 
     def fit_episode_skills(self, index: EpisodeIndex, owner: np.ndarray, rng: np.random.Generator) -> int:
         """Cross-entropy steps of q_enc and q_dec on prior frames, each frame's target its
         episode's skill in ``owner``, until every episode expresses its skill (checked every 100
-        steps) or for at most ``pretrain_steps``, at ``skill_fit_lr``; returns the steps taken.
+        steps) or for at most ``pretrain_steps``, at ``FIT_LR``; returns the steps taken.
 
         A supervised fit, so a larger step than InfoNCE's: the PointMass priors' per-axis
-        normalisation blows up their ±3° jitter, and at ``skill_lr`` a short and a long reach
+        normalisation blows up their ±3° jitter, and at ``pretrain_lr`` a short and a long reach
         were still mixed after 900 steps (test_skill_discovery)."""
         episode_of = np.repeat(np.arange(len(index.starts)), index.lengths)
         target = torch.as_tensor(owner[episode_of])
         frames = self._prior_frames(index)
-        fit = adam(self.skills.parameters(), self.cfg.skill_fit_lr)
+        fit = adam(self.skills.parameters(), FIT_LR)
         steps = 0
         while steps < self.cfg.pretrain_steps and not np.array_equal(self.episode_skills(index), owner):
             for _ in range(100):
@@ -152,14 +163,13 @@ class SkillDiscovery:
                 loss.backward()
                 fit.step()
             steps += 100
-        self._phase1_models_changed()
+        self.models_changed()
         return steps
 
     def _episode_sample(self, index: EpisodeIndex, owner: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """At most ``skill_gap_sample`` episodes of each skill (sorted) and their distances, so
-        the cost stays flat as the prior grows (all E² pairs of 10 000 episodes would take hours)."""
+        """At most ``GAP_SAMPLE`` episodes of each skill (sorted) and their distances."""
         rng = np.random.default_rng(self.cfg.seed)
-        cap = self.cfg.skill_gap_sample
+        cap = GAP_SAMPLE
         sample = np.sort(
             np.concatenate(
                 [
@@ -235,7 +245,7 @@ class SkillDiscovery:
             ratio, a, b = min(ratios)
             small, big = sorted((a, b), key=lambda z: len(groups[z]))
             self.skills.merge_skills([small], big)
-            self._phase1_models_changed()
+            self.models_changed()
             merges.append((small, big, float(ratio)))
             owner = self.episode_skills(index)  # merged probabilities can move a third skill's episodes too
         return merges

@@ -1,19 +1,11 @@
-"""Phase 2 in process: skill acquisition without a task reward, for VGSD and the baselines alike.
-
-Every learner offers URLB's "meta" interface plus one call for its updates:
-
-- ``init_meta(rng)``: the skill (or goal) of a new episode;
-- ``act(obs, skill, explore)``: an action for a raw observation;
-- ``learn(replay, prior, rng)``: every update that is due after one more episode;
-- ``act_history``: how many recent observations ``act`` reads (1: the latest alone);
-- ``episode_rewards(obs, skill)``: the learner's own reward along an episode, or None;
-- ``cfg``: a VGSDConfig, for the shared DDPG core and the seed phase.
-"""
+"""Phase 2 in process: skill acquisition without a task reward, for VGSD and the baselines alike
+(every one a ``learner.DDPGLearner``: URLB's "meta" interface, ``init_meta`` and ``act``, and
+``learn``, every update due after one more episode)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,32 +15,18 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
 from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weights
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.ddpg import DDPG
 from vgsd_ros.learning.finite import check_finite_metrics
+from vgsd_ros.learning.learner import DDPGLearner
 from vgsd_ros.learning.prior_demos import rehearsal_paths
 
 Logger = Callable[[str, dict[str, float], int], None]
 
 
-class SkillLearner(Protocol):
-    cfg: VGSDConfig
-    ddpg: DDPG
-    obs_dim: int
-    action_dim: int
-    num_skills: int
-
-    def init_meta(self, rng: np.random.Generator) -> int: ...
-
-    def act(self, obs: np.ndarray, skill: int, explore: bool = False) -> np.ndarray: ...
-
-    def learn(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]: ...
-
-    def eval_skills(self) -> list[int]: ...
-
-    @property
-    def act_history(self) -> int: ...
-
-    def episode_rewards(self, obs: np.ndarray, skill: int) -> np.ndarray | None: ...
+#: each seed-phase random command is held 1..this many steps (``held_uniform_actions``): single-step
+#: draws average out (PointMass: about 0.2 m in 50 steps), held ones travel far (docs/decisions.md)
+SEED_HOLD_MAX = 50
+#: the replay keeps at most this many env steps (URLB's 1M)
+REPLAY_SIZE = 1_000_000
 
 
 def held_uniform_actions(steps: int, dim: int, hold_max: int, rng: np.random.Generator) -> np.ndarray:
@@ -99,7 +77,7 @@ def episode_distances(obs: np.ndarray, skill: int) -> dict[str, float]:
 
 def collect_episode(
     env: Env,
-    agent: SkillLearner,
+    agent: DDPGLearner,
     skill: int,
     explore: bool,
     rng: np.random.Generator,
@@ -120,7 +98,7 @@ def collect_episode(
     actions = []
     history = agent.act_history  # a policy that reads recent states gets them
     seed_actions = (
-        held_uniform_actions(env.episode_length, env.action_spec.dim, agent.cfg.seed_hold_max, rng) if uniform else None
+        held_uniform_actions(env.episode_length, env.action_spec.dim, SEED_HOLD_MAX, rng) if uniform else None
     )
     for t in range(env.episode_length):
         if track is not None:
@@ -138,7 +116,7 @@ def collect_episode(
 
 
 def train_skills(
-    agent: SkillLearner,
+    agent: DDPGLearner,
     env: Env,
     prior: EpisodeIndex,
     steps: int,
@@ -164,7 +142,7 @@ def train_skills(
     rng = np.random.default_rng(cfg.seed + 1 + start_step)
     if replay is None:
         replay = EpisodeReplay(
-            min(cfg.replay_size, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim
+            min(REPLAY_SIZE, steps + env.episode_length), env.episode_length, agent.obs_dim, agent.action_dim
         )
     planned: list[int] = []  # the skills of the episodes asked of ``actor``, oldest first
     T = env.episode_length
@@ -184,7 +162,7 @@ def train_skills(
                 at < cfg.seed_frames,
                 exploration_stddev(cfg, at),
                 int(rng.integers(2**31)),
-                module_weights(agent.ddpg.actor),
+                module_weights(agent.actor),
                 track((at - start_step) // T),
             )
         )
@@ -198,7 +176,7 @@ def train_skills(
         tracked = track(step // T)  # this episode's demonstration to rehearse, or None
         if actor is None:
             skill = agent.init_meta(rng)
-            agent.ddpg.stddev = exploration_stddev(cfg, start_step + step)
+            agent.set_exploration(exploration_stddev(cfg, start_step + step))
             seeding = start_step + step < cfg.seed_frames
             obs, act = collect_episode(env, agent, skill, explore=True, rng=rng, uniform=seeding, track=tracked)
         else:

@@ -41,7 +41,7 @@ class PolicyNode(SkillNode):
         self.late = 0
         self.types = rclpy_types()
         self.command_pub = self.create_publisher(Float64MultiArray, "commands", reliable_qos())
-        self.keep_recent_states()  # for an actor that reads the last k states (actor_history)
+        self.keep_recent_states()  # for an actor that reads the last k states (history)
         self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
         # a video run: camera features and joints of one stamp, waiting for each other
         self.pending: dict[int, dict] = {}

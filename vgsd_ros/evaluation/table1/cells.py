@@ -8,12 +8,13 @@ from dataclasses import dataclass
 from typing import Any
 
 METHODS = ("vgsd", "gcrl", "discern", "gaifo", "diayn")
-#: VGSD with one part switched off, or K unlike the number of modes
+#: VGSD with one part switched off, or K unlike the number of modes: the settings it changes (an
+#: ablation that is a learner of its own, learning/ablations.py, changes none)
 ABLATIONS: dict[str, dict[str, Any]] = {
-    "vgsd-adaptation": {"value_adaptation": True},  # the default has it off (docs/method.md)
+    "vgsd-adaptation": {},  # the value model learns on in phase 2 (the default has it off: docs/method.md)
     "vgsd-no-demos": {"demo_fraction": 0.0},  # DDPG's own actor step on the intrinsic reward alone
     # actor and critic without how much of their window is the episode's own (the default has it)
-    "vgsd-no-window-fill": {"window_fill": False},
+    "vgsd-no-window-fill": {},
     "vgsd-no-matching": {"match_weight": 0.0},
     "vgsd-K4": {"num_skills": 4},
     "vgsd-K16": {"num_skills": 16},

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from vgsd_ros.data.pairs import EpisodeIndex
-from vgsd_ros.learning.baselines.common import DDPGLearner, ScratchDDPG
 from vgsd_ros.learning.baselines.diayn import DIAYN
 from vgsd_ros.learning.baselines.gaifo import GAIfo
 from vgsd_ros.learning.baselines.gcrl import DISCERN, GCRL
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.learner import DDPGLearner, ScratchDDPG
 
 BASELINES: dict[str, type[DDPGLearner]] = {"gcrl": GCRL, "discern": DISCERN, "gaifo": GAIfo, "diayn": DIAYN}
 

@@ -17,9 +17,9 @@ import torch.nn.functional as F
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
-from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import relabel_skills
+from vgsd_ros.learning.learner import Batch, DDPGLearner
 from vgsd_ros.learning.nets import adam, mlp
 
 
@@ -43,14 +43,12 @@ class DIAYN(DDPGLearner):
         self.disc_opt = adam(self.disc.parameters(), settings.disc_lr)
         self.every_skill = torch.ones(self.num_skills, dtype=torch.bool)  # relabelling draws from all K
 
-    def batch_condition(
-        self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator
-    ) -> torch.Tensor:
-        return relabel_skills(torch.as_tensor(b["skill"]), self.every_skill, self.cfg.skill_relabel)
+    def batch_condition(self, batch: Batch, rng: np.random.Generator) -> torch.Tensor:
+        return relabel_skills(torch.as_tensor(batch.rows["skill"]), self.every_skill, self.cfg.skill_relabel)
 
-    def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
-        logp = F.log_softmax(self.disc(obs_seq[:, 1:]), -1)  # B × n × K
-        n = obs_seq.shape[1] - 1
+    def rewards(self, batch: Batch, skill: torch.Tensor) -> torch.Tensor:
+        logp = F.log_softmax(self.disc(batch.obs_seq[:, 1:]), -1)  # B × n × K
+        n = batch.obs_seq.shape[1] - 1
         return logp.gather(-1, skill[:, None, None].expand(-1, n, 1)).squeeze(-1) + math.log(self.num_skills)
 
     def learn_aux(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:

@@ -15,8 +15,8 @@ import torch.nn.functional as F
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
-from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.learner import Batch, DDPGLearner
 from vgsd_ros.learning.nets import adam, mlp
 
 
@@ -53,8 +53,8 @@ class GAIfo(DDPGLearner):
     def logit(self, x: torch.Tensor, x_next: torch.Tensor) -> torch.Tensor:
         return self.disc(torch.cat([x, x_next], -1)).squeeze(-1)
 
-    def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
-        return F.softplus(self.logit(obs_seq[:, :-1], obs_seq[:, 1:]))  # −log(1 − sigmoid(logit))
+    def rewards(self, batch: Batch, cond: torch.Tensor) -> torch.Tensor:
+        return F.softplus(self.logit(batch.obs_seq[:, :-1], batch.obs_seq[:, 1:]))  # −log(1 − sigmoid(logit))
 
     def learn_aux(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
         s = self.settings

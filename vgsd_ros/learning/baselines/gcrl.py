@@ -24,8 +24,8 @@ import torch.nn.functional as F
 
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
-from vgsd_ros.learning.baselines.common import DDPGLearner
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.learner import Batch, DDPGLearner
 from vgsd_ros.learning.nets import adam, mlp
 
 
@@ -79,11 +79,9 @@ class GCRL(DDPGLearner):
         """``[x, g]`` (the goal a raw state, normalised like x) and the one policy."""
         return torch.cat([x, self.normalizer(goal)], -1), torch.zeros(len(x), dtype=torch.long)
 
-    def batch_condition(
-        self, replay: EpisodeReplay, b: dict[str, np.ndarray], rng: np.random.Generator
-    ) -> torch.Tensor:
+    def batch_condition(self, batch: Batch, rng: np.random.Generator) -> torch.Tensor:
         """Raw goals: HER's "future" (a state the episode reached after x_{t+1}), prior states, or the episode's own."""
-        s = self.settings
+        s, b, replay = self.settings, batch.rows, batch.source
         goal = self.meta_condition(torch.as_tensor(b["skill"])).clone()
         u = rng.random(len(goal))
         future = u < s.her_future
@@ -99,9 +97,9 @@ class GCRL(DDPGLearner):
             ]
         return goal
 
-    def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    def rewards(self, batch: Batch, goal: torch.Tensor) -> torch.Tensor:
         """HER's sparse reward: 0 on reaching the goal, −1 otherwise."""
-        return -((raw_seq[:, 1:] - goal[:, None]).norm(dim=-1) > self.settings.goal_tolerance).float()
+        return -((batch.raw_seq[:, 1:] - goal[:, None]).norm(dim=-1) > self.settings.goal_tolerance).float()
 
 
 class DISCERN(GCRL):
@@ -117,9 +115,9 @@ class DISCERN(GCRL):
     def embedding(self, x: torch.Tensor) -> torch.Tensor:
         return F.normalize(self.embed(x), dim=-1)
 
-    def rewards(self, obs_seq: torch.Tensor, raw_seq: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    def rewards(self, batch: Batch, goal: torch.Tensor) -> torch.Tensor:
         e_goal = self.embedding(self.normalizer(goal))
-        return (self.embedding(obs_seq[:, 1:]) * e_goal[:, None]).sum(-1).clamp_min(0.0)
+        return (self.embedding(batch.obs_seq[:, 1:]) * e_goal[:, None]).sum(-1).clamp_min(0.0)
 
     def learn_aux(self, replay: EpisodeReplay, prior: EpisodeIndex, rng: np.random.Generator) -> dict[str, float]:
         """Each sampled episode's final state must pick its own commanded goal among the batch's."""
