@@ -26,6 +26,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         *tree("bags", "bags"),
         *tree("checkpoints", "checkpoints"),
     ],
@@ -35,6 +36,7 @@ setup(
         "torch>=2.1",  # scripts/setup.sh installs torch==2.13.0 (the CPU wheel) first
         "mujoco>=3.2",
         "rosbags>=0.10",
+        "zstandard>=0.21",  # zstd-compressed MCAP chunks (data/write_order.py)
         "opencv-python-headless>=4.8",
         "matplotlib>=3.7",
         "pyyaml>=6",

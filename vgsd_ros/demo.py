@@ -74,7 +74,7 @@ class DemoDriver:
 
         from vgsd_ros.data.bag_writer import BagWriter
         from vgsd_ros.nodes.bag_player import message_class
-        from vgsd_ros.nodes.common import reliable_qos, sensor_qos, service_qos
+        from vgsd_ros.nodes.common import latched_qos, reliable_qos, sensor_qos, service_qos
 
         self._deserialize = deserialize_message
         self._types = {
@@ -98,7 +98,7 @@ class DemoDriver:
         for topic, msgtype in RECORDED.items():
             qos = sensor_qos() if topic.startswith("camera") else reliable_qos(depth=100)
             self.node.create_subscription(message_class(msgtype), topic, self._make_cb(topic, msgtype), qos, raw=True)
-        self.skill_pub = self.node.create_publisher(Int32, "skill", reliable_qos())
+        self.skill_pub = self.node.create_publisher(Int32, "skill", latched_qos())
         self.reset = self.node.create_client(Trigger, "reset", qos_profile=service_qos())
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)

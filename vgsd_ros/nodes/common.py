@@ -8,6 +8,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -38,6 +39,14 @@ def reliable_qos(depth: int = 10):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def latched_qos():
+    """The last message kept for whoever subscribes later (reliable, transient local, depth 1):
+    a policy started after the skill was published acts on it."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def service_qos():
@@ -119,6 +128,57 @@ def wall_timer(node: Any, period_s: float, callback: Callable[[], None]) -> Any:
     from rclpy.clock import Clock, ClockType
 
     return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+#: a node's report for /diagnostics: its level (``DiagnosticStatus.OK``, ``WARN``, ``ERROR``), a one-line message
+#: and the values behind it
+Report = tuple[bytes, str, dict[str, Any]]
+
+
+def publish_diagnostics(node: Any, report: Callable[[], Report], period_s: float = 1.0) -> Any:
+    """``report()`` on ``/diagnostics`` every ``period_s`` of wall time, as one
+    ``diagnostic_msgs/DiagnosticStatus`` named after the node (its namespace included), which
+    ``rqt_robot_monitor`` and the diagnostic aggregator read."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    pub = node.create_publisher(DiagnosticArray, "/diagnostics", reliable_qos())
+    name = node.get_fully_qualified_name()
+
+    def publish() -> None:
+        level, message, values = report()
+        status = DiagnosticStatus(
+            level=level,
+            name=name,
+            message=message,
+            hardware_id=name,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
+        )
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(msg)
+
+    return wall_timer(node, period_s, publish)
+
+
+class RateMeter:
+    """Events per second over the last ``window_s`` of wall time (a node's own loop rate)."""
+
+    def __init__(self, window_s: float = 2.0) -> None:
+        self.window_s = window_s
+        self.times: deque[float] = deque()
+
+    def _forget(self, now: float) -> None:
+        while self.times and self.times[0] < now - self.window_s:
+            self.times.popleft()
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        self.times.append(now)
+        self._forget(now)
+
+    def rate(self) -> float:
+        self._forget(time.monotonic())
+        return len(self.times) / self.window_s
 
 
 def warn_undeclared_parameters(node: Any) -> list[str]:

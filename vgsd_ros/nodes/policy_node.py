@@ -13,12 +13,21 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 
 from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns
 from vgsd_ros.envs import control_period_of
-from vgsd_ros.nodes.common import declare_ranged, reliable_qos, sensor_qos, spin_node
+from vgsd_ros.nodes.common import (
+    RateMeter,
+    Report,
+    declare_ranged,
+    publish_diagnostics,
+    reliable_qos,
+    sensor_qos,
+    spin_node,
+)
 from vgsd_ros.nodes.skill_node import SkillNode
 
 LATE_LOG_PERIOD_S = 5.0
@@ -47,6 +56,28 @@ class PolicyNode(SkillNode):
         self.pending: dict[int, dict] = {}
         if self.observer is not None:
             self.create_subscription(Image, self.agent.cfg.observation_topic, self.on_image, sensor_qos())
+        self.answers = RateMeter()
+        publish_diagnostics(self, self.report)
+
+    def apply_parameter(self, name: str, value) -> None:
+        super().apply_parameter(name, value)
+        if name == "explore":
+            self.explore = bool(value)
+            self.get_logger().info(f"exploration noise {'on' if self.explore else 'off'} (parameter explore)")
+
+    def report(self) -> Report:
+        """For /diagnostics: the skill acted on, the checkpoint, how many answers came late."""
+        late_share = self.late / self.answered if self.answered else 0.0
+        level = DiagnosticStatus.WARN if late_share > 0.1 else DiagnosticStatus.OK
+        values = {
+            "skill": self.skill,
+            "checkpoint": self.checkpoint,
+            "explore": self.explore,
+            "answers_per_s": round(self.answers.rate(), 2),
+            "answered": self.answered,
+            "late": self.late,
+        }
+        return level, f"skill {self.skill}; {self.late} of {self.answered} answers late", values
 
     def on_joint_state(self, msg: JointState, info: dict) -> None:
         if self.observer is None:
@@ -92,6 +123,7 @@ class PolicyNode(SkillNode):
             return
         self.command_pub.publish(array_to_float64_multiarray(action, self.types))
         self.answered += 1
+        self.answers.tick()
         delay_ns = time.time_ns() - info["source_timestamp"]
         if delay_ns > self.period_ns:
             self.late += 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -23,8 +24,11 @@ from msg_adapters import (
 from vgsd_ros.envs import ENV_NAMES, make_env
 from vgsd_ros.nodes.common import (
     BadInputLog,
+    RateMeter,
+    Report,
     declare_choice,
     declare_ranged,
+    publish_diagnostics,
     reliable_qos,
     sensor_qos,
     service_qos,
@@ -95,6 +99,8 @@ class SimNode(Node):
             wall_timer(self, 1.0, self.heartbeat)
         else:
             wall_timer(self, 1.0 / self.rate_hz, self.tick)
+        self.steps = RateMeter()
+        publish_diagnostics(self, self.report)
         mode = "lockstep" if self.lockstep else f"real time at {self.rate_hz} Hz"
         self.get_logger().info(f"{self.env_name} in {mode}, joints {list(self.env.joint_names)}")
 
@@ -137,6 +143,7 @@ class SimNode(Node):
             if self.lockstep:
                 return  # the command answered the last state; the new episode's first state is out
         self.env.step(self.command)
+        self.steps.tick()
         self.step_in_episode += 1
         self.sim_time_ns += int(round(self.env.control_period * 1e9))
         self.publish_state()
@@ -161,6 +168,17 @@ class SimNode(Node):
                 throttle_duration_sec=5.0,
             )
         self.step_once()
+
+    def report(self) -> Report:
+        """For /diagnostics: whether real time holds its rate (within 10 %), the episode and step."""
+        rate = self.steps.rate()
+        values = {"env": self.env_name, "episode": self.episode, "step": self.step_in_episode, "steps_per_s": rate}
+        if self.lockstep:
+            return DiagnosticStatus.OK, f"lockstep, {rate:.1f} steps/s", values | {"mode": "lockstep"}
+        held = rate >= 0.9 * self.rate_hz
+        level = DiagnosticStatus.OK if held else DiagnosticStatus.WARN
+        message = f"{rate:.1f} of {self.rate_hz:g} steps/s" + ("" if held else ": the rate is not held")
+        return level, message, values | {"mode": "real time", "rate_hz": self.rate_hz}
 
     def heartbeat(self) -> None:
         if time.monotonic() - self.last_command_wall > 1.0:

@@ -1,11 +1,18 @@
 """What the policy and skill-reward nodes share: a checkpoint, the current skill, ``~/reload``,
-and the episode's recent observations."""
+and the episode's recent observations.
+
+The skill comes on ``skill`` (``std_msgs/Int32``), subscribed twice: transient local, so a node
+started after the skill was published gets the last one from a latching publisher (``vgsd demo``,
+``trainer_node``), and volatile, so a plain ``ros2 topic pub /skill std_msgs/msg/Int32 "{data: 2}"``
+reaches it too; or by ``ros2 param set NODE default_skill 2``, which takes effect at once. A skill
+the checkpoint does not offer is refused with the ones it does."""
 
 from __future__ import annotations
 
 from collections import deque
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32, String
@@ -13,7 +20,7 @@ from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector, any_image_to_array
 from vgsd_ros.learning.checkpoint import load_checkpoint, resolve_model_path
-from vgsd_ros.nodes.common import BadInputLog, declare_ranged, reliable_qos, service_qos
+from vgsd_ros.nodes.common import BadInputLog, declare_ranged, latched_qos, reliable_qos, service_qos
 from vgsd_ros.paths import resolve_shipped
 
 
@@ -35,8 +42,39 @@ class SkillNode(Node):
         self.load()
         if self.agent is None:
             raise SystemExit(f"{name}: cannot start without a checkpoint (parameter checkpoint={self.checkpoint!r})")
-        self.create_subscription(Int32, "skill", self.on_skill, reliable_qos())
+        for qos in (latched_qos(), reliable_qos()):  # a latching publisher's last skill, and any other's
+            self.create_subscription(Int32, "skill", self.on_skill, qos)
         self.create_service(Trigger, "~/reload", self.on_reload, qos_profile=service_qos())
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+    def on_set_parameters(self, params: list) -> SetParametersResult:
+        """``ros2 param set``: a change this node can make at once is made, else refused with the reason."""
+        for param in params:
+            reason = self.refuse_parameter(param.name, param.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        for param in params:
+            self.apply_parameter(param.name, param.value)
+        return SetParametersResult(successful=True)
+
+    def refuse_parameter(self, name: str, value) -> str | None:
+        """Why ``name`` cannot be set to ``value`` while running, or None."""
+        if name == "default_skill" and self.agent is not None:
+            try:
+                self.agent.check_skill(int(value))
+            except (TypeError, ValueError) as exc:
+                return str(exc)
+        if name == "torch_threads":
+            return "torch_threads is set at start; restart the node to change it"
+        return None
+
+    def apply_parameter(self, name: str, value) -> None:
+        if name == "default_skill" and self.agent is not None:
+            self.skill = int(value)
+            self.get_logger().info(f"acting on skill {self.skill} (parameter default_skill)")
+        if name == "checkpoint":
+            self.checkpoint = value
+            self.get_logger().info(f"checkpoint is {value!r}: ~/reload loads it")
 
     def load(self) -> str:
         """Load the checkpoint; on failure keep the model already loaded and say why."""

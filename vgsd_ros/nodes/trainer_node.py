@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -35,7 +36,16 @@ from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
 from vgsd_ros.learning.online import OnlineEpisodes
 from vgsd_ros.learning.pretrain import pretrain
-from vgsd_ros.nodes.common import BadInputLog, reliable_qos, service_qos, spin_node, wall_timer
+from vgsd_ros.nodes.common import (
+    BadInputLog,
+    Report,
+    latched_qos,
+    publish_diagnostics,
+    reliable_qos,
+    service_qos,
+    spin_node,
+    wall_timer,
+)
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
 MODES = ("bags", "live", "online")
@@ -71,6 +81,7 @@ class TrainerNode(Node):
         self.status_pub = self.create_publisher(String, "trainer/status", reliable_qos())
         self.status = {"phase": "starting", "step": 0, "losses": {}}
         wall_timer(self, 1.0, self.publish_status)
+        publish_diagnostics(self, self.report)
         self.worker: threading.Thread | None = None
         self.done = threading.Event()
         self.exit_code: int | None = None  # set once a "bags" job ends: spin_node returns it
@@ -84,6 +95,13 @@ class TrainerNode(Node):
     # ----- status -----
     def set_status(self, phase: str, step: int = 0, losses: dict | None = None) -> None:
         self.status = {"phase": phase, "step": step, "losses": losses or {}}
+
+    def report(self) -> Report:
+        """For /diagnostics: the phase, the step and the latest losses (an error is ERROR)."""
+        s = self.status
+        level = DiagnosticStatus.ERROR if s["phase"] == "error" else DiagnosticStatus.OK
+        values = {"phase": s["phase"], "step": s["step"], **{str(k): v for k, v in s["losses"].items()}}
+        return level, f"{s['phase']}, step {s['step']}", values
 
     def publish_status(self) -> None:
         self.status_pub.publish(String(data=json.dumps(self.status)))
@@ -202,7 +220,7 @@ class TrainerNode(Node):
             save_every_episodes=self.save_every_episodes,
         )
         self.selector = JointSelector(self.cfg.joint_names)
-        self.skill_pub = self.create_publisher(Int32, "skill", reliable_qos())
+        self.skill_pub = self.create_publisher(Int32, "skill", latched_qos())
         self.create_subscription(JointState, "joint_states", self.on_online_state, reliable_qos(depth=100))
         self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
         self.create_subscription(

@@ -1,0 +1,120 @@
+"""The nodes' control surface, over DDS: a latched skill, `ros2 param set` of the skill and of
+exploration, and /diagnostics."""
+
+import json
+import os
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from graph_utils import GraphHarness, NodeProcess
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Int32
+from std_srvs.srv import Trigger
+
+from msg_adapters import stamp_to_ns
+from vgsd_ros.envs import make_env
+from vgsd_ros.evaluation.rollouts import rollout_skills
+from vgsd_ros.learning.checkpoint import load_checkpoint
+from vgsd_ros.nodes.common import latched_qos, reliable_qos
+
+T = 50
+
+
+@pytest.fixture
+def graph(monkeypatch):
+    base = int(os.environ["ROS_DOMAIN_ID"])
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (base - 100 + 57) % 133))  # a domain of its own
+    g = GraphHarness()
+    yield g
+    g.close()
+
+
+def skill_ends(checkpoint) -> dict[int, np.ndarray]:
+    agent, _ = load_checkpoint(checkpoint)
+    paths, _ = rollout_skills(agent, make_env("pointmass"), 1)
+    return {z: p[0][-1] for z, p in paths.items()}
+
+
+def episode(graph: GraphHarness, reset) -> np.ndarray:
+    states: list[tuple[int, np.ndarray]] = []
+    sub = graph.node.create_subscription(
+        JointState, "joint_states", lambda m: states.append((stamp_to_ns(m.header.stamp), np.array(m.position))), 100
+    )
+    start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+    graph.wait_for(lambda: sum(t >= start for t, _ in states) >= T + 1, 30, "an episode")
+    graph.node.destroy_subscription(sub)
+    return np.stack([x for t, x in states if t >= start][: T + 1])
+
+
+def set_parameter(graph: GraphHarness, client, name: str, value: ParameterValue):
+    result = graph.call(client, SetParameters.Request(parameters=[Parameter(name=name, value=value)]))
+    return result.results[0]
+
+
+def test_a_late_policy_acts_on_the_latched_skill_and_param_set_switches_it(graph, tmp_path, shipped_checkpoint):
+    ends = skill_ends(shipped_checkpoint)
+    first, other = sorted(ends)[-1], sorted(ends)[0]  # not the policy's default, and another
+    skill_pub = graph.node.create_publisher(Int32, "skill", latched_qos())
+    skill_pub.publish(Int32(data=first))  # once, before any policy exists
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    policy = NodeProcess("policy_node", {"checkpoint": shipped_checkpoint}, tmp_path)
+    try:
+        reset = graph.node.create_client(Trigger, "reset")
+        params = graph.node.create_client(SetParameters, "policy_node/set_parameters")
+        graph.wait_for(lambda: params.service_is_ready() and reset.service_is_ready(), 30, "the nodes' services")
+        assert np.linalg.norm(episode(graph, reset)[-1] - ends[first]) < 0.15
+        # ros2 param set policy_node default_skill: refused with the skills it offers, or acted on at once
+        refused = set_parameter(
+            graph, params, "default_skill", ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=99)
+        )
+        assert not refused.successful and "expected an integer in [0, 7], got 99" in refused.reason
+        switched = set_parameter(
+            graph, params, "default_skill", ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=other)
+        )
+        assert switched.successful
+        assert np.linalg.norm(episode(graph, reset)[-1] - ends[other]) < 0.15
+        explore = set_parameter(
+            graph, params, "explore", ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
+        )
+        assert explore.successful and "exploration noise on" in policy.log()
+        threads = set_parameter(
+            graph, params, "torch_threads", ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=2)
+        )
+        assert not threads.successful and "restart the node" in threads.reason
+    finally:
+        assert sim.stop() == 0
+        assert policy.stop() == 0
+
+
+def test_sim_policy_and_trainer_report_on_diagnostics(graph, tmp_path, shipped_checkpoint):
+    reports: dict[str, DiagnosticStatus] = {}
+    graph.node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda m: reports.update({s.name: s for s in m.status}), reliable_qos()
+    )
+    sim = NodeProcess("sim_node", {"rate_hz": 10.0, "publish_images": "false"}, tmp_path)
+    policy = NodeProcess("policy_node", {"checkpoint": shipped_checkpoint}, tmp_path)
+    trainer = NodeProcess("trainer_node", {"mode": "live", "out": tmp_path / "run", "idle_timeout_s": 60.0}, tmp_path)
+    try:
+        wanted = {"/sim_node", "/policy_node", "/trainer_node"}
+        graph.wait_for(
+            lambda: wanted <= set(reports) and int(_values(reports["/policy_node"])["answered"]) > 20, 40, "reports"
+        )
+        time.sleep(2.5)  # the rate over a full window
+        sim_report, policy_report = reports["/sim_node"], reports["/policy_node"]
+        assert sim_report.level == DiagnosticStatus.OK, sim_report.message
+        assert 8.5 <= float(_values(sim_report)["steps_per_s"]) <= 11.5 and "of 10 steps/s" in sim_report.message
+        values = _values(policy_report)
+        assert values["checkpoint"] == str(shipped_checkpoint) and int(values["skill"]) >= 0
+        assert int(values["late"]) <= int(values["answered"])
+        assert _values(reports["/trainer_node"])["phase"] == "ingesting"
+    finally:
+        for node in (sim, policy, trainer):
+            node.stop()
+
+
+def _values(status: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
