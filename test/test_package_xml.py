@@ -24,6 +24,7 @@ ROS_PACKAGES = {
     "std_srvs",
     "sensor_msgs",
     "diagnostic_msgs",
+    "lifecycle_msgs",
     "rosgraph_msgs",
     "builtin_interfaces",
     "rcl_interfaces",

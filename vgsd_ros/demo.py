@@ -66,6 +66,7 @@ class DemoDriver:
 
     def __init__(self, bag_path: Path, period_s: float) -> None:
         import rclpy
+        from lifecycle_msgs.srv import ChangeState
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import Image, JointState
@@ -100,6 +101,7 @@ class DemoDriver:
             self.node.create_subscription(message_class(msgtype), topic, self._make_cb(topic, msgtype), qos, raw=True)
         self.skill_pub = self.node.create_publisher(Int32, "skill", latched_qos())
         self.reset = self.node.create_client(Trigger, "reset", qos_profile=service_qos())
+        self.policy_state = self.node.create_client(ChangeState, "policy_node/change_state", qos_profile=service_qos())
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -141,13 +143,28 @@ class DemoDriver:
             raise KeyboardInterrupt
 
     def wait_for_graph(self, timeout: float = 60.0) -> None:
+        """Wait for the sim's reset and the reward node; bring the managed policy up through its
+        ``~/change_state`` service (configure, then activate), as a system integrator does."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
         deadline = time.monotonic() + timeout
+        self._wait(lambda: self.reset.service_is_ready() and self.policy_state.service_is_ready(), deadline)
+        for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+            future = self.policy_state.call_async(ChangeState.Request(transition=Transition(id=transition)))
+            self._wait(future.done, deadline)
+            if not future.result().success:
+                raise RuntimeError(
+                    f"policy_node refused transition {transition} (see policy_node.log in the output folder)"
+                )
+        # the policy and the reward node each listen on skill twice (latched and volatile)
+        self._wait(lambda: self.skill_pub.get_subscription_count() >= 4, deadline)
+        time.sleep(1.0)  # a writer matches its readers before they all match it: give discovery a moment
+
+    def _wait(self, ready, deadline: float) -> None:
         while time.monotonic() < deadline:
             self._check_alive()
-            # both the policy and the reward node listen on skill, and the sim offers reset
-            if self.reset.service_is_ready() and self.skill_pub.get_subscription_count() >= 3:
-                # a writer matches its readers before they all match it: give discovery a moment
-                time.sleep(1.0)
+            if ready():
                 return
             time.sleep(0.1)
         raise RuntimeError("the node graph did not come up in time (see the node logs in the output folder)")
@@ -249,7 +266,9 @@ def run_demo(args) -> int:
 
     procs = [
         start_node("sim_node", sim, out),
-        start_node("policy_node", {"checkpoint": str(checkpoint)}, out),
+        start_node(
+            "policy_node", {"checkpoint": str(checkpoint), "autostart": "false"}, out
+        ),  # the driver activates it
         start_node("skill_reward_node", {"checkpoint": str(checkpoint)}, out),
     ]
     rclpy.init()

@@ -1,5 +1,5 @@
 """The nodes' control surface, over DDS: a latched skill, `ros2 param set` of the skill and of
-exploration, and /diagnostics."""
+exploration, /diagnostics, and the managed nodes' lifecycle through the standard services."""
 
 import json
 import os
@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from graph_utils import GraphHarness, NodeProcess
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Int32
+from std_msgs.msg import Float64MultiArray, Int32
 from std_srvs.srv import Trigger
 
 from msg_adapters import stamp_to_ns
@@ -118,3 +120,58 @@ def test_sim_policy_and_trainer_report_on_diagnostics(graph, tmp_path, shipped_c
 
 def _values(status: DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
+
+
+def change_state(graph: GraphHarness, node: str, transition: int) -> bool:
+    client = graph.node.create_client(ChangeState, f"{node}/change_state")
+    return graph.call(client, ChangeState.Request(transition=Transition(id=transition)), timeout=30).success
+
+
+def lifecycle_state(graph: GraphHarness, node: str) -> str:
+    client = graph.node.create_client(GetState, f"{node}/get_state")
+    return graph.call(client, GetState.Request(), timeout=30).current_state.label
+
+
+def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_path, shipped_checkpoint):
+    ends = skill_ends(shipped_checkpoint)
+    skill = sorted(ends)[-1]
+    commands: list[list[float]] = []
+    graph.node.create_subscription(Float64MultiArray, "commands", lambda m: commands.append(list(m.data)), 100)
+    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
+    policy = NodeProcess(
+        "policy_node", {"checkpoint": shipped_checkpoint, "autostart": "false", "default_skill": skill}, tmp_path
+    )
+    try:
+        reset = graph.node.create_client(Trigger, "reset")
+        assert lifecycle_state(graph, "policy_node") == "unconfigured"
+        graph.call(reset, Trigger.Request())
+        time.sleep(1.5)  # the sim's heartbeat re-publishes its state: an unconfigured policy answers none
+        assert commands == []
+        assert change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
+        assert lifecycle_state(graph, "policy_node") == "inactive" and "loaded" in policy.log()
+        time.sleep(1.5)
+        assert commands == []  # configured, not active: still no answer
+        assert change_state(graph, "policy_node", Transition.TRANSITION_ACTIVATE)
+        assert np.linalg.norm(episode(graph, reset)[-1] - ends[skill]) < 0.15  # every step answered, the mode reached
+        assert change_state(graph, "policy_node", Transition.TRANSITION_DEACTIVATE)
+        graph.wait_for(lambda: commands and commands[-1] == [0.0, 0.0], 10, "the command to hold still")
+        assert "holding the robot still" in policy.log()
+        answered = len(commands)
+        graph.call(reset, Trigger.Request())
+        time.sleep(1.5)
+        assert len(commands) == answered  # inactive: no answers
+        assert change_state(graph, "policy_node", Transition.TRANSITION_CLEANUP)
+        assert lifecycle_state(graph, "policy_node") == "unconfigured"
+    finally:
+        assert sim.stop() == 0
+        assert policy.stop() == 0
+
+
+def test_configure_fails_on_a_missing_checkpoint_and_says_why(graph, tmp_path):
+    policy = NodeProcess("policy_node", {"checkpoint": tmp_path / "none", "autostart": "false"}, tmp_path)
+    try:
+        assert not change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
+        assert lifecycle_state(graph, "policy_node") == "unconfigured"
+        assert "no model.pt there" in policy.log()
+    finally:
+        assert policy.stop() == 0

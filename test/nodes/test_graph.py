@@ -276,7 +276,8 @@ def test_sim_holds_still_when_commands_stop(graph, tmp_path):
         node = graph.node
         commands = node.create_publisher(Float64MultiArray, "commands", reliable_qos())
         log = StateLog(graph)
-        graph.wait_for(lambda: commands.get_subscription_count() >= 1 and len(log.states) > 2, 30, "sim_node")
+        # a sim starting on a machine whose cores are busy can take a while to import torch and MuJoCo
+        graph.wait_for(lambda: commands.get_subscription_count() >= 1 and len(log.states) > 2, 90, "sim_node")
         for _ in range(10):  # a commander at 20 Hz for 0.5 s, then gone
             commands.publish(Float64MultiArray(data=[1.0, 0.0]))
             time.sleep(0.05)

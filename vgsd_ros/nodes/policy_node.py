@@ -4,8 +4,10 @@ The policy is one forward pass of the skill-conditioned actor. It reads ``joint_
 run pretrained on video, also the camera (``sensor_msgs/Image`` on the run's
 ``observation_topic``): a state is the image's features (the run's encoder) and the joints that
 carry the same stamp, answered once both have come, in either order. Each state is answered with a
-command; a command published later than ``control_period_s`` after its state was (the DDS source
-timestamp) is counted late, and late answers are logged, throttled, with the counts.
+command while the node is active (a managed node: skill_node.py); deactivated, it commands zeros
+once, holding the robot still, and answers nothing. A command published later than
+``control_period_s`` after its state was (the DDS source timestamp) is counted late, and late
+answers are logged, throttled, with the counts.
 """
 
 from __future__ import annotations
@@ -36,28 +38,40 @@ LATE_LOG_PERIOD_S = 5.0
 class PolicyNode(SkillNode):
     def __init__(self) -> None:
         super().__init__("policy_node")
+        publish_diagnostics(self, self.report)
+
+    def declare_node_parameters(self) -> None:
         self.explore = bool(self.declare_parameter("explore", False).value)
-        period = declare_ranged(
+        self.control_period_s = declare_ranged(
             self,
             "control_period_s",
-            control_period_of(self.agent.cfg.env),
-            1e-4,
+            0.0,
+            0.0,
             60.0,
-            "an answer later than this after its state counts late",
+            "an answer later than this after its state counts late; 0: the checkpoint's env's control period",
         )
-        self.period_ns = int(period * 1e9)
         self.answered = 0
         self.late = 0
+        self.answers = RateMeter()
         self.types = rclpy_types()
+        # a plain publisher, not a lifecycle one: deactivating still commands the robot to hold still
         self.command_pub = self.create_publisher(Float64MultiArray, "commands", reliable_qos())
+
+    def configure_io(self) -> None:
+        self.period_ns = int((self.control_period_s or control_period_of(self.agent.cfg.env)) * 1e9)
         self.keep_recent_states()  # for an actor that reads the last k states (history)
-        self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos())
+        self.io.append(self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos()))
         # a video run: camera features and joints of one stamp, waiting for each other
         self.pending: dict[int, dict] = {}
         if self.observer is not None:
-            self.create_subscription(Image, self.agent.cfg.observation_topic, self.on_image, sensor_qos())
-        self.answers = RateMeter()
-        publish_diagnostics(self, self.report)
+            self.io.append(
+                self.create_subscription(Image, self.agent.cfg.observation_topic, self.on_image, sensor_qos())
+            )
+
+    def hold(self) -> None:
+        if self.agent is not None:
+            self.command_pub.publish(array_to_float64_multiarray(np.zeros(self.agent.action_dim), self.types))
+        self.get_logger().info("inactive: commanded zeros, holding the robot still; activate to act again")
 
     def apply_parameter(self, name: str, value) -> None:
         super().apply_parameter(name, value)
@@ -66,10 +80,12 @@ class PolicyNode(SkillNode):
             self.get_logger().info(f"exploration noise {'on' if self.explore else 'off'} (parameter explore)")
 
     def report(self) -> Report:
-        """For /diagnostics: the skill acted on, the checkpoint, how many answers came late."""
+        """For /diagnostics: the lifecycle state, the skill acted on, the checkpoint, late answers."""
         late_share = self.late / self.answered if self.answered else 0.0
-        level = DiagnosticStatus.WARN if late_share > 0.1 else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if late_share > 0.1 or self.agent is None else DiagnosticStatus.OK
+        state = "active" if self.active else ("inactive" if self.agent is not None else "unconfigured")
         values = {
+            "state": state,
             "skill": self.skill,
             "checkpoint": self.checkpoint,
             "explore": self.explore,
@@ -77,9 +93,11 @@ class PolicyNode(SkillNode):
             "answered": self.answered,
             "late": self.late,
         }
-        return level, f"skill {self.skill}; {self.late} of {self.answered} answers late", values
+        return level, f"{state}, skill {self.skill}; {self.late} of {self.answered} answers late", values
 
     def on_joint_state(self, msg: JointState, info: dict) -> None:
+        if not self.active:
+            return
         if self.observer is None:
             obs = self.observation(msg)
             if obs is not None:
@@ -93,6 +111,8 @@ class PolicyNode(SkillNode):
         self.meet(stamp_to_ns(msg.header.stamp), "joints", joints, info)
 
     def on_image(self, msg: Image, info: dict) -> None:
+        if not self.active:
+            return
         features = self.image_features(msg)
         if features is not None:
             self.meet(stamp_to_ns(msg.header.stamp), "features", features, info)

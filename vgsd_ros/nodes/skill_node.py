@@ -1,5 +1,11 @@
-"""What the policy and skill-reward nodes share: a checkpoint, the current skill, ``~/reload``,
-and the episode's recent observations.
+"""What the policy and skill-reward nodes share: a managed (lifecycle) node with a checkpoint, the
+current skill, ``~/reload``, and the episode's recent observations.
+
+Its lifecycle, through the standard ``~/change_state`` and ``~/get_state`` services (``ros2
+lifecycle set NODE configure``): *configure* loads and checks the checkpoint (a missing or bad one
+fails the transition, and says why) and subscribes; *activate* starts acting; *deactivate* stops
+acting and says so (``policy_node`` commands the robot to hold still); *cleanup* frees the model.
+With ``autostart`` (the default) the node configures and activates itself as it starts.
 
 The skill comes on ``skill`` (``std_msgs/Int32``), subscribed twice: transient local, so a node
 started after the skill was published gets the last one from a latching publisher (``vgsd demo``,
@@ -13,7 +19,8 @@ from collections import deque
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import Node as LifecycleNode
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Int32, String
 from std_srvs.srv import Trigger
@@ -24,8 +31,9 @@ from vgsd_ros.nodes.common import BadInputLog, declare_ranged, latched_qos, reli
 from vgsd_ros.paths import resolve_shipped
 
 
-class SkillNode(Node):
-    """A node acting for the skill last received on ``skill``, with a reloadable checkpoint."""
+class SkillNode(LifecycleNode):
+    """A managed node acting for the skill last received on ``skill``, with a reloadable checkpoint.
+    Subclasses create what reads the model in ``configure_io`` and act only while ``active``."""
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
@@ -37,47 +45,70 @@ class SkillNode(Node):
         torch.set_num_threads(self.torch_threads)
         self.checkpoint = self.declare_parameter("checkpoint", "").value
         self.skill = int(self.declare_parameter("default_skill", 0).value)
+        autostart = bool(self.declare_parameter("autostart", True).value)
         self.bad = BadInputLog(self.get_logger())
-        self.agent = None
-        self.load()
-        if self.agent is None:
-            raise SystemExit(f"{name}: cannot start without a checkpoint (parameter checkpoint={self.checkpoint!r})")
-        for qos in (latched_qos(), reliable_qos()):  # a latching publisher's last skill, and any other's
-            self.create_subscription(Int32, "skill", self.on_skill, qos)
-        self.create_service(Trigger, "~/reload", self.on_reload, qos_profile=service_qos())
+        self.agent = self.observer = None
+        self.active = False
+        self.io: list = []  # the subscriptions, publishers and services of the configured model
+        self.declare_node_parameters()
         self.add_on_set_parameters_callback(self.on_set_parameters)
+        if autostart:
+            self.trigger_configure()
+            if self.agent is None:
+                raise SystemExit(
+                    f"{name}: cannot start without a checkpoint (parameter checkpoint={self.checkpoint!r})"
+                )
+            self.trigger_activate()
 
-    def on_set_parameters(self, params: list) -> SetParametersResult:
-        """``ros2 param set``: a change this node can make at once is made, else refused with the reason."""
-        for param in params:
-            reason = self.refuse_parameter(param.name, param.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        for param in params:
-            self.apply_parameter(param.name, param.value)
-        return SetParametersResult(successful=True)
+    # ----- the lifecycle -----
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.load() is None:
+            return TransitionCallbackReturn.FAILURE
+        for qos in (latched_qos(), reliable_qos()):  # a latching publisher's last skill, and any other's
+            self.io.append(self.create_subscription(Int32, "skill", self.on_skill, qos))
+        self.io.append(self.create_service(Trigger, "~/reload", self.on_reload, qos_profile=service_qos()))
+        self.configure_io()
+        return TransitionCallbackReturn.SUCCESS
 
-    def refuse_parameter(self, name: str, value) -> str | None:
-        """Why ``name`` cannot be set to ``value`` while running, or None."""
-        if name == "default_skill" and self.agent is not None:
-            try:
-                self.agent.check_skill(int(value))
-            except (TypeError, ValueError) as exc:
-                return str(exc)
-        if name == "torch_threads":
-            return "torch_threads is set at start; restart the node to change it"
-        return None
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = True
+        self.get_logger().info(f"active: acting on skill {self.skill}")
+        return super().on_activate(state)
 
-    def apply_parameter(self, name: str, value) -> None:
-        if name == "default_skill" and self.agent is not None:
-            self.skill = int(value)
-            self.get_logger().info(f"acting on skill {self.skill} (parameter default_skill)")
-        if name == "checkpoint":
-            self.checkpoint = value
-            self.get_logger().info(f"checkpoint is {value!r}: ~/reload loads it")
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        self.hold()
+        return super().on_deactivate(state)
 
-    def load(self) -> str:
-        """Load the checkpoint; on failure keep the model already loaded and say why."""
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        for entity in self.io:
+            destroy = {"Subscription": self.destroy_subscription, "Service": self.destroy_service}.get(
+                type(entity).__name__, self.destroy_publisher
+            )
+            destroy(entity)
+        self.io = []
+        self.agent = self.observer = None
+        self.get_logger().info("cleaned up: the model is freed; configure loads it again")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def declare_node_parameters(self) -> None:
+        """A subclass's own parameters, declared before the node configures itself."""
+
+    def configure_io(self) -> None:
+        """Subscriptions and publishers that need the loaded model (into ``self.io``)."""
+
+    def hold(self) -> None:
+        """What deactivating does beside no longer acting: say so."""
+        self.get_logger().info("inactive: no longer acting on any skill")
+
+    # ----- the model -----
+    def load(self) -> str | None:
+        """Load the checkpoint and say what it is; on failure keep the model already loaded, say
+        why and return None."""
         try:
             path = resolve_shipped(self.checkpoint)
             agent, meta = load_checkpoint(path)
@@ -88,7 +119,7 @@ class SkillNode(Node):
                 observer = FrameObserver.for_run(resolve_model_path(path).parent, agent.cfg)
         except (FileNotFoundError, ValueError) as exc:
             self.get_logger().error(str(exc))
-            return str(exc)
+            return None
         self.agent, self.observer = agent, observer
         # the run's meta names the robot's joints where a video run's settings did not (before they did)
         self.selector = JointSelector(agent.cfg.joint_names or meta.get("joint_names", []))
@@ -129,7 +160,7 @@ class SkillNode(Node):
     def keep_recent_states(self) -> None:
         """Keep the latest observations for ``remember``, forgotten at each ``episode`` marker."""
         self.recent: deque = deque()
-        self.create_subscription(String, "episode", lambda _: self.recent.clear(), reliable_qos())
+        self.io.append(self.create_subscription(String, "episode", lambda _: self.recent.clear(), reliable_qos()))
 
     def remember(self, obs: np.ndarray, count: int) -> np.ndarray:
         """``obs`` added to the recent observations, of which the last ``count`` are kept;
@@ -139,6 +170,7 @@ class SkillNode(Node):
             self.recent.popleft()
         return np.stack(self.recent)
 
+    # ----- the control surface -----
     def on_skill(self, msg: Int32) -> None:
         try:
             self.skill = self.agent.check_skill(int(msg.data))
@@ -147,6 +179,36 @@ class SkillNode(Node):
 
     def on_reload(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         before = self.agent
-        response.message = self.load()
+        response.message = self.load() or f"kept the model loaded before: {self.checkpoint!r} did not load"
         response.success = self.agent is not before
         return response
+
+    def on_set_parameters(self, params: list) -> SetParametersResult:
+        """``ros2 param set``: a change this node can make at once is made, else refused with the reason."""
+        for param in params:
+            reason = self.refuse_parameter(param.name, param.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        for param in params:
+            self.apply_parameter(param.name, param.value)
+        return SetParametersResult(successful=True)
+
+    def refuse_parameter(self, name: str, value) -> str | None:
+        """Why ``name`` cannot be set to ``value`` while running, or None."""
+        if name == "default_skill" and self.agent is not None:
+            try:
+                self.agent.check_skill(int(value))
+            except (TypeError, ValueError) as exc:
+                return str(exc)
+        if name == "torch_threads":
+            return "torch_threads is set at start; restart the node to change it"
+        return None
+
+    def apply_parameter(self, name: str, value) -> None:
+        if name == "default_skill":
+            self.skill = int(value)
+            if self.agent is not None:
+                self.get_logger().info(f"acting on skill {self.skill} (parameter default_skill)")
+        if name == "checkpoint":
+            self.checkpoint = value
+            self.get_logger().info(f"checkpoint is {value!r}: ~/reload (or configure) loads it")

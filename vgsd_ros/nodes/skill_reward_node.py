@@ -4,7 +4,8 @@ It reads what the checkpoint's models read: ``joint_states``, or for a run pretr
 the camera (``sensor_msgs/Image`` on the run's ``observation_topic``, through its frozen encoder).
 Online and causal: at state x_t it publishes r_t = w_v·phi(x_{t-k}, z)ᵀpsi(x_t) + sign·w_m·||z −
 q_enc(x_t)||², the reward the trainer computes for the transition into x_t, seen k steps later
-(x_0 stands in for x_{t-k} early in an episode).
+(x_0 stands in for x_{t-k} early in an episode). A managed node (skill_node.py): it publishes
+while active.
 """
 
 from __future__ import annotations
@@ -19,19 +20,30 @@ from vgsd_ros.nodes.skill_node import SkillNode
 class SkillRewardNode(SkillNode):
     def __init__(self) -> None:
         super().__init__("skill_reward_node")
-        self.keep_recent_states()
+
+    def declare_node_parameters(self) -> None:
         self.reward_pub = self.create_publisher(Float32, "intrinsic_reward", reliable_qos())
         self.estimate_pub = self.create_publisher(Int32, "skill_estimate", reliable_qos())
+
+    def configure_io(self) -> None:
+        self.keep_recent_states()
         if self.observer is not None:
-            self.create_subscription(
-                Image,
-                self.agent.cfg.observation_topic,
-                lambda m: self.on_observation(self.image_features(m)),
-                sensor_qos(),
+            self.io.append(
+                self.create_subscription(
+                    Image,
+                    self.agent.cfg.observation_topic,
+                    lambda m: self.active and self.on_observation(self.image_features(m)),
+                    sensor_qos(),
+                )
             )
         else:
-            self.create_subscription(
-                JointState, "joint_states", lambda m: self.on_observation(self.observation(m)), reliable_qos()
+            self.io.append(
+                self.create_subscription(
+                    JointState,
+                    "joint_states",
+                    lambda m: self.active and self.on_observation(self.observation(m)),
+                    reliable_qos(),
+                )
             )
 
     def on_observation(self, obs) -> None:
