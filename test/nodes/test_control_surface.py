@@ -4,6 +4,7 @@ exploration, /diagnostics, and the managed nodes' lifecycle through the standard
 import json
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,11 +168,92 @@ def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_pat
         assert policy.stop() == 0
 
 
-def test_configure_fails_on_a_missing_checkpoint_and_says_why(graph, tmp_path):
+def test_configure_fails_on_a_missing_checkpoint_or_joints_it_cannot_command_and_says_why(
+    graph, tmp_path, shipped_checkpoint
+):
     policy = NodeProcess("policy_node", {"checkpoint": tmp_path / "none", "autostart": "false"}, tmp_path)
     try:
         assert not change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
         assert lifecycle_state(graph, "policy_node") == "unconfigured"
         assert "no model.pt there" in policy.log()
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(shipped_checkpoint))
+        params = graph.node.create_client(SetParameters, "policy_node/set_parameters")
+        assert set_parameter(graph, params, "checkpoint", value).successful  # the next configure loads it
+        assert change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
     finally:
         assert policy.stop() == 0
+    (tmp_path / "second").mkdir()
+    elbow = {"checkpoint": shipped_checkpoint, "autostart": "false", "command_joints": "[elbow, root_x]"}
+    policy = NodeProcess("policy_node", elbow, tmp_path / "second")
+    try:
+        assert not change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
+        assert "command_joints: expected the policy's 2 commanded joints ['root_x', 'root_y']" in policy.log()
+    finally:
+        assert policy.stop() == 0
+
+
+def test_policy_drives_a_ros2_control_arm_at_its_control_rate(graph, tmp_path, shipped_checkpoint):
+    """A joint state broadcaster at 200 Hz, a forward velocity controller whose joints come in the
+    other order: the policy commands at control_rate_hz (10, the skills' own), mapped by joint name
+    and scaled to m/s, and every skill ends where it ends in the sim."""
+    import subprocess
+    import sys
+
+    ends = skill_ends(shipped_checkpoint)
+    arm_log = open(tmp_path / "standin_arm.log", "w")
+    arm = subprocess.Popen(
+        [
+            sys.executable,
+            str(Path(__file__).with_name("standin_arm.py")),
+            "--ros-args",
+            "-p",
+            "joints:=[root_y, root_x]",
+        ],
+        stdout=arm_log,
+        stderr=subprocess.STDOUT,
+    )
+    policy = NodeProcess(
+        "policy_node",
+        {
+            "checkpoint": shipped_checkpoint,
+            "control_rate_hz": 10.0,
+            "command_joints": "[root_y, root_x]",
+            "command_scale": 0.25,  # PointMass's speed at command 1, m/s
+        },
+        tmp_path,
+        ros_args=["-r", "commands:=velocity_controller/commands"],
+    )
+    states, commands = [], []
+    graph.node.create_subscription(
+        JointState, "joint_states", lambda m: states.append(dict(zip(m.name, m.position))), 1000
+    )
+    graph.node.create_subscription(
+        Float64MultiArray,
+        "velocity_controller/commands",
+        lambda m: commands.append((time.monotonic(), list(m.data))),
+        100,
+    )
+    try:
+        reset = graph.node.create_client(Trigger, "standin_arm/reset")
+        params = graph.node.create_client(SetParameters, "policy_node/set_parameters")
+        graph.wait_for(
+            lambda: params.service_is_ready() and reset.service_is_ready() and states, 60, "the arm and the policy"
+        )
+        for skill, end in ends.items():
+            value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=skill)
+            assert set_parameter(graph, params, "default_skill", value).successful
+            graph.call(reset, Trigger.Request())
+            start, states_at = time.monotonic(), len(states)
+            time.sleep(T * 0.1 + 0.3)  # an episode of the skill's 50 steps at 10 Hz
+            reached = np.array([states[-1]["root_x"], states[-1]["root_y"]])
+            assert np.linalg.norm(reached - end) < 0.15, (skill, reached.tolist(), end.tolist())
+            sent = [t for t, _ in commands if t >= start + 1.0]
+            rate = (len(sent) - 1) / (sent[-1] - sent[0])
+            assert 9.0 <= rate <= 11.0, rate  # commands at control_rate_hz, not at the broadcaster's 200 Hz
+            assert (len(states) - states_at) / (T * 0.1) > 150  # the broadcaster did publish at ~200 Hz
+        assert all(max(abs(v) for v in c) <= 0.25 + 1e-9 for _, c in commands)  # within the bound, in m/s
+    finally:
+        assert policy.stop() == 0
+        arm.terminate()
+        arm.wait(timeout=10)
+        arm_log.close()

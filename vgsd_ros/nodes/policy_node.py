@@ -8,6 +8,14 @@ command while the node is active (a managed node: skill_node.py); deactivated, i
 once, holding the robot still, and answers nothing. A command published later than
 ``control_period_s`` after its state was (the DDS source timestamp) is counted late, and late
 answers are logged, throttled, with the counts.
+
+Driving a ros2_control arm: its joint state broadcaster publishes at 100–1000 Hz, faster than the
+policy was trained to act, so with ``control_rate_hz`` the node commands at that fixed rate from
+the latest state instead of answering each one. ``command_joints`` orders the command as the
+controller's joints are (a forward command controller takes ``std_msgs/Float64MultiArray`` on
+``<controller>/commands``: remap ``commands`` to it), and ``command_scale`` turns the policy's
+bounded command (each axis clipped to [−1, 1]) into the controller's units (PointMass: 0.25 m/s
+at 1; see the README).
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ from vgsd_ros.nodes.common import (
     reliable_qos,
     sensor_qos,
     spin_node,
+    wall_timer,
 )
 from vgsd_ros.nodes.skill_node import SkillNode
 
@@ -50,6 +59,14 @@ class PolicyNode(SkillNode):
             60.0,
             "an answer later than this after its state counts late; 0: the checkpoint's env's control period",
         )
+        self.control_rate_hz = declare_ranged(
+            self, "control_rate_hz", 0.0, 0.0, 1e4, "commands a second from the latest state; 0: answer every state"
+        )
+        self.command_joints = [j for j in self.declare_parameter("command_joints", [""]).value if j]
+        self.command_scale = declare_ranged(
+            self, "command_scale", 1.0, 1e-9, 1e9, "the controller's command for the policy's 1 (e.g. joint speed)"
+        )
+        self.latest: tuple[np.ndarray, dict] | None = None  # with control_rate_hz: the newest state, unanswered
         self.answered = 0
         self.late = 0
         self.answers = RateMeter()
@@ -58,7 +75,10 @@ class PolicyNode(SkillNode):
         self.command_pub = self.create_publisher(Float64MultiArray, "commands", reliable_qos())
 
     def configure_io(self) -> None:
+        self.order = self.command_order()
         self.period_ns = int((self.control_period_s or control_period_of(self.agent.cfg.env)) * 1e9)
+        if self.control_rate_hz > 0:
+            self.io.append(wall_timer(self, 1.0 / self.control_rate_hz, self.on_control_tick))
         self.keep_recent_states()  # for an actor that reads the last k states (history)
         self.io.append(self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos()))
         # a video run: camera features and joints of one stamp, waiting for each other
@@ -67,6 +87,29 @@ class PolicyNode(SkillNode):
             self.io.append(
                 self.create_subscription(Image, self.agent.cfg.observation_topic, self.on_image, sensor_qos())
             )
+
+    def command_order(self) -> np.ndarray:
+        """The policy's command index for each of ``command_joints`` (all, in its own order, where
+        none are named); a ValueError naming both lists if one is not the policy's."""
+        own = list(self.selector.joint_names)
+        if not self.command_joints:
+            return np.arange(self.agent.action_dim)
+        if len(own) != self.agent.action_dim or sorted(self.command_joints) != sorted(own):
+            raise ValueError(
+                f"command_joints: expected the policy's {self.agent.action_dim} commanded joints {own} in any order, "
+                f"got {self.command_joints}"
+            )
+        return np.array([own.index(j) for j in self.command_joints])
+
+    def on_configure(self, state):
+        try:
+            return super().on_configure(state)
+        except ValueError as exc:  # a command_joints that does not fit the checkpoint
+            self.get_logger().error(str(exc))
+            self.on_cleanup(state)
+            from rclpy.lifecycle import TransitionCallbackReturn
+
+            return TransitionCallbackReturn.FAILURE
 
     def hold(self) -> None:
         if self.agent is not None:
@@ -101,7 +144,7 @@ class PolicyNode(SkillNode):
         if self.observer is None:
             obs = self.observation(msg)
             if obs is not None:
-                self.answer(obs, info)
+                self.deliver(obs, info)
             return
         try:
             joints = self.selector(msg)
@@ -130,9 +173,26 @@ class PolicyNode(SkillNode):
             except ValueError as exc:
                 self.bad.bad_input("joint_states", exc)
                 return
-            self.answer(obs, entry["info"])
+            self.deliver(obs, entry["info"])
         while len(self.pending) > 8:  # halves whose partner never came
             del self.pending[min(self.pending)]
+
+    def deliver(self, obs: np.ndarray, info: dict) -> None:
+        """A state to act on: answered now, or with ``control_rate_hz`` kept for the next tick."""
+        if self.control_rate_hz > 0:
+            self.latest = (obs, info)
+        else:
+            self.answer(obs, info)
+
+    def on_control_tick(self) -> None:
+        """At ``control_rate_hz``: act on the newest state, if one came since the last tick."""
+        if self.active and self.latest is not None:
+            (obs, info), self.latest = self.latest, None
+            self.answer(obs, info)
+
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """The controller's command: the action within its bound, in the controller's joint order and units."""
+        return np.clip(np.nan_to_num(action), -1.0, 1.0)[self.order] * self.command_scale
 
     def answer(self, obs: np.ndarray, info: dict) -> None:
         recent = self.remember(obs, self.agent.act_history)
@@ -141,7 +201,7 @@ class PolicyNode(SkillNode):
         except ValueError as exc:  # an observation the model cannot read: say so, keep running
             self.bad.bad_input("joint_states", exc)
             return
-        self.command_pub.publish(array_to_float64_multiarray(action, self.types))
+        self.command_pub.publish(array_to_float64_multiarray(self.command(action), self.types))
         self.answered += 1
         self.answers.tick()
         delay_ns = time.time_ns() - info["source_timestamp"]

@@ -82,9 +82,11 @@ class SkillNode(LifecycleNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         for entity in self.io:
-            destroy = {"Subscription": self.destroy_subscription, "Service": self.destroy_service}.get(
-                type(entity).__name__, self.destroy_publisher
-            )
+            destroy = {
+                "Subscription": self.destroy_subscription,
+                "Service": self.destroy_service,
+                "Timer": self.destroy_timer,
+            }.get(type(entity).__name__, self.destroy_publisher)
             destroy(entity)
         self.io = []
         self.agent = self.observer = None
