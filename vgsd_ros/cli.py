@@ -434,6 +434,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"vgsd {args.command}: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # an --out under a file, on a read-only disk, a full disk: what could not be written, and why
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"vgsd {args.command}: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -235,6 +235,8 @@ def phase2_of(
     """Load ``run`` for ``steps`` (default ``train_steps``) more phase-2 steps: settings from its
     ``config.yaml``, then ``overrides``; ``env_options`` go to the env's constructor."""
     run = Path(run)
+    if steps is not None and steps < 1:  # before anything is read: a negative count would be recorded
+        raise ValueError(f"--steps: expected at least 1 more env step, got {steps}")
     # settings missing from an older run's config.yaml keep the checkpoint's values
     agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
     steps = agent.cfg.train_steps if steps is None else steps

@@ -151,6 +151,12 @@ def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfi
         values = dict(payload["config"])
         version = payload.get("format", 1)
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
+        if "weights_only" in str(exc):
+            # torch's own hint (load it with weights_only=False) would run the code in the file
+            raise ValueError(
+                f"checkpoint {model}: holds pickled objects other than tensors and plain values, which vgsd_ros "
+                "never loads (they could run code); a vgsd_ros model holds tensors and plain values only"
+            ) from None
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     if version != CHECKPOINT_FORMAT:
         raise ValueError(

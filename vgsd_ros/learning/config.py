@@ -36,6 +36,7 @@ POSITIVE_INTS = (
 )
 #: settings that count something that may be none
 NON_NEGATIVE_INTS = (
+    "seed",
     "skill_splits",
     "seed_frames",
     "policy_hidden",
