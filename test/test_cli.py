@@ -1,6 +1,7 @@
 """The vgsd command end to end on a tiny budget: prior bag → pretrain → train → eval."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -55,8 +56,17 @@ def test_prior_pretrain_train_eval(tmp_path, capsys):
     (foreign / "rollouts" / "keep.txt").write_text("mine")
     assert main(["eval", "--run", str(run), "--out", str(foreign)]) == 2
     assert (
-        "not an earlier 'vgsd eval' output" in capsys.readouterr().err and (foreign / "rollouts" / "keep.txt").exists()
+        "rollouts there were not written by 'vgsd eval'" in capsys.readouterr().err
+        and (foreign / "rollouts" / "keep.txt").exists()
     )
+    # nor a user's own metrics.json or plot, even beside a rollouts folder of the right shape
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "metrics.json").write_text('{"mine": true}')
+    shutil.copytree(out / "rollouts", mine / "rollouts")
+    assert main(["eval", "--run", str(run), "--out", str(mine)]) == 2
+    assert "metrics.json, rollouts there were not written" in capsys.readouterr().err
+    assert json.loads((mine / "metrics.json").read_text()) == {"mine": True} and (mine / "rollouts").is_dir()
 
 
 def test_train_reads_phase_2_settings_from_the_run(tmp_path, capsys):

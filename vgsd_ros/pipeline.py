@@ -345,6 +345,7 @@ def eval_run(
     if meta.get("observation") == "features":
         return _eval_video_run(run, agent, meta, n, out, bag)
     data = load_prior_for(agent.cfg, prior_paths(meta, prior))
+    EpisodeIndex(data.episodes)  # the modes are read off these: values a model cannot hold are refused
     env = make_env(agent.cfg.env)
     paths, rewards = rollout_skills(agent, env, n)
     metrics = evaluate_skills(paths, mode_mean_paths(data.episodes, data.labels), rewards)
@@ -365,19 +366,33 @@ def eval_run(
     return metrics
 
 
-def _clear_rollouts(out: Path) -> Path:
-    """``OUT/rollouts``, made free: an earlier eval's bag there (beside its metrics.json) is
-    removed, anything else is an error."""
-    bag = out / "rollouts"
-    if bag.exists():
-        import shutil
+#: what ``vgsd eval`` writes into its ``--out``, and the file that says it wrote them
+EVAL_OUTPUTS = ("metrics.json", "trajectories.png", "contact_sheet.png", "rollouts")
+EVAL_MANIFEST = ".vgsd_eval.json"
 
-        if not (out / "metrics.json").is_file() or not (bag / "metadata.yaml").is_file():
-            raise FileExistsError(
-                f"--out {out}: {bag} exists and is not an earlier 'vgsd eval' output; choose another directory"
-            )
-        shutil.rmtree(bag)
-    return bag
+
+def _clear_rollouts(out: Path) -> Path:
+    """Make ``OUT`` ready for an eval and return ``OUT/rollouts``: what an earlier eval wrote
+    there (its manifest lists it) is replaced, anything else of the same name is an error, and
+    nothing of the user's is touched."""
+    import shutil
+
+    manifest = out / EVAL_MANIFEST
+    ours = set(json.loads(manifest.read_text())["files"]) if manifest.is_file() else set()
+    theirs = [name for name in EVAL_OUTPUTS if (out / name).exists() and name not in ours]
+    if theirs:
+        raise FileExistsError(
+            f"--out {out}: {', '.join(theirs)} there were not written by 'vgsd eval' (no {EVAL_MANIFEST} lists "
+            "them), and would be replaced; choose another directory"
+        )
+    for name in ours & set(EVAL_OUTPUTS):
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+    atomic_write_text(manifest, json.dumps({"files": list(EVAL_OUTPUTS)}))  # before writing any of them
+    return out / "rollouts"
 
 
 def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, bag: Path) -> dict:

@@ -71,3 +71,11 @@ def test_check_finite_metrics():
     check_finite_metrics({"a": 1.0, "b": -3.0}, "train", 5)
     with pytest.raises(NonFiniteError, match="train step 5: b is inf"):
         check_finite_metrics({"a": 1.0, "b": float("inf")}, "train", 5)
+
+
+def test_eval_refuses_a_prior_of_absurd_values_as_pretrain_does(tmp_path, capsys, shipped_checkpoint):
+    bag = prior_bag(tmp_path / "huge", scale=1e300)
+    out = tmp_path / "eval"
+    assert main(["eval", "--run", str(shipped_checkpoint), "--prior", str(bag), "--out", str(out), "--quiet"]) == 2
+    assert "prior: values that a model cannot hold" in capsys.readouterr().err
+    assert not (out / "metrics.json").exists()
