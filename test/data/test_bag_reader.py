@@ -221,3 +221,14 @@ def test_bag_player_exits_nonzero_on_a_bad_bag(tmp_path, case):
     assert done.returncode == 1, done.stdout + done.stderr
     said = done.stdout + done.stderr
     assert ("no such file" in said) if case == "missing" else ("damaged after" in said), said
+
+
+def test_a_bag_that_ends_short_of_its_metadata_is_damaged(tmp_path):
+    import sqlite3
+
+    write_state_episodes(tmp_path / "bag", episodes(3), ["a"] * 3, NAMES, 0.1, storage="sqlite3")
+    db = next((tmp_path / "bag").glob("*.db3"))
+    with sqlite3.connect(db) as con:  # rows lost, the metadata unchanged: the reader raises nothing
+        con.execute("DELETE FROM messages WHERE id > 10")
+    with pytest.raises(ValueError, match=r"damaged after 10 messages: its metadata lists \d+ on these topics"):
+        read_prior(tmp_path / "bag")

@@ -136,7 +136,8 @@ def _observation_topic(topics: dict[str, str], topic: str, path: Path) -> tuple[
 
 def bag_messages(reader, connections, path: Path):
     """``reader.messages`` where a damaged file (a torn chunk, a bad index) is a ValueError
-    naming the bag and how far reading got."""
+    naming the bag and how far reading got; so is a file that ends, without an error, short of
+    the messages its metadata lists (lost chunks or rows)."""
     count = 0
     try:
         for item in reader.messages(connections=connections):
@@ -144,6 +145,12 @@ def bag_messages(reader, connections, path: Path):
             count += 1
     except Exception as exc:  # rosbags and its storage plugins raise many types for damaged files
         raise ValueError(f"bag {path}: damaged after {count} messages ({type(exc).__name__}: {exc})") from None
+    listed = sum(c.msgcount for c in connections)
+    if count < listed:
+        raise ValueError(
+            f"bag {path}: damaged after {count} messages: its metadata lists {listed} on these topics, the rest "
+            "could not be read"
+        )
 
 
 def has_topic(path: str | Path, topic: str) -> bool:
