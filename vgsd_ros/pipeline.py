@@ -20,7 +20,7 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs import make_env
 from vgsd_ros.learning.actor_process import ACTOR_PROCESSES
-from vgsd_ros.learning.checkpoint import load_checkpoint, run_settings, save_checkpoint
+from vgsd_ros.learning.checkpoint import load_checkpoint, repair_run_dir, run_settings, save_checkpoint
 from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL, VGSDConfig
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.prior_demos import give_prior_demos
@@ -239,6 +239,8 @@ def phase2_of(
         raise ValueError(f"--steps: expected at least 1 more env step, got {steps}")
     # settings missing from an older run's config.yaml keep the checkpoint's values
     agent, meta = load_checkpoint(run, run_settings(run) | (overrides or {}))
+    for repaired in repair_run_dir(run, meta):  # a run killed while saving goes on from its model
+        print(f"{run}: {repaired}")
     steps = agent.cfg.train_steps if steps is None else steps
     paths = prior_paths(meta, prior)
     data = observed_prior(agent.cfg, run, paths)

@@ -64,3 +64,23 @@ def test_a_replay_file_that_is_not_one_is_named(tmp_path):
     (tmp_path / "replay.npz").write_bytes(b"junk")
     with pytest.raises(ValueError, match="not a saved replay"):
         EpisodeReplay.load(tmp_path / "replay.npz", room_steps=0, max_steps=100)
+
+
+def test_a_run_killed_while_saving_is_set_right_when_it_goes_on(pretrained, capsys):
+    from vgsd_ros.pipeline import phase2_of
+
+    run = pretrained
+    (run / ".model.pt8k2j.tmp").write_bytes(b"")  # a write killed before its rename
+    (run / "run.json").write_text(json.dumps({"env_steps": 999}))  # older than its model
+    phase2_of(run, steps=50)
+    said = capsys.readouterr().out
+    assert "removed .model.pt8k2j.tmp" in said and "rewrote run.json from model.pt" in said
+    assert not list(run.glob(".*.tmp")) and json.loads((run / "run.json").read_text())["env_steps"] == 0
+
+
+def test_a_whole_run_is_left_as_it_is(pretrained, capsys):
+    from vgsd_ros.pipeline import phase2_of
+
+    before = (pretrained / "run.json").read_text()
+    phase2_of(pretrained, steps=50)
+    assert "rewrote" not in capsys.readouterr().out and (pretrained / "run.json").read_text() == before

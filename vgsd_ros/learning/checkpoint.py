@@ -75,6 +75,22 @@ def remove_leftover_temp_files(run_dir: Path) -> list[Path]:
     return removed
 
 
+def repair_run_dir(run_dir: Path, meta: dict[str, Any]) -> list[str]:
+    """What a killed save left in ``run_dir`` set right before the run goes on: the temp files of
+    writes that never finished are deleted, and a ``run.json`` older than its model (the model is
+    written first) is rewritten from the model's ``meta``; returns what was done."""
+    done = [f"removed {p.name}" for p in remove_leftover_temp_files(run_dir)]
+    path = run_dir / META_FILE
+    try:
+        stale = json.loads(path.read_text()) != json.loads(json.dumps(meta))  # as JSON reads it back
+    except (OSError, ValueError):
+        stale = True
+    if stale:
+        atomic_write_text(path, json.dumps(meta, indent=2))
+        done.append(f"rewrote {META_FILE} from {MODEL_FILE}")
+    return done
+
+
 def resolve_model_path(checkpoint: str | Path) -> Path:
     """A run directory or a model file, to the model file; a clear error if there is none."""
     p = Path(checkpoint)
