@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -126,6 +127,8 @@ def pretrain_run(
             "pass --force to pretrain over it, or choose another directory"
         )
     prior = load_prior_for(cfg, priors, quiet)
+    for note in prior.notes:  # read, but unlike a prior of behaviours: said, not refused
+        print(f"note: {note}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
     env = make_env(cfg.env)
     if prior.kind == "features":

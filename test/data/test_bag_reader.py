@@ -232,3 +232,20 @@ def test_a_bag_that_ends_short_of_its_metadata_is_damaged(tmp_path):
         con.execute("DELETE FROM messages WHERE id > 10")
     with pytest.raises(ValueError, match=r"damaged after 10 messages: its metadata lists \d+ on these topics"):
         read_prior(tmp_path / "bag")
+
+
+def test_a_prior_unlike_one_of_behaviours_is_read_and_said_so(tmp_path):
+    from msg_adapters import array_to_joint_state
+
+    # eight episodes of 51 frames, recorded back to back without markers or gaps, never moving,
+    # and two stamps repeated
+    with BagWriter(tmp_path / "flat") as bag:
+        for i in range(408):
+            t = (i - (i in (10, 20))) * 100_000_000
+            bag.write("/joint_states", array_to_joint_state(NAMES, np.zeros(2), bag.types, stamp_ns=t), t)
+    prior = read_prior(tmp_path / "flat")
+    assert len(prior) == 1 and len(prior.episodes[0]) == 408
+    said = " ".join(prior.notes)
+    assert "no episode markers and no time gap: its 408 frames are read as one episode" in said
+    assert "2 messages on /joint_states repeat the stamp" in said and "never changes" in said
+    assert read_prior(write_state_episodes(tmp_path / "ok", episodes(3), ["a"] * 3, NAMES, 0.1)).notes == []

@@ -37,6 +37,9 @@ class PriorData:
     joint_names: tuple[str, ...] = ()
     stamps_ns: list[np.ndarray] = field(default_factory=list)
     frame_size: tuple[int, int] | None = None  # (height, width) of a video's frames
+    # what was read but looks unlike a prior of behaviours (one long episode, no motion, repeated
+    # stamps): said to the user, not refused
+    notes: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.episodes)
@@ -307,6 +310,7 @@ def read_prior(
     episodes: list[np.ndarray] = []
     labels: list[str | None] = []
     stamps_out: list[np.ndarray] = []
+    notes: list[str] = []
     kind = None
     names: tuple[str, ...] = tuple(joint_names) if joint_names else ()
     for path in paths:
@@ -367,7 +371,9 @@ def read_prior(
                 f"bag {path}: {backwards}; read in time order its episodes would come out merged and "
                 "reordered. Re-record it, or rewrite its stamps so that each topic's time goes forward"
             )
-        for frames_ep, label, stamps_ep in split_episodes(frames, stamps, marks, gap_s, min_length):
+        split = split_episodes(frames, stamps, marks, gap_s, min_length)
+        notes += _notes_on(path, obs_topic, kind, frames, stamps, marks, split)
+        for frames_ep, label, stamps_ep in split:
             episodes.append(frames_ep)
             labels.append(label)
             stamps_out.append(stamps_ep)
@@ -375,5 +381,29 @@ def read_prior(
         raise ValueError(f"prior {', '.join(map(str, paths))}: no episode of at least {min_length} frames")
     frame_size = tuple(int(v) for v in episodes[0].shape[1:3]) if kind == "image" else None
     return PriorData(
-        episodes=episodes, labels=labels, kind=kind, joint_names=names, stamps_ns=stamps_out, frame_size=frame_size
+        episodes=episodes,
+        labels=labels,
+        kind=kind,
+        joint_names=names,
+        stamps_ns=stamps_out,
+        frame_size=frame_size,
+        notes=notes,
     )
+
+
+def _notes_on(
+    path: Path, topic: str, kind: str, frames: list, stamps: list[int], marks: list, split: list
+) -> list[str]:
+    """What a user should hear about a bag that reads, but unlike a prior of behaviours."""
+    notes = []
+    if not marks and len(split) == 1 and len(frames) > 100:
+        notes.append(
+            f"bag {path}: no episode markers and no time gap: its {len(frames)} frames are read as one episode "
+            "(publish a std_msgs/String on 'episode' before each one, or leave a gap between them)"
+        )
+    repeats = int(np.sum(np.diff(np.asarray(stamps, dtype=np.int64)) == 0))
+    if repeats:
+        notes.append(f"bag {path}: {repeats} messages on {topic} repeat the stamp of the one before")
+    if kind == "state" and np.ptp(np.stack(frames), axis=0).max() == 0:
+        notes.append(f"bag {path}: {topic} never changes: the prior shows no motion to learn skills from")
+    return notes
