@@ -154,6 +154,11 @@ def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_pat
         assert commands == []  # configured, not active: still no answer
         assert change_state(graph, "policy_node", Transition.TRANSITION_ACTIVATE)
         assert np.linalg.norm(episode(graph, reset)[-1] - ends[skill]) < 0.15  # every step answered, the mode reached
+        params = graph.node.create_client(SetParameters, "policy_node/set_parameters")
+        for other in sorted(ends):  # and every other skill's mode
+            value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=other)
+            assert set_parameter(graph, params, "default_skill", value).successful
+            assert np.linalg.norm(episode(graph, reset)[-1] - ends[other]) < 0.15, other
         assert change_state(graph, "policy_node", Transition.TRANSITION_DEACTIVATE)
         graph.wait_for(lambda: commands and commands[-1] == [0.0, 0.0], 10, "the command to hold still")
         assert "holding the robot still" in policy.log()
