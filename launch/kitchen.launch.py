@@ -6,18 +6,9 @@ shipped kitchen skills, which read the camera through the run's frame encoder.
 """
 
 from launch import LaunchDescription
-from launch.substitutions import LaunchConfiguration
 
-from vgsd_ros.launch_graph import arguments, node
+from vgsd_ros.launch_graph import skill_graph
 
 
 def generate_launch_description() -> LaunchDescription:
-    checkpoint = LaunchConfiguration("checkpoint")
-    return LaunchDescription(
-        [
-            *arguments("checkpoints/kitchen", "config/kitchen.yaml", env="kitchen"),
-            node("sim_node", env=LaunchConfiguration("env")),
-            node("policy_node", checkpoint=checkpoint),
-            node("skill_reward_node", checkpoint=checkpoint),
-        ]
-    )
+    return skill_graph("checkpoints/kitchen", "config/kitchen.yaml", env="kitchen")

@@ -7,18 +7,9 @@ on ``skill``.
 """
 
 from launch import LaunchDescription
-from launch.substitutions import LaunchConfiguration
 
-from vgsd_ros.launch_graph import arguments, node
+from vgsd_ros.launch_graph import skill_graph
 
 
 def generate_launch_description() -> LaunchDescription:
-    checkpoint = LaunchConfiguration("checkpoint")
-    return LaunchDescription(
-        [
-            *arguments("checkpoints/pointmass_cardinal", "config/pointmass.yaml", env="pointmass"),
-            node("sim_node", env=LaunchConfiguration("env")),
-            node("policy_node", checkpoint=checkpoint),
-            node("skill_reward_node", checkpoint=checkpoint),
-        ]
-    )
+    return skill_graph("checkpoints/pointmass_cardinal", "config/pointmass.yaml", env="pointmass")

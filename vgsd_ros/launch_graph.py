@@ -2,6 +2,7 @@
 them. Imported by those files only (it needs ``launch`` and ``launch_ros``, which a ROS 2
 installation has and this package's own install does not ask for)."""
 
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
@@ -49,4 +50,18 @@ def node(executable: str, **parameters) -> Node:
             {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool), **parameters},
         ],
         output="screen",
+    )
+
+
+def skill_graph(checkpoint: str, params_file: str, env: str) -> LaunchDescription:
+    """sim_node, policy_node and skill_reward_node on ``checkpoint`` (a shipped run by default),
+    acting on the skill published on ``skill``."""
+    run = LaunchConfiguration("checkpoint")
+    return LaunchDescription(
+        [
+            *arguments(checkpoint, params_file, env=env),
+            node("sim_node", env=LaunchConfiguration("env")),
+            node("policy_node", checkpoint=run),
+            node("skill_reward_node", checkpoint=run),
+        ]
     )

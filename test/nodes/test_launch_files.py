@@ -26,9 +26,20 @@ def calls(path: Path, name: str) -> list[ast.Call]:
     ]
 
 
+GRAPH = REPO / "vgsd_ros" / "launch_graph.py"  # what the launch files build their graphs with
+
+
 def launched(path: Path) -> dict[str, set[str]]:
-    """Executable → the parameters the file gives it (beside its params_file and use_sim_time)."""
-    return {c.args[0].value: {k.arg for k in c.keywords} for c in calls(path, "node")}
+    """Executable → the parameters the file gives it (beside its params_file and use_sim_time);
+    a file that calls ``skill_graph`` starts the nodes that function starts."""
+    nodes = calls(path, "node") + (calls(GRAPH, "node") if calls(path, "skill_graph") else [])
+    return {c.args[0].value: {k.arg for k in c.keywords} for c in nodes}
+
+
+def defaults_call(path: Path) -> ast.Call:
+    """The file's ``arguments(...)`` or ``skill_graph(...)`` call: its shipped defaults and env."""
+    (call,) = calls(path, "arguments") + calls(path, "skill_graph")
+    return call
 
 
 def console_scripts() -> set[str]:
@@ -48,12 +59,13 @@ def test_there_are_the_three_graphs():
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
 def test_each_file_names_executables_and_files_the_package_has(path):
     assert set(launched(path)) <= console_scripts()
-    (args,) = calls(path, "arguments")
+    args = defaults_call(path)
     for shipped in (a.value for a in args.args):  # the default checkpoint and parameter file
         assert (REPO / shipped).exists(), shipped
     env = {k.arg: k.value.value for k in args.keywords}.get("env")
     assert env in ("pointmass", "kitchen")
-    assert 'LaunchConfiguration("env")' in path.read_text()  # the env argument reaches sim_node
+    source = path.read_text() + (GRAPH.read_text() if calls(path, "skill_graph") else "")
+    assert 'node("sim_node", env=LaunchConfiguration("env")' in source  # the env argument reaches sim_node
 
 
 @pytest.fixture
