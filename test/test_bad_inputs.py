@@ -40,5 +40,14 @@ def test_a_checkpoint_carrying_code_is_refused_without_torchs_hint(tmp_path, cap
         torch.save({"format": 2, "config": {}, "payload": Payload()}, f, pickle_module=pickle)
     assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e")]) == 2
     captured = capsys.readouterr()
-    assert "never loads (they could run code)" in captured.err
+    assert "not a vgsd_ros model: it holds pickled objects" in captured.err and "never loads" in captured.err
     assert "weights_only=False" not in captured.err and "this ran" not in captured.out
+
+
+def test_a_file_that_is_not_a_checkpoint_is_named_without_torchs_hint(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.pt").write_bytes(b"garbage")
+    assert main(["eval", "--run", str(run), "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err
+    assert "not a vgsd_ros model (not a file of tensors and plain values)" in err and "weights_only" not in err

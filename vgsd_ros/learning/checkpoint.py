@@ -167,11 +167,15 @@ def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfi
         values = dict(payload["config"])
         version = payload.get("format", 1)
     except Exception as exc:  # torch.load raises many types (pickle, zip, key) for a bad file
-        if "weights_only" in str(exc):
-            # torch's own hint (load it with weights_only=False) would run the code in the file
+        # torch's own hint (load it with weights_only=False) would run any code in the file: never repeated
+        if "Unsupported global" in str(exc):
             raise ValueError(
-                f"checkpoint {model}: holds pickled objects other than tensors and plain values, which vgsd_ros "
-                "never loads (they could run code); a vgsd_ros model holds tensors and plain values only"
+                f"checkpoint {model}: not a vgsd_ros model: it holds pickled objects other than tensors and plain "
+                "values, which vgsd_ros never loads (they could run code)"
+            ) from None
+        if "Weights only load failed" in str(exc):
+            raise ValueError(
+                f"checkpoint {model}: not a vgsd_ros model (not a file of tensors and plain values)"
             ) from None
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     if version != CHECKPOINT_FORMAT:
