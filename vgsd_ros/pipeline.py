@@ -346,7 +346,7 @@ def eval_run(
         raise ValueError(f"--episodes-per-skill: expected at least 1, got {n}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    bag = _clear_rollouts(out)
+    bag = _claim_eval_out(out)
     if meta.get("observation") == "features":
         return _eval_video_run(run, agent, meta, n, out, bag)
     data = load_prior_for(agent.cfg, prior_paths(meta, prior))
@@ -376,7 +376,7 @@ EVAL_OUTPUTS = ("metrics.json", "trajectories.png", "contact_sheet.png", "rollou
 EVAL_MANIFEST = ".vgsd_eval.json"
 
 
-def _clear_rollouts(out: Path) -> Path:
+def _claim_eval_out(out: Path) -> Path:
     """Make ``OUT`` ready for an eval and return ``OUT/rollouts``: what an earlier eval wrote
     there (its manifest lists it) is replaced, anything else of the same name is an error, and
     nothing of the user's is touched."""

@@ -101,16 +101,6 @@ class PolicyNode(SkillNode):
             )
         return np.array([own.index(j) for j in self.command_joints])
 
-    def on_configure(self, state):
-        try:
-            return super().on_configure(state)
-        except ValueError as exc:  # a command_joints that does not fit the checkpoint
-            self.get_logger().error(str(exc))
-            self.on_cleanup(state)
-            from rclpy.lifecycle import TransitionCallbackReturn
-
-            return TransitionCallbackReturn.FAILURE
-
     def hold(self) -> None:
         if self.agent is not None:
             self.command_pub.publish(array_to_float64_multiarray(np.zeros(self.agent.action_dim), self.types))

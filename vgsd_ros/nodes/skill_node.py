@@ -67,7 +67,12 @@ class SkillNode(LifecycleNode):
         for qos in (latched_qos(), reliable_qos()):  # a latching publisher's last skill, and any other's
             self.io.append(self.create_subscription(Int32, "skill", self.on_skill, qos))
         self.io.append(self.create_service(Trigger, "~/reload", self.on_reload, qos_profile=service_qos()))
-        self.configure_io()
+        try:
+            self.configure_io()
+        except ValueError as exc:  # a setting that does not fit the checkpoint (policy_node's command_joints)
+            self.get_logger().error(str(exc))
+            self.on_cleanup(state)
+            return TransitionCallbackReturn.FAILURE
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -101,7 +106,8 @@ class SkillNode(LifecycleNode):
         """A subclass's own parameters, declared before the node configures itself."""
 
     def configure_io(self) -> None:
-        """Subscriptions and publishers that need the loaded model (into ``self.io``)."""
+        """Subscriptions and publishers that need the loaded model (into ``self.io``); a
+        ValueError fails the configure transition with its message."""
 
     def hold(self) -> None:
         """What deactivating does beside no longer acting: say so."""
