@@ -5,11 +5,16 @@ in a domain of its own, so that parallel runs and other graphs on the machine ne
 """
 
 import contextlib
+import itertools
 import os
 import random
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(100, 200)))
+# 1–100: ROS's safe range. A domain above 101 puts DDS's ports (7400 + 250 × domain + …) inside
+# Linux's ephemeral range (32768–60999), where any socket on the machine may already hold one, and
+# discovery in that domain fails at random: CI's domains 190–215 lost a sim_node for 90 s.
+DOMAINS = range(1, 101)
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).choice(DOMAINS)))
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -28,6 +33,24 @@ def repo() -> Path:
 @pytest.fixture(scope="session")
 def shipped_checkpoint() -> Path:
     return REPO / "checkpoints" / "pointmass_cardinal"
+
+
+_graph_tests = itertools.count(1)
+
+
+@pytest.fixture
+def graph(monkeypatch):
+    """An in-test rclpy node in a domain of its own (the nodes a test starts inherit it): the last
+    test's nodes, exited but perhaps not yet forgotten by discovery, must not count as subscribers
+    here, or a publisher that waits for its subscribers starts before the real one listens."""
+    from graph_utils import GraphHarness
+
+    base = int(os.environ["ROS_DOMAIN_ID"])
+    domain = DOMAINS[(DOMAINS.index(base) + next(_graph_tests)) % len(DOMAINS)] if base in DOMAINS else base
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    g = GraphHarness()
+    yield g
+    g.close()
 
 
 @contextlib.contextmanager

@@ -2,12 +2,10 @@
 exploration, /diagnostics, and the managed nodes' lifecycle through the standard services."""
 
 import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from graph_utils import GraphHarness, NodeProcess
 from lifecycle_msgs.msg import Transition
@@ -25,15 +23,6 @@ from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.nodes.common import latched_qos, reliable_qos
 
 T = 50
-
-
-@pytest.fixture
-def graph(monkeypatch):
-    base = int(os.environ["ROS_DOMAIN_ID"])
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (base - 100 + 57) % 133))  # a domain of its own
-    g = GraphHarness()
-    yield g
-    g.close()
 
 
 def skill_ends(checkpoint) -> dict[int, np.ndarray]:
@@ -69,6 +58,11 @@ def test_a_late_policy_acts_on_the_latched_skill_and_param_set_switches_it(graph
         reset = graph.node.create_client(Trigger, "reset")
         params = graph.node.create_client(SetParameters, "policy_node/set_parameters")
         graph.wait_for(lambda: params.service_is_ready() and reset.service_is_ready(), 30, "the nodes' services")
+        # the latched skill arrives once its topic's endpoints match, which on a busy machine can be
+        # after the services are up: until then the policy acts on its default, as it says
+        reports = policy_reports(graph)
+        on_first = lambda: reports and _values(reports[-1])["skill"] == str(first)  # noqa: E731
+        graph.wait_for(on_first, 30, f"the policy on skill {first}")
         assert np.linalg.norm(episode(graph, reset)[-1] - ends[first]) < 0.15
         # ros2 param set policy_node default_skill: refused with the skills it offers, or acted on at once
         refused = set_parameter(
@@ -117,6 +111,17 @@ def test_sim_policy_and_trainer_report_on_diagnostics(graph, tmp_path, shipped_c
     finally:
         for node in (sim, policy, trainer):
             node.stop()
+
+
+def policy_reports(graph: GraphHarness) -> list[DiagnosticStatus]:
+    """policy_node's /diagnostics reports, as they come."""
+    reports: list[DiagnosticStatus] = []
+
+    def on_array(msg: DiagnosticArray) -> None:
+        reports.extend(s for s in msg.status if s.name == "/policy_node")
+
+    graph.node.create_subscription(DiagnosticArray, "/diagnostics", on_array, reliable_qos())
+    return reports
 
 
 def _values(status: DiagnosticStatus) -> dict[str, str]:

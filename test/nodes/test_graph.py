@@ -1,8 +1,6 @@
 """Real nodes in separate processes, talking over DDS (localhost discovery, own domain)."""
 
-import itertools
 import json
-import os
 import time
 
 import numpy as np
@@ -21,21 +19,6 @@ from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.nodes.common import reliable_qos
 
 T = 50
-
-
-_tests = itertools.count(1)
-
-
-@pytest.fixture
-def graph(monkeypatch):
-    # A domain per test (the nodes it starts inherit it): the last test's nodes, exited but
-    # perhaps not yet forgotten by discovery, must not count as subscribers here, or bag_player
-    # (wait_for_subscribers) starts before the trainer is listening and loses an episode.
-    base = int(os.environ["ROS_DOMAIN_ID"])
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (base - 100 + next(_tests)) % 133))
-    g = GraphHarness()
-    yield g
-    g.close()
 
 
 class StateLog:

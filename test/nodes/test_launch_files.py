@@ -6,11 +6,10 @@ launch loads it."""
 
 import ast
 import importlib.util
-import os
 from pathlib import Path
 
 import pytest
-from graph_utils import GraphHarness, NodeProcess
+from graph_utils import NodeProcess
 from rcl_interfaces.srv import ListParameters
 
 REPO = Path(__file__).resolve().parents[2]
@@ -66,15 +65,6 @@ def test_each_file_names_executables_and_files_the_package_has(path):
     assert env in ("pointmass", "kitchen")
     source = path.read_text() + (GRAPH.read_text() if calls(path, "skill_graph") else "")
     assert 'node("sim_node", env=LaunchConfiguration("env")' in source  # the env argument reaches sim_node
-
-
-@pytest.fixture
-def graph(monkeypatch):
-    base = int(os.environ["ROS_DOMAIN_ID"])
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(100 + (base - 100 + 91) % 133))
-    g = GraphHarness()
-    yield g
-    g.close()
 
 
 def test_every_parameter_a_launch_file_gives_is_one_its_node_declares(graph, tmp_path, shipped_checkpoint):
