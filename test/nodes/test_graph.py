@@ -252,7 +252,16 @@ def test_trainer_pretrains_from_bag_files(graph, tmp_path):
 def test_sim_holds_still_when_commands_stop(graph, tmp_path):
     sim = NodeProcess(
         "sim_node",
-        {"rate_hz": 20.0, "auto_reset": "false", "publish_images": "false", "command_timeout_s": 0.3},
+        # an episode longer than the test: a real-time sim without auto_reset publishes no state
+        # after its episode's end (2.5 s at the default length), so a test that discovered the sim
+        # later than that would wait for states that never come
+        {
+            "rate_hz": 20.0,
+            "auto_reset": "false",
+            "episode_length": 100000,
+            "publish_images": "false",
+            "command_timeout_s": 0.3,
+        },
         tmp_path,
     )
     try:
