@@ -187,3 +187,21 @@ def test_commands_between_read_the_arm_speeds_and_the_grippers_last_move(kitchen
     assert VELOCITY_SCALE * kitchen.control_period * 0.5 == pytest.approx(
         np.mean(np.diff(np.stack(joints)[3:, 0])), rel=0.1
     )
+
+
+def test_commands_read_from_a_grasping_expert_keep_its_grasp(kitchen):
+    """The microwave's handle turns in the closed fingers, pushing one open and the other shut: the
+    gripper's command read from the joints stays the expert's close, and the read commands,
+    replayed from the same start, open the microwave as the expert did."""
+    from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
+
+    expert = rollout_kitchen_expert(kitchen, "micro_open", seed=3)
+    assert expert["success"]
+    read = kitchen.commands_between(expert["joints"])
+    assert np.array_equal(read[:, 7:], expert["actions"][:, 7:])
+    kitchen.reset(seed=3)
+    solved = 0
+    for a in read:
+        kitchen.step(a)
+        solved += kitchen.task_solved("micro_open")
+    assert solved > 5

@@ -25,6 +25,9 @@ VELOCITY_SCALE = 2.0  # rad/s at |action| = 1 (D4RL's act_rng)
 ARM_DAMPING = 30.0
 FINGER_FRICTION = 2.0  # sliding friction of the finger geoms (the model's: 1.0)
 MAX_LEAD = 0.3  # rad between the position target and the measured pose
+# A commanded gripper moves both fingers 5–11 mm a step (of their 40 mm); a grasped handle's
+# pushes move one finger open and the other shut, or one of them by under 2 mm (the experts' episodes).
+GRIPPER_MOVE = 0.05
 START_NOISE = 0.02  # rad, uniform per arm joint around the keyframe pose
 ROBOT_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8)) + (
     "robot:panda0_finger_joint1",
@@ -278,20 +281,26 @@ class Kitchen(MujocoEnv):
 
     def commands_between(self, joints: np.ndarray) -> np.ndarray:
         """The arm's commands are its joint velocities over each step, in units of
-        VELOCITY_SCALE; each finger's is the direction it last moved (at the start: towards
-        the limit it is nearer). The fingers are a gripper: a close command held while they
-        rest on a handle is what keeps the grasp, which their standing still does not show."""
+        VELOCITY_SCALE; the fingers' is the gripper's: open or close, changed only where both
+        fingers move the same way by more than GRIPPER_MOVE of their range in one step (at the
+        start: towards the limit they are nearer). A close command held while the fingers rest on
+        a handle is what keeps the grasp, which their standing still does not show; and a grasped
+        handle that turns or slides in the fingers pushes one of them open and the other shut,
+        which a command never does (read as commands, those pushes let go of the handle: replayed
+        open loop, the microwave's demonstrations opened it 0 times of 10 instead of 10)."""
         q = np.asarray(joints, dtype=np.float64)
         commands = np.clip((q[1:] - q[:-1]) / (VELOCITY_SCALE * self.control_period), -1.0, 1.0)
         fingers = slice(7, None)  # the two finger joints follow the seven arm joints (ROBOT_JOINTS)
-        mid = (self.joint_low[fingers] + self.joint_high[fingers]) / 2
-        direction = np.where(q[0, fingers] > mid, 1.0, -1.0)
+        low, high = self.joint_low[fingers], self.joint_high[fingers]
+        grip = 1.0 if np.mean(q[0, fingers]) > np.mean((low + high) / 2) else -1.0
         moved = q[1:, fingers] - q[:-1, fingers]
-        # a move of over 2.5 % of the finger's range is a command; less is contact or noise
-        threshold = 0.025 * (self.joint_high[fingers] - self.joint_low[fingers])
+        threshold = GRIPPER_MOVE * (high - low)
         for t in range(len(moved)):
-            direction = np.where(np.abs(moved[t]) > threshold, np.sign(moved[t]), direction)
-            commands[t, fingers] = direction
+            if np.all(moved[t] > threshold):
+                grip = 1.0
+            elif np.all(moved[t] < -threshold):
+                grip = -1.0
+            commands[t, fingers] = grip
         return commands
 
     @property
