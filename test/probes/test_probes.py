@@ -95,6 +95,12 @@ def test_kitchen_imitation(tmp_path):
     assert "controller, camera prior" in out
 
 
+def test_kitchen_demo_replay(tmp_path, kitchen_prior):
+    out = probe("kitchen_demo_replay.py", str(kitchen_prior), "--episodes", "1", "--out", str(tmp_path / "r.json"))
+    assert "light_on     " in out and "sdoor_open   " in out and "all: " in out
+    assert json.loads((tmp_path / "r.json").read_text())["tasks"]["light_on"]["episodes"] == 1
+
+
 @pytest.mark.slow
 def test_kitchen_seeds(tmp_path, kitchen_prior):
     tiny = ["--pretrain-set", "pretrain_steps=20", "--pretrain-set", "feature_dim=8"]

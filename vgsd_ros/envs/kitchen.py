@@ -263,6 +263,17 @@ class Kitchen(MujocoEnv):
         mujoco.mj_forward(self.model, self.data)
         return self.joint_positions()
 
+    def start_at(self, joints: np.ndarray) -> np.ndarray:
+        """Reset with the robot at rest at ``joints`` (a recorded first state, to replay an
+        episode from) instead of the perturbed start pose; the objects at their start."""
+        mujoco = self._mujoco
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        self.data.qpos[self.robot_qpos] = np.clip(joints, self.joint_low, self.joint_high)
+        self._target = self.data.qpos[self.robot_qpos].copy()
+        self.data.ctrl[:] = self._target
+        mujoco.mj_forward(self.model, self.data)
+        return self.joint_positions()
+
     def step(self, action: np.ndarray) -> np.ndarray:
         a = np.clip(self.check_action(action), -1.0, 1.0)
         # The command integrates into a held position target, so a zero action holds the pose
