@@ -4,7 +4,8 @@ demonstrations give phase 2 (``demo_fraction``), per way of labelling them and o
 robot's camera.
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_imitation.py RUN \
-        [--labels controller inverse_dynamics] [--camera prior raw] [--steps 8000] [--episodes 5] [--out FILE.json]
+        [--labels controller inverse_dynamics] [--camera prior raw] [--steps 8000] [--episodes 5] \
+        [--actor-inputs all joints] [--joint-noise 0.02] [--noise-correction 0.5] [--out FILE.json]
 
 RUN is a pretrained kitchen run (``vgsd pretrain --config config/kitchen.yaml``; its actor is
 trained afresh here). The prior's episodes become demonstrations as in phase 2
@@ -13,7 +14,12 @@ from the arm's controller (``Env.commands_between``) or from an inverse dynamics
 80 episodes of the seed phase's held random commands; the actor regresses onto them for
 ``--steps`` batches of 256, then each live skill is rolled out noise-free (``vgsd eval``'s
 metrics), the camera coded as the prior's frames were (``prior``: the run's ``frame_codec``) or
-not at all (``raw``).
+not at all (``raw``). ``--actor-inputs joints`` gives the actor the joint readings only (the
+camera's features zeroed, in training and in the rollouts); ``--joint-noise S`` moves each
+demonstration's arm joints by Gaussian noise of S rad in every batch and, with
+``--noise-correction G``, moves its arm command by G times the controller's command back from the
+moved joints to the recorded ones (G = 1: all of it), DART's corrective labels from the
+controller's specification (the arm's velocity scale and control period).
 """
 
 from __future__ import annotations
@@ -25,8 +31,20 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+class JointsOnly(torch.nn.Module):
+    """An actor that reads the joint readings only: the camera's features zeroed before ``actor``."""
+
+    def __init__(self, actor: torch.nn.Module, joints: int) -> None:
+        super().__init__()
+        self.actor, self.joints = actor, joints
+
+    def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        return self.actor(torch.cat([torch.zeros_like(obs[..., : -self.joints]), obs[..., -self.joints :]], -1), skill)
 
 
 def main() -> None:
@@ -36,12 +54,13 @@ def main() -> None:
     ap.add_argument("--camera", nargs="+", default=["prior", "raw"])
     ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--actor-inputs", nargs="+", default=["all"], choices=["all", "joints"])
+    ap.add_argument("--joint-noise", type=float, default=0.0, help="rad of noise on the demonstrations' arm joints")
+    ap.add_argument("--noise-correction", type=float, default=0.0, help="share of the noise the label corrects")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
 
-    import torch
-
-    from vgsd_ros.envs.kitchen import Kitchen
+    from vgsd_ros.envs.kitchen import VELOCITY_SCALE, Kitchen
     from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills
     from vgsd_ros.learning.agent import INVERSE_DYNAMICS_STEPS
     from vgsd_ros.learning.checkpoint import load_checkpoint
@@ -51,56 +70,65 @@ def main() -> None:
 
     torch.set_num_threads(1)
     results = {}
-    for labels in args.labels:
-        for camera in args.camera:
-            torch.manual_seed(0)
-            rng = np.random.default_rng(0)
-            agent, meta = load_checkpoint(args.run)
-            env = run_env(agent.cfg, args.run, meta)
-            if camera == "raw":
-                env.observer.projection = replace(env.observer.projection, frame_codec="")
-            demos = prior_demo_observations(
-                observed_prior(agent.cfg, args.run, prior_paths(meta, None)), prior_paths(meta, None), env
-            )
-            joints = demos[..., -len(env.joint_names) :]
-            if labels == "controller":
-                commands = np.stack([env.commands_between(q) for q in joints])
-            else:
-                arm = Kitchen()
-                seed_cmds = np.stack([held_uniform_actions(50, 9, SEED_HOLD_MAX, rng) for _ in range(80)])
-                paths = []
-                for a in seed_cmds:
-                    paths.append(np.stack([arm.reset(seed=int(rng.integers(2**31)))] + [arm.step(x) for x in a]))
-                idm = InverseDynamics(9, 9)
-                idm.fit(np.stack(paths), seed_cmds, INVERSE_DYNAMICS_STEPS, rng)
-                commands = idm.commands(joints)
-            skills = [agent.episode_skill_share(d[:, : agent.reward_dim])[0] for d in demos]
-            x = agent.normalizer(torch.as_tensor(demos[:, :-1].reshape(-1, demos.shape[-1])))
-            z = torch.as_tensor(np.repeat(skills, demos.shape[1] - 1))
-            a = torch.as_tensor(commands.reshape(-1, commands.shape[-1]), dtype=torch.float32).clamp(-0.9, 0.9)
-            actor = agent.actor
-            opt = torch.optim.Adam(actor.parameters(), 3e-4)
-            for _ in range(args.steps):
-                i = torch.as_tensor(rng.integers(len(x), size=256))
-                loss = (actor(x[i], z[i]) - a[i]).pow(2).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-            m = kitchen_metrics(rollout_kitchen_skills(agent, env, args.episodes))
-            key = f"{labels}, camera {camera}"
-            results[key] = {
-                "imitation_loss": round(loss.item(), 4),
-                "task_skill": m["task_skill"],
-                "success_rate": {
-                    s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]
-                },
-            }
-            print(key, json.dumps(results[key]), flush=True)
-            env.close()
-    if args.out:
-        Path(args.out).write_text(
-            json.dumps({"run": args.run, "steps": args.steps, "episodes": args.episodes, "results": results}, indent=1)
+    variants = [(lab, cam, inp) for lab in args.labels for cam in args.camera for inp in args.actor_inputs]
+    for labels, camera, inputs in variants:
+        torch.manual_seed(0)
+        rng = np.random.default_rng(0)
+        agent, meta = load_checkpoint(args.run)
+        env = run_env(agent.cfg, args.run, meta)
+        if camera == "raw":
+            env.observer.projection = replace(env.observer.projection, frame_codec="")
+        demos = prior_demo_observations(
+            observed_prior(agent.cfg, args.run, prior_paths(meta, None)), prior_paths(meta, None), env
         )
+        joints = demos[..., -len(env.joint_names) :]
+        if labels == "controller":
+            commands = np.stack([env.commands_between(q) for q in joints])
+        else:
+            arm = Kitchen()
+            seed_cmds = np.stack([held_uniform_actions(50, 9, SEED_HOLD_MAX, rng) for _ in range(80)])
+            paths = []
+            for a in seed_cmds:
+                paths.append(np.stack([arm.reset(seed=int(rng.integers(2**31)))] + [arm.step(x) for x in a]))
+            idm = InverseDynamics(9, 9)
+            idm.fit(np.stack(paths), seed_cmds, INVERSE_DYNAMICS_STEPS, rng)
+            commands = idm.commands(joints)
+        skills = [agent.episode_skill_share(d[:, : agent.reward_dim])[0] for d in demos]
+        raw = torch.as_tensor(demos[:, :-1].reshape(-1, demos.shape[-1]))
+        x = agent.normalizer(raw)
+        z = torch.as_tensor(np.repeat(skills, demos.shape[1] - 1))
+        a = torch.as_tensor(commands.reshape(-1, commands.shape[-1]), dtype=torch.float32).clamp(-0.9, 0.9)
+        if inputs == "joints":
+            agent.ddpg.actor = JointsOnly(agent.actor, len(env.joint_names))
+        actor = agent.actor
+        n_arm = len(env.joint_names) - 2  # the arm's joints, before the two fingers
+        arm_cols = slice(demos.shape[-1] - len(env.joint_names), demos.shape[-1] - 2)
+        opt = torch.optim.Adam(actor.parameters(), 3e-4)
+        for _ in range(args.steps):
+            i = torch.as_tensor(rng.integers(len(x), size=256))
+            xi, ai = x[i], a[i]
+            if args.joint_noise > 0:
+                moved = raw[i].clone()
+                eps = args.joint_noise * torch.randn(len(i), n_arm)
+                moved[:, arm_cols] += eps
+                xi, ai = agent.normalizer(moved), ai.clone()
+                back = -eps / (VELOCITY_SCALE * env.control_period)  # the command undoing the move
+                ai[:, :n_arm] = (ai[:, :n_arm] + args.noise_correction * back).clamp(-0.9, 0.9)
+            loss = (actor(xi, z[i]) - ai).pow(2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        m = kitchen_metrics(rollout_kitchen_skills(agent, env, args.episodes))
+        key = f"{labels}, camera {camera}, actor inputs {inputs}"
+        results[key] = {
+            "imitation_loss": round(loss.item(), 4),
+            "task_skill": m["task_skill"],
+            "success_rate": {s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]},
+        }
+        print(key, json.dumps(results[key]), flush=True)
+        env.close()
+    if args.out:
+        Path(args.out).write_text(json.dumps({"run": args.run, "args": vars(args), "results": results}, indent=1))
 
 
 if __name__ == "__main__":
