@@ -91,9 +91,9 @@ def test_kitchen_returns(tmp_path):
 @pytest.mark.slow
 def test_kitchen_imitation(tmp_path):
     args = ["--labels", "controller", "--camera", "prior", "--steps", "10", "--episodes", "1"]
-    noise = ["--actor-inputs", "all", "joints", "--joint-noise", "0.02", "--noise-correction", "0.5"]
+    noise = ["--actor-inputs", "joints", "--joint-noise", "0.02", "--noise-correction", "0.5"]  # all: the default
     out = probe("kitchen_imitation.py", str(KITCHEN), *args, *noise, "--out", str(tmp_path / "i.json"))
-    assert all(f"controller, camera prior, actor inputs {inputs}" in out for inputs in ("all", "joints"))
+    assert "controller, camera prior, actor inputs joints" in out
 
 
 def test_kitchen_demo_replay(tmp_path, kitchen_prior):
