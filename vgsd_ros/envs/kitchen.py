@@ -254,21 +254,20 @@ class Kitchen(MujocoEnv):
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        mujoco = self._mujoco
-        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
-        arm = self.robot_qpos[:7]
-        self.data.qpos[arm] += self._rng.uniform(-START_NOISE, START_NOISE, size=7)
-        self._target = self.data.qpos[self.robot_qpos].copy()
-        self.data.ctrl[:] = self._target
-        mujoco.mj_forward(self.model, self.data)
-        return self.joint_positions()
+        joints = self.model.key_qpos[0][self.robot_qpos].copy()
+        joints[:7] += self._rng.uniform(-START_NOISE, START_NOISE, size=7)
+        return self._rest_at(joints)
 
     def start_at(self, joints: np.ndarray) -> np.ndarray:
         """Reset with the robot at rest at ``joints`` (a recorded first state, to replay an
         episode from) instead of the perturbed start pose; the objects at their start."""
+        return self._rest_at(np.clip(joints, self.joint_low, self.joint_high))
+
+    def _rest_at(self, joints: np.ndarray) -> np.ndarray:
+        """The keyframe's scene with the robot at rest at ``joints``, its servos holding them."""
         mujoco = self._mujoco
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
-        self.data.qpos[self.robot_qpos] = np.clip(joints, self.joint_low, self.joint_high)
+        self.data.qpos[self.robot_qpos] = joints
         self._target = self.data.qpos[self.robot_qpos].copy()
         self.data.ctrl[:] = self._target
         mujoco.mj_forward(self.model, self.data)
