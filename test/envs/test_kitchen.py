@@ -205,3 +205,18 @@ def test_commands_read_from_a_grasping_expert_keep_its_grasp(kitchen):
         kitchen.step(a)
         solved += kitchen.task_solved("micro_open")
     assert solved > 5
+
+
+def test_command_gains_are_the_arm_controllers_specification():
+    """A command of gains · δ moves the arm's servo targets by δ in one step; the fingers' rows are
+    zero (their command opens or closes, by no amount in proportion to it)."""
+    env = Kitchen()
+    env.reset(seed=0)
+    gains = env.command_gains()
+    assert gains.shape == (9, 9)
+    assert not gains[7:].any()
+    delta = np.array([0.01, 0.02, 0.015, 0.0, -0.01, 0.02, -0.005, 0.0, 0.0])  # joint 1 rests at its lower limit
+    before = env.position_target
+    env.step(delta @ gains)
+    np.testing.assert_allclose((env.position_target - before)[:7], delta[:7], atol=1e-9)
+    env.close()

@@ -200,3 +200,79 @@ def test_the_robot_rehearses_demonstrations_it_cannot_execute_as_given():
     np.testing.assert_allclose(agent.demo_commands, replay.action[:3], atol=1e-6)
     x_commands = set(np.round(agent.demo_commands[0, :30, 0] * 2) / 2)
     assert {-1.0, -0.5} <= x_commands  # the mix that keeps it on the line
+
+
+def _camera_agent(**kw) -> VGSDAgent:
+    """An agent whose observation is 3 frame features, then 2 joint readings."""
+    torch.manual_seed(0)
+    cfg = small_cfg(history=False, reward_timing="forward", demo_fraction=0.5, **kw)
+    return VGSDAgent(cfg, 5, 2, reward_dim=3)
+
+
+def test_an_actor_on_the_joints_ignores_what_the_camera_shows():
+    """actor_inputs joints: the actor's commands follow the joint readings alone, the critic's
+    values still the camera's features; the weights keep their names and shapes, so a checkpoint
+    of either loads into the other."""
+    agent = _camera_agent(actor_inputs="joints")
+    x = torch.randn(6, 5)
+    other_view = x.clone()
+    other_view[:, :3] = torch.randn(6, 3)
+    z = torch.zeros(6, dtype=torch.long)
+    torch.testing.assert_close(agent.actor(x, z), agent.actor(other_view, z))
+    moved = x.clone()
+    moved[:, 3:] += 1.0
+    assert not torch.allclose(agent.actor(x, z), agent.actor(moved, z))
+    a = torch.zeros(6, 2)
+    assert not torch.allclose(agent.critic_values(x, z, a)[0], agent.critic_values(other_view, z, a)[0])
+    everything = _camera_agent()
+    everything.load_state_dict(agent.state_dict())
+    assert not torch.allclose(everything.actor(x, z), everything.actor(other_view, z))
+    # a changed config reaches the actor (vgsd train --set on a pretrained run)
+    everything.cfg = everything.cfg.updated({"actor_inputs": "joints"})
+    torch.testing.assert_close(everything.actor(x, z), everything.actor(other_view, z))
+    with pytest.raises(ValueError, match="actor_inputs: joints needs joint readings"):
+        VGSDAgent(small_cfg(actor_inputs="joints"), 2, 2)
+    with pytest.raises(ValueError, match="actor_inputs must be one of all, joints"):
+        small_cfg(actor_inputs="camera")
+
+
+def test_corrective_labels_move_the_joints_and_command_them_back():
+    """demo_joint_noise: the imitated rows' joints are moved by noise where the controller moves a
+    joint in proportion to its command, and each command is corrected by half the command that
+    moves it back; the critic's rows and a run without noise are the demonstrations as recorded."""
+    agent = _camera_agent(demo_joint_noise=0.1)
+    gains = torch.tensor([[4.0, 0.0], [0.0, 0.0]])  # joint 0 velocity-controlled, joint 1 a gripper
+    agent.demo_command_gains = gains
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(2, 51, 5)).astype(np.float32)
+    commands = rng.uniform(-0.5, 0.5, (2, 50, 2)).astype(np.float32)
+    agent.use_prior_demos(obs, commands)
+    agent.label_demos(EpisodeReplay(100, 50, 5, 2), rng)
+    batch = agent.sample(agent.demos, 64, rng)
+    recorded = agent.step_inputs(batch)[0]
+    inputs, labels = agent.imitation_rows(batch, recorded, np.random.default_rng(1))
+    eps = np.random.default_rng(1).normal(0.0, 0.1, (64, 2))[:, 0]
+    moved = batch.raw_seq[:, 0].clone()
+    moved[:, 3] += torch.as_tensor(eps, dtype=torch.float32)
+    torch.testing.assert_close(inputs, agent.normalizer(moved))
+    expected = torch.as_tensor(batch.rows["action"]).clone()
+    expected[:, 0] = (expected[:, 0] - 0.5 * 4.0 * torch.as_tensor(eps, dtype=torch.float32)).clamp(-1, 1)
+    torch.testing.assert_close(labels, expected)
+    # no noise: the rows as recorded
+    agent.cfg = agent.cfg.updated({"demo_joint_noise": 0.0})
+    same_inputs, same_labels = agent.imitation_rows(batch, recorded, rng)
+    assert same_inputs is recorded
+    np.testing.assert_array_equal(same_labels.numpy(), batch.rows["action"])
+    with pytest.raises(ValueError, match="demo_joint_noise must be >= 0"):
+        small_cfg(demo_joint_noise=-0.1)
+
+
+def test_corrective_labels_need_a_proportional_controller():
+    """PointMass snaps its commands to levels: no gains to correct a moved demonstration by."""
+    from vgsd_ros.learning.prior_demos import give_prior_demos
+
+    agent = VGSDAgent(small_cfg(demo_fraction=0.5, demo_joint_noise=0.05), 2, 2)
+    episodes = list(_pointmass_episodes(np.tile([[1.0, 0.0]], (2, 50, 1))))
+    prior = PriorData(episodes=episodes, labels=[None, None], kind="state")
+    with pytest.raises(ValueError, match="demo_joint_noise: pointmass's controller gives no commands"):
+        give_prior_demos(agent, prior, [], PointMass())

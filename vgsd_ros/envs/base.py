@@ -53,6 +53,13 @@ class Env(abc.ABC):
         learning/prior_demos.py)."""
         return None
 
+    def command_gains(self) -> np.ndarray | None:
+        """J × A (J = len(joint_names)): how much each command changes per unit (rad) more that
+        each joint is to move in one control period, where the controller's specification makes
+        it proportional (a velocity-controlled joint); a zero row for a joint it does not move in
+        proportion to a command (a gripper's open or close); None where it gives no such model."""
+        return None
+
     def command_towards(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """The command this robot's controller is given to move its joints from ``joints`` to
         ``target`` in one control period, whether or not it can execute it as given (a tracker's

@@ -313,6 +313,14 @@ class Kitchen(MujocoEnv):
             commands[t, fingers] = grip
         return commands
 
+    def command_gains(self) -> np.ndarray:
+        """The arm's command is its joints' speed over a step in units of VELOCITY_SCALE; the
+        fingers' open/close moves them by no amount in proportion to it (zero rows)."""
+        gains = np.zeros((len(ROBOT_JOINTS), self.action_spec.dim))
+        arm = np.arange(7)  # the seven arm joints before the two fingers (ROBOT_JOINTS)
+        gains[arm, arm] = 1.0 / (VELOCITY_SCALE * self.control_period)
+        return gains
+
     @property
     def position_target(self) -> np.ndarray:
         """The servos' position targets (what the velocity commands have integrated to)."""

@@ -63,6 +63,7 @@ class VGSDAgent(DDPGLearner):
             obs_dim=obs_dim,
             history=history,
             window_fill=window_fill,
+            joints=obs_dim - reward_dim,
         )
         self.reward_dim = reward_dim
         self.skills, self.value = skills, value
@@ -93,6 +94,8 @@ class VGSDAgent(DDPGLearner):
         for part in ("intrinsic", "discovery", "value_training"):
             if part in self.__dict__:
                 self.__dict__[part].cfg = cfg
+        if "ddpg" in self._modules:  # not yet while DDPGLearner.__init__ sets it first
+            self.set_actor_inputs(cfg.actor_inputs)
 
     def fit_normalizer(self, index: EpisodeIndex) -> None:
         """Standardise by the prior's frames (``obs_scaling``) and put the uniform negatives' box around them."""

@@ -65,6 +65,9 @@ class CameraEnv(Env):
     def commands_between(self, joints: np.ndarray) -> np.ndarray | None:
         return self.env.commands_between(joints)
 
+    def command_gains(self) -> np.ndarray | None:
+        return self.env.command_gains()
+
     def command_towards(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         return self.env.command_towards(joints, target)
 

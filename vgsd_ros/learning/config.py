@@ -18,6 +18,7 @@ CHOICES = {
     "reward_timing": ("causal", "forward"),
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
+    "actor_inputs": ("all", "joints"),
     "finetune_seed": ("random", "skills", "skill_paths", "springboard", "search"),
 }
 
@@ -108,6 +109,14 @@ class VGSDConfig:
     # with demo_fraction: TD3+BC's alpha, the actor's critic term scaled to alpha / mean |Q| beside the squared error
     # to the demonstrations' commands; 0: no imitation term (the demonstrations feed the critic only)
     demo_bc: float = 0.02
+    # with demo_bc: the imitation term's demonstrations moved by Gaussian noise of this many rad on the joints the
+    # controller moves in proportion to its commands, each command corrected back by half the command for that move
+    # (DART's corrective labels, from the controller's specification: Env.command_gains); 0: as recorded
+    demo_joint_noise: float = 0.0
+    # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
+    # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
+    # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)
+    actor_inputs: str = "all"
     # --- the intrinsic reward r = value_weight·phi(x, z)ᵀpsi(x_k) − match_weight·||z − q_enc(x')||² (Algorithm 1) ---
     value_weight: float = 3.0
     match_weight: float = 1.0
@@ -158,6 +167,8 @@ class VGSDConfig:
             )
         if not self.demo_bc >= 0.0:
             raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")
+        if not self.demo_joint_noise >= 0.0:
+            raise ValueError(f"config: demo_joint_noise must be >= 0 (rad), got {self.demo_joint_noise}")
 
     @classmethod
     def field_names(cls) -> list[str]:

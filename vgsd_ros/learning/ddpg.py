@@ -44,8 +44,13 @@ class Actor(nn.Module):
         super().__init__()
         self.num_skills, self.action_dim = num_skills, action_dim
         self.net = mlp(obs_dim + num_skills, hidden, action_dim)
+        # 1 for the inputs the actor reads, 0 for those it ignores (``actor_inputs``); None: all.
+        # Not saved: the learner sets it from its config, so the weights' keys are the same either way
+        self.register_buffer("input_mask", None, persistent=False)
 
     def pre_tanh(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:
+        if self.input_mask is not None:
+            obs = obs * self.input_mask
         return self.net(torch.cat([obs, one_hot(skill, self.num_skills)], -1))
 
     def forward(self, obs: torch.Tensor, skill: torch.Tensor) -> torch.Tensor:

@@ -19,6 +19,11 @@ from vgsd_ros.learning.normalizer import ObsNormalizer
 
 #: the batch fields that follow a row when the robot's rows and the demonstrations' are joined
 _JOINED = ("action", "skill", "history_seq", "t")
+#: the share of a demonstration's joint noise (``demo_joint_noise``) its corrected command undoes
+#: in one step. Imitated alone on 3 seeds, noise 0.02 rad: half 3 of 6 tasks, all 4; noise 0.08
+#: rad, half: 5 of 6 (docs/kitchen.md). Undoing part of a move each step still returns the arm
+#: to the demonstrated path, as a servo's gain below one does, without overshooting it.
+NOISE_CORRECTION = 0.5
 
 
 @dataclass
@@ -58,7 +63,10 @@ class DDPGLearner(nn.Module):
         obs_dim: int | None = None,
         history: int = 1,
         window_fill: bool = True,
+        joints: int = 0,
     ) -> None:
+        """``joints``: how many of the observation's last values are the robot's joint readings
+        (what ``actor_inputs: joints`` reads)."""
         super().__init__()
         self.cfg = cfg
         self.obs_dim = obs_dim if obs_dim is not None else prior.obs_dim
@@ -71,7 +79,12 @@ class DDPGLearner(nn.Module):
         if prior is not None:
             self.normalizer.fit(prior.frames.reshape(len(prior.frames), -1))
         self.ddpg = DDPG.from_config(cfg, self.obs_dim * history + self.reads_fill + cond_dim, num_policies, action_dim)
+        self.joints = joints
+        self.set_actor_inputs(cfg.actor_inputs)
         self.demos: EpisodeReplay | None = None  # demonstrations with commands and skills (demo_fraction)
+        # J × A, the controller's commands per rad of each joint's move (Env.command_gains): the
+        # corrective labels of ``demo_joint_noise``
+        self.demo_command_gains: torch.Tensor | None = None
 
     # ----- what subclasses define -----
     def meta_condition(self, skills: torch.Tensor) -> torch.Tensor:
@@ -141,6 +154,23 @@ class DDPGLearner(nn.Module):
         """False: updates train the critic alone (phase 3's warm-up)."""
         self.ddpg.learn_actor = learn
 
+    def set_actor_inputs(self, inputs: str) -> None:
+        """What the actor reads (``actor_inputs``): ``all`` its input, or ``joints``, the joint
+        readings of each state of its window (and the window's fill and the conditioning values)."""
+        if inputs == "all":
+            self.ddpg.actor.input_mask = None
+            return
+        if inputs != "joints":
+            raise ValueError(f"actor_inputs: expected all or joints, got {inputs!r}")
+        if not 0 < self.joints <= self.obs_dim:
+            raise ValueError(
+                f"actor_inputs: joints needs joint readings after what the prior shows in the observation; this "
+                f"learner's {self.obs_dim} values are all the prior's (a state prior, or a method without a camera)"
+            )
+        state = torch.cat([torch.zeros(self.obs_dim - self.joints), torch.ones(self.joints)])
+        rest = torch.ones(self.reads_fill + self.cond_dim)  # the window's fill and the conditioning values
+        self.ddpg.actor.input_mask = torch.cat([state.repeat(self.history), rest])
+
     # ----- inputs: a window of recent states -----
     def window_fill(self, steps: np.ndarray) -> torch.Tensor:
         """How much of the window of recent states ending at each step of ``steps`` (any shape)
@@ -203,6 +233,34 @@ class DDPGLearner(nn.Module):
         raw = torch.as_tensor(b["obs_seq"])
         return Batch(b, source, raw, self.normalizer(raw))
 
+    def imitation_rows(
+        self, demo: Batch, obs: torch.Tensor, rng: np.random.Generator
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The normalised inputs (``obs``: at x_t of ``demo``'s rows) and the commands the actor
+        imitates there: as recorded, or with ``demo_joint_noise`` DART's corrective labels — the
+        joints moved by Gaussian noise ε (the whole window alike) and each command corrected by
+        −NOISE_CORRECTION · ε · ``demo_command_gains``, the command that moves them back. Only
+        the imitation term sees them: the critic learns the transitions that happened."""
+        action = torch.as_tensor(demo.rows["action"])
+        noise = self.cfg.demo_joint_noise
+        if noise <= 0 or self.demo_command_gains is None:
+            return obs, action
+        gains = self.demo_command_gains
+        moved = (gains != 0).any(1).float()  # joints the controller moves in proportion to a command
+        eps = torch.as_tensor(rng.normal(0.0, noise, (len(action), len(gains))), dtype=torch.float32) * moved
+        J = len(gains)
+        if self.history == 1:
+            raw = demo.raw_seq[:, 0].clone()
+            raw[:, -J:] += eps
+            obs = self.normalizer(raw)
+        else:
+            window = torch.as_tensor(demo.rows["history_seq"][:, 0]).clone()  # B × h × D
+            window[..., -J:] += eps[:, None]
+            obs = self.normalizer(window).flatten(1)
+            if self.reads_fill:
+                obs = torch.cat([obs, self.window_fill(demo.rows["t"])], 1)
+        return obs, (action - NOISE_CORRECTION * eps @ gains).clamp(-1.0, 1.0)
+
     def update(
         self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None
     ) -> dict[str, float]:
@@ -238,7 +296,8 @@ class DDPGLearner(nn.Module):
         imitate = None
         if demo_rows:  # the batch's last rows: the actor imitates their commands under their own skills
             demo_skill = self.meta_condition(torch.as_tensor(batches[1].rows["skill"]))
-            imitate = (inp[-demo_rows:], demo_skill, action[-demo_rows:])
+            demo_inp, demo_action = self.imitation_rows(batches[1], obs[-demo_rows:], rng)
+            imitate = (self.policy_input(demo_inp, demo_skill)[0], demo_skill, demo_action)
         metrics = self.ddpg.update(inp, pol, action, rew, next_inp, imitate=imitate, imitate_alpha=cfg.demo_bc)
         metrics["task_reward" if task_reward is not None else self.reward_name] = rew.mean().item()
         return metrics

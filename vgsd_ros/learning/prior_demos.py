@@ -153,6 +153,14 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
     known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
     commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
     agent.use_prior_demos(demos, commands)
+    if agent.cfg.demo_joint_noise > 0:
+        gains = env.command_gains()
+        if gains is None:
+            raise ValueError(
+                f"demo_joint_noise: {env.name}'s controller gives no commands in proportion to its joints' moves "
+                "(Env.command_gains) to correct the moved demonstrations by; set demo_joint_noise: 0"
+            )
+        agent.demo_command_gains = torch.as_tensor(gains, dtype=torch.float32)
 
 
 def rehearsal_paths(agent, env) -> np.ndarray | None:
