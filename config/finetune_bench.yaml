@@ -26,3 +26,19 @@ finetune_bench:
   # steps after the seed phase in which the fresh critic learns alone: an actor that already
   # solves the task (a code the search found) followed the untrained critic to 0.0 at once
   finetune_critic_warmup: 1000
+
+# `vgsd finetune-bench --env kitchen`: phase 3 on each kitchen task from the shipped kitchen skills
+# against scratch (vgsd_ros/evaluation/kitchen_finetune.py; docs/kitchen.md). A kitchen env step
+# renders and encodes a frame: the budget is what three seeds of six tasks cost in about an hour
+# on a 2-core machine.
+kitchen_finetune_bench:
+  steps: 5000           # finetuning env steps per task (83 episodes of 60 steps)
+  eval_every: 1000
+  eval_episodes: 5      # R3M's 5 rollouts; 0.8 success is 4 of 5
+  # scratch's held random commands before its first update: of 5000 steps, 3000 are then learnt
+  # from (the default 4000 would leave it 1000)
+  seed_frames: 2000
+  # the skills keep their actor and critic (the default), the critic learning the task reward
+  # alone for this many steps first: an actor ascending a critic that has not learnt it yet
+  # loses a skill that does the task
+  finetune_critic_warmup: 1000

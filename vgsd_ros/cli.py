@@ -225,6 +225,10 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
 
     from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench, with_settings
 
+    if args.env == "kitchen":
+        return _kitchen_finetune_bench(args)
+    if args.skills:
+        raise ValueError("--skills: the kitchen bench's (--env kitchen); PointMass's skills are trained by the bench")
     methods = args.methods.split(",") if args.methods else list(METHODS)
     names = args.tasks.split(",") if args.tasks else list(TASKS)
     if unknown := [n for n in names if n not in TASKS]:
@@ -239,6 +243,36 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     bench = run_bench(out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet)
     print((Path(out) / "finetune.md").read_text())
     print(f"wrote {out}/finetune.md, finetune.json, finetune.png in {bench['wall_seconds_this_call']:.0f} s")
+    return 0
+
+
+def _kitchen_finetune_bench(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from vgsd_ros.evaluation.finetune_bench import shipped_budget, with_settings
+    from vgsd_ros.evaluation.kitchen_finetune import KITCHEN_QUICK, METHODS, run_kitchen_bench
+
+    budget = KITCHEN_QUICK if args.quick else shipped_budget("kitchen_finetune_bench")
+    if args.steps:
+        budget = replace(budget, steps=args.steps)
+    budget = with_settings(budget, parse_overrides(args.set))
+    out = args.out or ("runs/finetune_quick" if args.quick else "results")
+    bench = run_kitchen_bench(
+        out,
+        args.methods.split(",") if args.methods else list(METHODS),
+        list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3)),
+        budget,
+        args.tasks.split(",") if args.tasks else None,
+        skills=args.skills,
+        jobs=args.jobs,
+        force=args.force,
+        quiet=args.quiet,
+    )
+    print((Path(out) / "kitchen_finetune.md").read_text())
+    print(
+        f"wrote {out}/kitchen_finetune.md, kitchen_finetune.json, kitchen_finetune.png in "
+        f"{bench['wall_seconds_this_call']:.0f} s"
+    )
     return 0
 
 
@@ -392,11 +426,21 @@ def build_parser() -> argparse.ArgumentParser:
     t1.set_defaults(func=_cmd_table1)
 
     fb = sub.add_parser(
-        "finetune-bench", help="PointMass: finetuning on tasks off the prior's modes, every method, several seeds"
+        "finetune-bench",
+        help="finetuning from the skills against scratch: PointMass's tasks off the prior's modes (every method), "
+        "or each kitchen task (--env kitchen); several seeds",
     )
-    add_comparison_options(fb, "vgsd,diayn,gcrl,scratch", "finetune_quick")
-    fb.add_argument("--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS)")
-    fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000)")
+    add_comparison_options(fb, "vgsd,diayn,gcrl,scratch (kitchen: vgsd,scratch)", "finetune_quick")
+    fb.add_argument("--env", choices=["pointmass", "kitchen"], default="pointmass")
+    fb.add_argument(
+        "--tasks", help="comma-separated task names (default: all of finetune_bench.TASKS, or the kitchen's six)"
+    )
+    fb.add_argument(
+        "--skills",
+        help="--env kitchen: where each seed's skills are (seed_S run directories; trained there where missing; "
+        "default OUT/kitchen_finetune/skills)",
+    )
+    fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000; kitchen 5000)")
     fb.add_argument(
         "--set",
         action="append",

@@ -351,7 +351,7 @@ def run_demo(args) -> int:
 
 def _kitchen_report(episodes: list[dict], out: Path, bag_path: Path, checkpoint: Path, t0: float) -> int:
     """Which tasks each skill achieved in its episode, and a contact sheet of the camera."""
-    from vgsd_ros.evaluation.kitchen_eval import tasks_achieved
+    from vgsd_ros.envs.kitchen import tasks_achieved
     from vgsd_ros.evaluation.plots import contact_sheet
 
     print()

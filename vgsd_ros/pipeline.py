@@ -403,12 +403,8 @@ def _claim_eval_out(out: Path) -> Path:
 def _eval_video_run(run: Path, agent, meta: dict[str, Any], n: int, out: Path, bag: Path) -> dict:
     """A kitchen run from pixels: each skill's success rate at each task, the rollouts as a bag
     (camera, joints and objects each step), a contact sheet with a row per skill."""
-    from vgsd_ros.evaluation.kitchen_eval import (
-        kitchen_metrics,
-        rollout_kitchen_skills,
-        tasks_achieved,
-        write_rollouts_bag,
-    )
+    from vgsd_ros.envs.kitchen import tasks_achieved
+    from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills, write_rollouts_bag
     from vgsd_ros.evaluation.plots import contact_sheet
 
     env = run_env(agent.cfg, run, meta)
@@ -438,7 +434,7 @@ def finetune_run(
     ``out/finetune.json`` and ``out/finetune.png``. ``settings``: the config's phase-3 fields
     (``finetune_*``) to finetune with instead of the run's."""
     from vgsd_ros.evaluation.plots import plot_finetune
-    from vgsd_ros.learning.finetune import SUCCESS_RATE, finetune, parse_task
+    from vgsd_ros.learning.finetune import SUCCESS_RATE, ObjectTask, finetune, parse_task
 
     reach = parse_task(task)
     settings = dict(settings or {})
@@ -449,8 +445,11 @@ def finetune_run(
     run = Path(run)
     agent, meta = load_checkpoint(run, run_settings(run))
     agent.cfg = agent.cfg.updated(settings)  # the config's own checks name a bad value
-    env = make_env(agent.cfg.env)
-    if len(reach.target) > agent.obs_dim:
+    env = run_env(agent.cfg, run, meta)
+    if isinstance(reach, ObjectTask):
+        if reach.state_dim != len(env.object_joint_names):
+            raise ValueError(f"task {task!r}: a kitchen task, and run {run} is in {agent.cfg.env}")
+    elif len(reach.target) > agent.obs_dim:
         raise ValueError(
             f"task {task!r}: {len(reach.target)} target values for {agent.obs_dim}-dimensional observations"
         )

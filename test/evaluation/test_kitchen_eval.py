@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vgsd_ros.data.bag_reader import read_prior
-from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS
-from vgsd_ros.evaluation.kitchen_eval import Rollout, kitchen_metrics, task_progress, tasks_achieved
+from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS, task_progress, tasks_achieved
+from vgsd_ros.evaluation.kitchen_eval import Rollout, kitchen_metrics
 
 
 def objects_path(task: str | None, solved_steps: int, T: int = 20) -> np.ndarray:

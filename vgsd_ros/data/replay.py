@@ -10,27 +10,39 @@ from vgsd_ros.data.atomic import atomic_write_bytes
 
 
 class EpisodeReplay:
-    """Ring buffer of episodes: obs (T+1) × D, actions T × A, one skill per episode.
+    """Ring buffer of episodes: obs (T+1) × D, actions T × A, one skill per episode, and with
+    ``extra_dim`` E > 0, (T+1) × E values beside each episode's observations that the policy does
+    not see (phase 3's task state: the kitchen's object joints, for a task's reward).
 
     Whole episodes make the k-step futures the intrinsic reward needs a plain index shift.
     """
 
-    def __init__(self, capacity_steps: int, episode_length: int, obs_dim: int, action_dim: int) -> None:
+    def __init__(
+        self, capacity_steps: int, episode_length: int, obs_dim: int, action_dim: int, extra_dim: int = 0
+    ) -> None:
         self.T = episode_length
         self.capacity = max(1, capacity_steps // episode_length)
         self.obs = np.zeros((self.capacity, self.T + 1, obs_dim), np.float32)
         self.action = np.zeros((self.capacity, self.T, action_dim), np.float32)
         self.skill = np.zeros(self.capacity, np.int64)
+        self.extra = np.zeros((self.capacity, self.T + 1, extra_dim), np.float32) if extra_dim else None
         self.size = 0
         self.added = 0  # episodes ever added: which slots hold new ones (FrozenRewardCache)
         self._next = 0
 
-    def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int) -> None:
+    def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int, extra: np.ndarray | None = None) -> None:
         if obs.shape[0] != self.T + 1 or action.shape[0] != self.T:
             raise ValueError(
                 f"episode: expected {self.T + 1} observations and {self.T} actions, got {obs.shape[0]} and "
                 f"{action.shape[0]}"
             )
+        if (extra is None) != (self.extra is None) or (extra is not None and extra.shape != self.extra.shape[1:]):
+            expected = "none" if self.extra is None else f"{self.extra.shape[1]} × {self.extra.shape[2]}"
+            raise ValueError(
+                f"episode: expected {expected} extra values, got {'none' if extra is None else extra.shape}"
+            )
+        if extra is not None:
+            self.extra[self._next] = extra
         self.obs[self._next] = obs
         self.action[self._next] = action
         self.skill[self._next] = skill
@@ -51,7 +63,8 @@ class EpisodeReplay:
         for the forward value term of each of the n rewards, ``past_seq`` the x_{t+i+1−k}
         (clipped at the start) for the causal one; ``future_t`` and ``past_t`` (B × n) are their time
         indices in episode ``episode``. With ``history`` h, ``history_seq``
-        (B × n+1 × h × D, for h > 1) holds the h states up to each of x_t … x_{t+n} (clipped at the start).
+        (B × n+1 × h × D, for h > 1) holds the h states up to each of x_t … x_{t+n} (clipped at the start);
+        with extra values, ``extra_seq`` (B × n+1 × E) those beside x_t … x_{t+n}.
         """
         ep = rng.integers(self.size, size=batch)
         t = rng.integers(0, self.T - nstep + 1, size=batch)
@@ -67,6 +80,8 @@ class EpisodeReplay:
                 ]
             }
         )
+        if self.extra is not None:
+            out["extra_seq"] = self.extra[ep[:, None], steps]
         return out | {
             "obs_seq": self.obs[ep[:, None], steps],
             "future_seq": self.obs[ep[:, None], fut],
@@ -80,7 +95,8 @@ class EpisodeReplay:
         }
 
     def save(self, path: str | Path) -> None:
-        """The episodes, oldest first, to ``path`` (written atomically), for a run to continue."""
+        """The episodes, oldest first, to ``path`` (written atomically), for a run to continue
+        (phase 2's; extra values are phase 3's, which keeps no replay, and are not saved)."""
         order = self.recent_episodes(self.size)[::-1]
         atomic_write_bytes(
             Path(path),

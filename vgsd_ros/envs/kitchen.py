@@ -89,8 +89,36 @@ OBJECT_JOINTS = tuple(t.joint for t in TASKS.values())
 # a skill's task is not known while it learns, and the left door's needs 60 steps. Evaluation
 # scores each task on its own first ``episode_length`` steps (evaluation/kitchen_eval.py).
 KITCHEN_EPISODE_LENGTH = max(t.episode_length for t in TASKS.values())
-GRIPPER_SITE = "end_effector"  # between the fingers
+
 EPISODE_SUCCESS_STEPS = 5  # R3M: an episode succeeds when solved on more than 5 steps
+
+
+def tasks_achieved(objects: np.ndarray) -> list[str]:
+    """The tasks an episode achieved, from its object joints (T+1 × len(OBJECT_JOINTS), the
+    reset's first), each task within its own episode: its first ``KitchenTask.episode_length``
+    steps (R3M's 50; the left door's 60)."""
+    objects = np.asarray(objects)
+    done = []
+    for name, task in TASKS.items():
+        values = objects[: task.episode_length + 1, OBJECT_JOINTS.index(task.joint)]
+        if sum(task.solved(v) for v in values) > EPISODE_SUCCESS_STEPS:
+            done.append(name)
+    return done
+
+
+def task_progress(objects: np.ndarray) -> dict[str, float]:
+    """How far each task's object joint got from where the episode began towards its goal, at
+    best (0: never moved that way, 1: at the goal), from the object joints (T × len(OBJECT_JOINTS))."""
+    objects = np.asarray(objects)
+    out = {}
+    for name, task in TASKS.items():
+        values = objects[:, OBJECT_JOINTS.index(task.joint)]
+        span = task.goal - values[0]
+        out[name] = float(np.clip((values - values[0]) / span, 0.0, 1.0).max()) if abs(span) > 1e-9 else 1.0
+    return out
+
+
+GRIPPER_SITE = "end_effector"  # between the fingers
 
 
 def kitchen_model_path() -> Path:

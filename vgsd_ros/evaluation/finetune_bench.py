@@ -96,26 +96,27 @@ def with_settings(budget: BenchBudget, settings: dict[str, Any], source: str = "
     return out
 
 
-def load_budget(path: str | Path) -> BenchBudget:
-    """The budget in the ``finetune_bench:`` mapping of a YAML file (config/finetune_bench.yaml)."""
+def load_budget(path: str | Path, key: str = "finetune_bench") -> BenchBudget:
+    """The budget in the ``key:`` mapping of a YAML file (config/finetune_bench.yaml: the
+    PointMass bench's ``finetune_bench``, the kitchen's ``kitchen_finetune_bench``)."""
     import yaml
 
     try:
         doc = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ValueError(f"{path}: not a readable YAML file ({exc})") from exc
-    if not isinstance(doc, dict) or not isinstance(doc.get("finetune_bench"), dict):
-        raise ValueError(f"{path}: expected a mapping 'finetune_bench:' of the bench's budget")
-    return with_settings(BenchBudget(), doc["finetune_bench"], str(path))
+    if not isinstance(doc, dict) or not isinstance(doc.get(key), dict):
+        raise ValueError(f"{path}: expected a mapping '{key}:' of the bench's budget")
+    return with_settings(BenchBudget(), doc[key], str(path))
 
 
-def _shipped_budget() -> BenchBudget:
+def shipped_budget(key: str = "finetune_bench") -> BenchBudget:
     from vgsd_ros.paths import shipped_path
 
-    return load_budget(shipped_path("config/finetune_bench.yaml"))
+    return load_budget(shipped_path("config/finetune_bench.yaml"), key)
 
 
-FULL = _shipped_budget()
+FULL = shipped_budget()
 #: checks that every cell runs end to end (CI); its figures mean nothing
 QUICK = replace(
     FULL,
@@ -228,7 +229,14 @@ def lowest_after_success(curve: Sequence[Sequence[float]], rate: float) -> float
     return None if reached is None else float(min(r for _, r in curve[reached:]))
 
 
-def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], budget: BenchBudget) -> dict:
+def summarise(
+    cells: list[dict],
+    methods: Sequence[str],
+    tasks: dict[str, str],
+    budget: BenchBudget,
+    env: str = "pointmass",
+    prior: str = PRIOR,
+) -> dict:
     """``{"tasks": {TASK: {METHOD: {steps_to_success, final_success, lowest_after_success, curves}}}}``,
     lists over seeds (ordered by seed). Steps count every env step on the task: the skill
     choice's trial rollouts (``selection_steps``) and then finetuning's, so the curves start at
@@ -236,7 +244,8 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
     from vgsd_ros.learning.finetune import SUCCESS_RATE
 
     out: dict[str, Any] = {
-        "prior": PRIOR,
+        "env": env,
+        "prior": prior,
         "success_rate": SUCCESS_RATE,
         "budget": asdict(budget),
         "specs": dict(tasks),
@@ -270,6 +279,12 @@ def summarise(cells: list[dict], methods: Sequence[str], tasks: dict[str, str], 
     return out
 
 
+def bench_title(bench: dict) -> str:
+    if bench.get("env", "pointmass") == "kitchen":
+        return f"Finetuning on each kitchen task (prior {bench['prior']})"
+    return f"Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})"
+
+
 def mean_steps(steps: Sequence[int | None], budget: int) -> float:
     """Mean steps to success over seeds, "never" counted as the budget."""
     return float(np.mean([budget if s is None else s for s in steps]))
@@ -280,7 +295,7 @@ def markdown(bench: dict) -> str:
 
     steps, rate = bench["budget"]["steps"], bench["success_rate"]
     lines = [
-        f"# Finetuning on tasks off the prior's modes (PointMass, prior {bench['prior']})",
+        f"# {bench_title(bench)}",
         "",
         f"Steps to a success rate of {rate} (noise-free episodes, every {bench['budget']['eval_every']} steps), "
         "per seed "
@@ -388,7 +403,7 @@ def plot_bench(path: Path, bench: dict) -> None:
     handles, labels = list(legend.values()), list(legend)
     # below the panels: inside one it hid that panel's curves
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=len(labels), frameon=False)
-    fig.suptitle(f"Finetuning off the prior's modes (prior {bench['prior']})", fontsize=9)
+    fig.suptitle(bench_title(bench), fontsize=9)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vgsd_ros.envs.kitchen import EPISODE_SUCCESS_STEPS, GRIPPER_SITE, OBJECT_JOINTS, TASKS
+from vgsd_ros.envs.kitchen import GRIPPER_SITE, TASKS, task_progress, tasks_achieved
 from vgsd_ros.learning.camera_env import CameraEnv
 from vgsd_ros.learning.learner import DDPGLearner
 from vgsd_ros.learning.train import collect_episode
@@ -49,31 +49,6 @@ def rollout_kitchen_skills(
             collect_episode(env, agent, z, explore=False, rng=rng, observe=r.record)
             rollouts.append(r)
     return rollouts
-
-
-def tasks_achieved(objects: np.ndarray) -> list[str]:
-    """The tasks an episode achieved, from its object joints (T+1 × len(OBJECT_JOINTS), the
-    reset's first), each task within its own episode: its first ``KitchenTask.episode_length``
-    steps (R3M's 50; the left door's 60)."""
-    objects = np.asarray(objects)
-    done = []
-    for name, task in TASKS.items():
-        values = objects[: task.episode_length + 1, OBJECT_JOINTS.index(task.joint)]
-        if sum(task.solved(v) for v in values) > EPISODE_SUCCESS_STEPS:
-            done.append(name)
-    return done
-
-
-def task_progress(objects: np.ndarray) -> dict[str, float]:
-    """How far each task's object joint got from where the episode began towards its goal, at
-    best (0: never moved that way, 1: at the goal), from the object joints (T × len(OBJECT_JOINTS))."""
-    objects = np.asarray(objects)
-    out = {}
-    for name, task in TASKS.items():
-        values = objects[:, OBJECT_JOINTS.index(task.joint)]
-        span = task.goal - values[0]
-        out[name] = float(np.clip((values - values[0]) / span, 0.0, 1.0).max()) if abs(span) > 1e-9 else 1.0
-    return out
 
 
 def _per_task(rows: list) -> dict[str, float] | None:

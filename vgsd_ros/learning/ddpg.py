@@ -15,7 +15,8 @@ from vgsd_ros.learning.nets import adam, mlp, one_hot, soft_update
 if TYPE_CHECKING:
     from vgsd_ros.learning.config import VGSDConfig
 
-#: an extrinsic reward of raw next states, B × n × D → B × n (phase 3)
+#: an extrinsic reward of raw next states, each followed by the replay's extra values beside it
+#: (EpisodeReplay's extra_dim: a task's state the policy does not see), B × n × (D + E) → B × n (phase 3)
 TaskReward = Callable[[torch.Tensor], torch.Tensor]
 
 

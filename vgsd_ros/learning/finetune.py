@@ -14,12 +14,14 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import ClassVar, Union
 
 import numpy as np
 import torch
 
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
+from vgsd_ros.envs.kitchen import OBJECT_JOINTS, TASKS, task_progress, tasks_achieved
 from vgsd_ros.learning.ddpg import Actor
 from vgsd_ros.learning.learner import DDPGLearner
 from vgsd_ros.learning.train import SEED_HOLD_MAX, collect_episode, held_draws
@@ -52,6 +54,10 @@ class ReachTask:
     target: tuple[float, ...]
     radius: float = REACH_RADIUS
     avoid: tuple[Region, ...] = ()
+    state_dim: ClassVar[int] = 0  # it reads the observations alone
+
+    def state(self, env: Env) -> np.ndarray:
+        return np.zeros(0)
 
     @property
     def name(self) -> str:
@@ -80,16 +86,57 @@ class ReachTask:
         path = torch.as_tensor(path)
         return bool(self.inside(path[-1])[()]) and not bool(self.entered(path).any())
 
+    def nearness(self, path: torch.Tensor) -> float:
+        """Minus the distance of the path's end to the target."""
+        return -(path[-1, : len(self.target)] - torch.as_tensor(self.target).to(path.dtype)).norm().item()
+
+
+@dataclass(frozen=True)
+class ObjectTask:
+    """One of the kitchen's tasks (``envs.kitchen.TASKS``): reward 1 for each step that ends with
+    its object joint at the goal (R3M's test), success as ``vgsd eval`` scores an episode
+    (``tasks_achieved``). It reads the env's object joints, recorded beside each observation
+    (``state``; the policy never sees them): the task's success from ``object_states``."""
+
+    name: str
+    state_dim: ClassVar[int] = len(OBJECT_JOINTS)
+
+    def state(self, env: Env) -> np.ndarray:
+        return env.object_positions()
+
+    def _joint(self, path: torch.Tensor) -> torch.Tensor:
+        return path[..., path.shape[-1] - self.state_dim + OBJECT_JOINTS.index(TASKS[self.name].joint)]
+
+    def reward(self, raw_next: torch.Tensor) -> torch.Tensor:
+        """B × n × (D + E) next states, their object joints last → B × n rewards."""
+        task = TASKS[self.name]
+        return ((self._joint(raw_next) - task.goal).abs() < task.tolerance).to(raw_next.dtype)
+
+    def success(self, path: np.ndarray) -> bool:
+        return self.name in tasks_achieved(np.asarray(path)[:, -self.state_dim :])
+
+    def nearness(self, path: torch.Tensor) -> float:
+        """How far the object joint got towards its goal, at best (``task_progress``)."""
+        return task_progress(path[:, -self.state_dim :].numpy())[self.name]
+
+
+Task = Union[ReachTask, ObjectTask]
+
 
 _NUMBERS = r"[-+0-9.eE]+(?:\s*,\s*[-+0-9.eE]+)*?"
 _REACH = re.compile(rf"^reach:\s*(?P<xy>{_NUMBERS})(?:\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+))?\s*$")
 _AVOID = re.compile(rf"^avoid:\s*(?P<xy>{_NUMBERS})\s*,\s*r\s*=\s*(?P<r>[0-9.eE+-]+)\s*$")
-TASK_SYNTAX = "'reach:X,Y' or 'reach:X,Y,r=R' (metres), then any number of ';avoid:X,Y,r=R'"
+TASK_SYNTAX = (
+    "'reach:X,Y' or 'reach:X,Y,r=R' (metres), then any number of ';avoid:X,Y,r=R'; or a kitchen task, "
+    + ", ".join(TASKS)
+)
 
 
-def parse_task(text: str) -> ReachTask:
-    """``reach:X,Y`` (optionally ``,r=R``), then optionally ``;avoid:X,Y,r=R`` (one or more):
-    the task names ``vgsd finetune --task`` takes."""
+def parse_task(text: str) -> Task:
+    """``reach:X,Y`` (optionally ``,r=R``), then optionally ``;avoid:X,Y,r=R`` (one or more), or a
+    kitchen task's name: the task names ``vgsd finetune --task`` takes."""
+    if text.strip() in TASKS:
+        return ObjectTask(text.strip())
     head, *avoids = [part.strip() for part in text.split(";")]
     m = _REACH.match(head)
     if not m:
@@ -109,11 +156,23 @@ def parse_task(text: str) -> ReachTask:
     return ReachTask(target, radius, tuple(regions))
 
 
-def success_rate(learner: DDPGLearner, env: Env, task: ReachTask, skill: int, episodes: int, seed: int) -> float:
+def task_episode(
+    env: Env, learner: DDPGLearner, skill: int, task: Task | None = None, **collect
+) -> tuple[np.ndarray, np.ndarray]:
+    """``collect_episode``'s observations, each with ``task``'s state after it beside it (T+1 ×
+    D + E: what the task's reward and success read), and its actions."""
+    if task is None or not task.state_dim:
+        return collect_episode(env, learner, skill, **collect)
+    states: list[np.ndarray] = []
+    obs, act = collect_episode(env, learner, skill, observe=lambda e: states.append(task.state(e)), **collect)
+    return np.concatenate([obs, np.stack(states)], 1), act
+
+
+def success_rate(learner: DDPGLearner, env: Env, task: Task, skill: int, episodes: int, seed: int) -> float:
     rng = np.random.default_rng(seed)
     return float(
         np.mean(
-            [task.success(collect_episode(env, learner, skill, explore=False, rng=rng)[0]) for _ in range(episodes)]
+            [task.success(task_episode(env, learner, skill, task, explore=False, rng=rng)[0]) for _ in range(episodes)]
         )
     )
 
@@ -125,34 +184,34 @@ SELECTION_TRIALS = 3  # rollouts of each skill that choose the one to finetune (
 
 
 def rank_skills(
-    learner: DDPGLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS
+    learner: DDPGLearner, env: Env, task: Task, seed: int = 0, trials: int | None = None
 ) -> list[tuple[int, Score]]:
     """The learner's skills, best first, each with its ``episode_score`` over ``trials`` rollouts
-    with the exploration noise finetuning acts with. No labels: only the task's own success,
-    reward and target."""
+    (default SELECTION_TRIALS) with the exploration noise finetuning acts with. No labels: only
+    the task's own success, reward and target."""
     rng = np.random.default_rng(seed)
+    trials = trials or SELECTION_TRIALS
     scored = [
-        (z, episode_score(task, [collect_episode(env, learner, z, explore=True, rng=rng)[0] for _ in range(trials)]))
+        (z, episode_score(task, [task_episode(env, learner, z, task, explore=True, rng=rng)[0] for _ in range(trials)]))
         for z in learner.eval_skills()
     ]
     return sorted(scored, key=lambda zs: zs[1], reverse=True)
 
 
-def episode_score(task: ReachTask, paths: list[np.ndarray]) -> Score:
-    """(the fraction of ``paths`` that succeed, their mean task reward, minus the mean distance of
-    their ends to the target), compared in that order: success first, since a path that passes
-    through the target earns more reward than one that arrives late and stays, and fails;
-    penalties alone earn nothing, so where nothing is earned the nearest end decides (a sparse
-    task off every path, or one whose only reward on them is a penalty)."""
+def episode_score(task: Task, paths: list[np.ndarray]) -> Score:
+    """(the fraction of ``paths`` that succeed, their mean task reward, their mean nearness: minus
+    the distance of a reach's end to its target, how far a kitchen task's object got), compared
+    in that order: success first, since a path that passes through the target earns more reward
+    than one that arrives late and stays, and fails; penalties alone earn nothing, so where
+    nothing is earned the nearest end decides (a sparse task off every path, or one whose only
+    reward on them is a penalty)."""
     paths = [torch.as_tensor(p) for p in paths]
-    target = torch.as_tensor(task.target)
     success = float(np.mean([task.success(p.numpy()) for p in paths]))
     ret = float(np.mean([task.reward(p[1:]).sum().item() for p in paths]))
-    end = float(np.mean([(p[-1, : len(task.target)] - target.to(p.dtype)).norm().item() for p in paths]))
-    return success, max(ret, 0.0), -end
+    return success, max(ret, 0.0), float(np.mean([task.nearness(p) for p in paths]))
 
 
-def best_skill(learner: DDPGLearner, env: Env, task: ReachTask, seed: int = 0, trials: int = SELECTION_TRIALS) -> int:
+def best_skill(learner: DDPGLearner, env: Env, task: Task, seed: int = 0, trials: int | None = None) -> int:
     """The skill ``rank_skills`` puts first."""
     return rank_skills(learner, env, task, seed, trials)[0][0]
 
@@ -184,24 +243,24 @@ def skill_code_grid(first: int, second: int, num_skills: int) -> list[torch.Tens
 
 
 def exploration_episode(
-    learner: DDPGLearner, env: Env, scheme: str, skills: list[int], rng: np.random.Generator
+    learner: DDPGLearner, env: Env, scheme: str, skills: list[int], rng: np.random.Generator, task: Task | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One seed-phase episode: ``random`` held random commands; ``skills`` one of ``skills``
-    acting with the exploration noise; ``skill_paths`` a path of them, each held
-    1..SEED_HOLD_MAX steps as the random commands are; ``springboard`` the first of ``skills``
-    for a random number of steps (0..T), then held random commands."""
+    """One seed-phase episode (``task_episode``'s, with ``task``'s state): ``random`` held random
+    commands; ``skills`` one of ``skills`` acting with the exploration noise; ``skill_paths`` a
+    path of them, each held 1..SEED_HOLD_MAX steps as the random commands are; ``springboard``
+    the first of ``skills`` for a random number of steps (0..T), then held random commands."""
     T = env.episode_length
     if scheme == "random":
-        return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True)
+        return task_episode(env, learner, skills[0], task, explore=True, rng=rng, uniform=True)
     if scheme == "skills":
-        return collect_episode(env, learner, int(rng.choice(skills)), explore=True, rng=rng)
+        return task_episode(env, learner, int(rng.choice(skills)), task, explore=True, rng=rng)
     if scheme == "skill_paths":
         path = held_draws(T, SEED_HOLD_MAX, rng, lambda: rng.choice(skills)).astype(int)
-        return collect_episode(env, learner, skills[0], explore=True, rng=rng, skill_path=path)
+        return task_episode(env, learner, skills[0], task, explore=True, rng=rng, skill_path=path)
     if scheme == "springboard":
         switch = int(rng.integers(0, T + 1))
         path = np.array([skills[0]] * switch + [-1] * (T - switch))  # -1: the held random command
-        return collect_episode(env, learner, skills[0], explore=True, rng=rng, uniform=True, skill_path=path)
+        return task_episode(env, learner, skills[0], task, explore=True, rng=rng, uniform=True, skill_path=path)
     raise ValueError(
         f"exploration_episode: unknown scheme {scheme!r}; expected random, skills, skill_paths or springboard"
     )
@@ -277,7 +336,7 @@ class CodeSearch:
         return False
 
     def episode(
-        self, learner: DDPGLearner, env: Env, task: ReachTask, rng: np.random.Generator
+        self, learner: DDPGLearner, env: Env, task: Task, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray]:
         """One episode by the next untried code; then the skill acts as the best code so far."""
         code = self.codes.pop(0)
@@ -285,7 +344,7 @@ class CodeSearch:
             self.refine_left -= 1
         self.tried.add(tuple(code.tolist()))
         self.actor.set_skill_code(self.skill, code, self.columns)
-        obs, act = collect_episode(env, learner, self.skill, explore=False, rng=rng)
+        obs, act = task_episode(env, learner, self.skill, task, explore=False, rng=rng)
         score = episode_score(task, [obs])
         if score > self.best_score:
             self.best, self.best_score, self.solved = code, score, score[0] == 1.0
@@ -300,7 +359,7 @@ class CodeSearch:
 def finetune(
     learner: DDPGLearner,
     env: Env,
-    task: ReachTask,
+    task: Task,
     steps: int,
     pretrained: bool = True,
     eval_every: int = 1000,
@@ -340,7 +399,9 @@ def finetune(
     if fresh_critic:
         learner.reset_critic()
     learner.set_actor_lr(cfg.finetune_actor_lr or cfg.lr)
-    replay = EpisodeReplay(steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim)
+    replay = EpisodeReplay(
+        steps + env.episode_length, env.episode_length, learner.obs_dim, learner.action_dim, task.state_dim
+    )
     seed_frames = cfg.seed_frames if as_scratch else 0
     # The pretrained critic values the intrinsic reward, a fresh one nothing yet: the actor
     # ascending either before it has learnt the task's values drops the skill it started from
@@ -368,11 +429,12 @@ def finetune(
                 # every code tried (or none to mix): from the best
                 scheme = "springboard" if scheme == "search" else scheme
                 obs, act = exploration_episode(
-                    learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng
+                    learner, env, scheme, [skill] if scheme == "springboard" else explorers, rng, task
                 )
         else:
-            obs, act = collect_episode(env, learner, skill, explore=True, rng=rng)
-        replay.add_episode(obs, act, skill)
+            obs, act = task_episode(env, learner, skill, task, explore=True, rng=rng)
+        D = learner.obs_dim  # the rest of each row is the task's state (task_episode)
+        replay.add_episode(obs[:, :D], act, skill, obs[:, D:] if task.state_dim else None)
         if first_reward is None and bool((task.reward(torch.as_tensor(obs[1:])) > 0).any()):
             first_reward = step  # the episode that began here earned task reward: exploration found the task
         step += env.episode_length

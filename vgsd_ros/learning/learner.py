@@ -265,7 +265,8 @@ class DDPGLearner(nn.Module):
         self, replay: EpisodeReplay, rng: np.random.Generator, task_reward: TaskReward | None = None
     ) -> dict[str, float]:
         """One DDPG update on the method's reward, or on ``task_reward`` (phase 3: the task's reward
-        of raw next states, each row under its own skill, no demonstrations)."""
+        of raw next states and the replay's extra values beside them, each row under its own
+        skill, no demonstrations)."""
         cfg = self.cfg
         # sample: the robot's steps and, in phase 2, a share of demonstrations (RLPD's symmetric sampling)
         demo_rows = round(cfg.batch_size * cfg.demo_fraction) if self.demos is not None and task_reward is None else 0
@@ -280,7 +281,10 @@ class DDPGLearner(nn.Module):
                     rew = self.rewards(batch, cond)
                 else:
                     cond = self.meta_condition(torch.as_tensor(batch.rows["skill"]))
-                    rew = task_reward(batch.raw_seq[:, 1:])
+                    nxt = batch.raw_seq[:, 1:]
+                    if "extra_seq" in batch.rows:  # the task's state beside each next state
+                        nxt = torch.cat([nxt, torch.as_tensor(batch.rows["extra_seq"][:, 1:])], -1)
+                    rew = task_reward(nxt)
             batches.append(batch)
             conds.append(cond)
             rews.append(rew)
@@ -306,5 +310,8 @@ class DDPGLearner(nn.Module):
 class ScratchDDPG(DDPGLearner):
     """Phase 3's reference: one DDPG policy that starts from nothing (no skills, no prior)."""
 
-    def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int) -> None:
-        super().__init__(cfg.updated({"num_skills": 1}), None, action_dim, num_policies=1, obs_dim=obs_dim)
+    def __init__(self, cfg: VGSDConfig, obs_dim: int, action_dim: int, joints: int = 0) -> None:
+        """``joints``: the observation's last values that are joint readings (``actor_inputs``)."""
+        super().__init__(
+            cfg.updated({"num_skills": 1}), None, action_dim, num_policies=1, obs_dim=obs_dim, joints=joints
+        )

@@ -1,0 +1,173 @@
+"""``vgsd finetune-bench --env kitchen``: phase 3 on each kitchen task, from the skills against
+the same budget from scratch.
+
+For each seed the kitchen skills are trained once with the shipped settings (``vgsd pretrain
+--config config/kitchen.yaml --prior bags/kitchen_prior --set seed=S``, then ``vgsd train``),
+kept in ``SKILLS/seed_S`` (a run directory made elsewhere the same way is taken as it is: the
+multi-seed probe's, probes/kitchen_seeds.py). A copy is then finetuned on each task with the
+task's success, read from the kitchen's object joints (``finetune.ObjectTask``), as its only
+reward, the skill to finetune chosen by its trial rollouts (``finetune.rank_skills``: no label
+is read). Scratch is one DDPG policy from nothing on the same camera features and joints (the
+run's encoder and projection; its input scaling, which comes with them). Cells (a method and
+a seed) are written as they finish, so a stopped bench resumes; the summary, its markdown
+table and its figure are ``finetune_bench``'s.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from vgsd_ros.data.atomic import atomic_write_text
+from vgsd_ros.envs.kitchen import TASKS
+from vgsd_ros.evaluation.comparison import code_version, run_pool, threads_per_job
+from vgsd_ros.evaluation.finetune_bench import BenchBudget, cell_done, cell_name, markdown, plot_bench, summarise
+
+METHODS = ("vgsd", "scratch")
+PRIOR = "bags/kitchen_prior"
+CONFIG = "config/kitchen.yaml"
+#: checks that every cell runs end to end (with skills trained elsewhere: ``--skills``); its figures mean nothing
+KITCHEN_QUICK = BenchBudget(
+    steps=120, eval_every=60, eval_episodes=1, seed_frames=60, finetune_critic_warmup=0, train_steps=None
+)
+
+
+def kitchen_skills(seed: int, skills: Path, quiet: bool = True) -> Path:
+    """The run directory of seed ``seed``'s kitchen skills in ``skills`` (``seed_S``), pretrained
+    and trained with the shipped settings where they are not there yet."""
+    from vgsd_ros.learning.config import load_config
+    from vgsd_ros.paths import shipped_path
+    from vgsd_ros.pipeline import pretrain_run, train_run
+
+    run = skills / f"seed_{seed}"
+    meta_file = run / "run.json"
+    if not meta_file.is_file():
+        pretrain_run(load_config(shipped_path(CONFIG), {"seed": seed}), [shipped_path(PRIOR)], run, quiet)
+    if json.loads(meta_file.read_text()).get("phase") != "train":
+        train_run(run, quiet=quiet)
+    return run
+
+
+def scratch_like(agent, env):
+    """A DDPG policy from nothing acting as ``agent`` does on ``env`` (its config's phase-2
+    settings, its camera features and joints, their scaling)."""
+    from vgsd_ros.learning.learner import ScratchDDPG
+
+    scratch = ScratchDDPG(agent.cfg, agent.obs_dim, agent.action_dim, joints=len(env.joint_names))
+    scratch.normalizer.load_state_dict(agent.normalizer.state_dict())
+    return scratch
+
+
+def run_kitchen_cell(
+    method: str,
+    seed: int,
+    budget: BenchBudget,
+    tasks: Sequence[str],
+    out: Path,
+    skills: Path,
+    threads: int,
+    force: bool = False,
+) -> dict:
+    """Finetune seed ``seed``'s skills (or scratch) on each of ``tasks``; writes ``out/<cell>.json``."""
+    import torch
+
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.learning.finetune import ObjectTask, finetune
+    from vgsd_ros.pipeline import run_env
+
+    torch.set_num_threads(threads)
+    t0 = time.perf_counter()
+    run = kitchen_skills(seed, skills)
+    agent, meta = load_checkpoint(run)
+    agent.cfg = agent.cfg.updated({**budget.overrides(), "seed": seed})
+    env = run_env(agent.cfg, run, meta)
+    result: dict[str, Any] = {
+        "method": method,
+        "seed": seed,
+        "budget": asdict(budget),
+        "tasks": {},
+        "code": code_version(),
+        "skills_run": str(run),
+        # the skills' own training, once for all tasks, made by `vgsd train` (its seconds are the run's)
+        "train_seconds": 0.0 if method == "scratch" else float(meta.get("train_seconds") or 0.0),
+    }
+    for name in tasks:
+        t1 = time.perf_counter()
+        learner = scratch_like(agent, env) if method == "scratch" else copy.deepcopy(agent)
+        ran = finetune(
+            learner,
+            env,
+            ObjectTask(name),
+            budget.steps,
+            pretrained=method != "scratch",
+            eval_every=budget.eval_every,
+            eval_episodes=budget.eval_episodes,
+            seed=seed,
+        )
+        result["tasks"][name] = {**ran, "spec": name, "seconds": round(time.perf_counter() - t1, 1)}
+    env.close()
+    result["seconds"] = round(result["train_seconds"] + time.perf_counter() - t0, 1)
+    atomic_write_text(out / f"{cell_name(method, seed)}.json", json.dumps(result, indent=1))
+    return result
+
+
+def run_kitchen_bench(
+    out: str | Path = "results",
+    methods: Sequence[str] = METHODS,
+    seeds: Sequence[int] = (0, 1, 2),
+    budget: BenchBudget | None = None,
+    tasks: Sequence[str] | None = None,
+    skills: str | Path | None = None,
+    jobs: int = 2,
+    force: bool = False,
+    quiet: bool = False,
+) -> dict:
+    """Run the cells not already done with this budget, then write
+    ``OUT/kitchen_finetune.{json,md,png}`` from all of them (the cells in
+    ``OUT/kitchen_finetune/cells``, the skills in ``skills``, default ``OUT/kitchen_finetune/skills``)."""
+    from vgsd_ros.evaluation.finetune_bench import shipped_budget
+
+    budget = budget or shipped_budget("kitchen_finetune_bench")
+    names = list(TASKS if tasks is None else tasks)
+    if unknown := [n for n in names if n not in TASKS]:
+        raise ValueError(f"finetune-bench --env kitchen: unknown tasks {unknown}; expected from {list(TASKS)}")
+    if unknown := [m for m in methods if m not in METHODS]:
+        raise ValueError(f"finetune-bench --env kitchen: unknown methods {unknown}; expected from {list(METHODS)}")
+    out = Path(out)
+    cell_dir = out / "kitchen_finetune" / "cells"
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    skills = Path(skills) if skills is not None else out / "kitchen_finetune" / "skills"
+    spec = {n: n for n in names}
+    for s in seeds:  # each seed's skills once, before the cells share them
+        kitchen_skills(s, skills, quiet)
+    cells = [(m, s) for m in methods for s in seeds]
+    todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, spec)]
+    jobs = max(1, min(jobs, len(todo) or 1))
+    t0 = time.perf_counter()
+    run_pool(
+        run_kitchen_cell,
+        [(m, s, budget, names, cell_dir, skills, threads_per_job(jobs), force) for m, s in todo],
+        jobs,
+        "kitchen finetune-bench cells",
+        quiet,
+        name=lambda args: cell_name(args[0], args[1]),
+    )
+    results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
+    bench = summarise(results, methods, spec, budget, env="kitchen", prior=PRIOR)
+    bench |= {
+        "wall_seconds_this_call": round(time.perf_counter() - t0, 1),
+        "cells_run_this_call": len(todo),
+        "jobs": jobs,
+        "cell_seconds_total": round(sum(r["seconds"] for r in results), 1),
+        "code": sorted({r["code"] for r in results}),
+        "skills": {str(s): str(skills / f"seed_{s}") for s in seeds},
+    }
+    atomic_write_text(out / "kitchen_finetune.json", json.dumps(bench, indent=1))
+    atomic_write_text(out / "kitchen_finetune.md", markdown(bench))
+    plot_bench(out / "kitchen_finetune.png", bench)
+    return bench
