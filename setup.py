@@ -57,6 +57,8 @@ setup(
         # pytest, colcon for the test that builds the package into a workspace as ROS users do,
         # and ruff, which checks the code before the tests (ruff.toml)
         "test": ["pytest>=7", "colcon-common-extensions>=0.3", "ruff==0.17.8"],
+        # Ray for the comparisons' cells on a cluster (--cluster ray, docs/cluster.md); it needs no torch of its own
+        "cluster": ["ray==2.60.0"],
     },
     zip_safe=True,
     maintainer="vgsd_ros maintainers",

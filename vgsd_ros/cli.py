@@ -214,6 +214,7 @@ def _cmd_table1(args: argparse.Namespace) -> int:
         force=args.force,
         quiet=args.quiet,
         report_only=args.report,
+        cluster=args.cluster,
     )
     print((Path(out) / "table1.md").read_text())
     print(f"wrote {out}/table1.md, table1.json, table1.png in {table['wall_seconds_this_call']:.0f} s")
@@ -240,7 +241,9 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
         budget = replace(budget, steps=args.steps)
     budget = with_settings(budget, parse_overrides(args.set))
     out = args.out or ("runs/finetune_quick" if args.quick else "results")
-    bench = run_bench(out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet)
+    bench = run_bench(
+        out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet, cluster=args.cluster
+    )
     print((Path(out) / "finetune.md").read_text())
     print(f"wrote {out}/finetune.md, finetune.json, finetune.png in {bench['wall_seconds_this_call']:.0f} s")
     return 0
@@ -267,6 +270,7 @@ def _kitchen_finetune_bench(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         force=args.force,
         quiet=args.quiet,
+        cluster=args.cluster,
     )
     print((Path(out) / "kitchen_finetune.md").read_text())
     print(
@@ -297,6 +301,12 @@ def add_comparison_options(parser: argparse.ArgumentParser, methods: str, quick_
         "--jobs", type=int, default=2, help="cells run side by side (each gets cores/jobs torch threads)"
     )
     parser.add_argument("--force", action="store_true", help="rerun cells already done with this budget")
+    parser.add_argument(
+        "--cluster",
+        metavar="ray|ray://HOST:PORT",
+        help="run each cell as a Ray task: on a local Ray (ray) or a cluster's (docs/cluster.md); default: --jobs "
+        "processes here",
+    )
     parser.add_argument("--out", help=f"results directory (default results/, or runs/{quick_dir} with --quick)")
 
 

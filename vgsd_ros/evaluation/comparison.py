@@ -11,10 +11,26 @@ from pathlib import Path
 from typing import Any
 
 
-def threads_per_job(jobs: int) -> int:
+def threads_per_job(jobs: int, cluster: str | None = None) -> int:
     """One torch thread per core in all: more threads than cores make every process crawl (their
-    OpenMP workers wait on each other); OMP_NUM_THREADS, where set, wins."""
+    OpenMP workers wait on each other); OMP_NUM_THREADS, where set, wins. On a Ray cluster, one:
+    each cell is a task holding one CPU."""
+    if cluster:
+        return 1
     return int(os.environ.get("OMP_NUM_THREADS") or max(1, (os.cpu_count() or 1) // jobs))
+
+
+def check_cluster(cluster: str | None) -> None:
+    """``--cluster``: ``ray`` (a local Ray) or ``ray://HOST:PORT``; a ValueError otherwise, and
+    where Ray is not installed (the ``cluster`` extra)."""
+    if cluster is None:
+        return
+    if cluster != "ray" and not (cluster.startswith("ray://") and len(cluster) > 6):
+        raise ValueError(f"--cluster: expected ray (a local Ray) or ray://HOST:PORT, got {cluster!r}")
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is None:
+        raise ValueError("--cluster: Ray is not installed here; pip install -e '.[cluster]'")
 
 
 def run_pool(
@@ -24,12 +40,18 @@ def run_pool(
     desc: str,
     quiet: bool,
     name: Callable[[tuple], str] = str,
+    cluster: str | None = None,
 ) -> None:
     """``fn(*args)`` for each of ``calls``, ``jobs`` at a time in spawned processes (in this one
-    for a single job), with a progress bar; the first failure stops the lot with its error."""
+    for a single job), or with ``cluster`` each as a Ray task (``run_on_ray``), with a progress
+    bar; the first failure stops the lot with its error."""
     from tqdm import tqdm
 
+    check_cluster(cluster)
     with tqdm(total=len(calls), desc=desc, unit="cell", disable=quiet, dynamic_ncols=True) as bar:
+        if cluster and calls:
+            run_on_ray(fn, calls, cluster, bar, name)
+            return
         if jobs <= 1:
             for args in calls:
                 fn(*args)
@@ -45,6 +67,42 @@ def run_pool(
                 f.result()
                 bar.set_postfix_str(name(futures[f]))
                 bar.update(1)
+
+
+def run_on_ray(fn: Callable[..., Any], calls: Sequence[tuple], cluster: str, bar, name: Callable[[tuple], str]) -> None:
+    """Each of ``calls`` as a Ray task of one CPU: on a local Ray started here (``ray``, bound to
+    this machine's loopback, as many CPUs as it has) or on the cluster at ``ray://HOST:PORT``,
+    whose nodes need vgsd_ros installed and the cells' directory at the same path (a shared
+    filesystem: the cells write their files there, docs/cluster.md). The first failure cancels
+    the cells not yet done and raises its error."""
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        env = {k: os.environ[k] for k in ("MUJOCO_GL", "PYTHONPATH", "VGSD_CACHE_DIR") if k in os.environ}
+        options: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
+        if cluster == "ray":
+            options |= {"num_cpus": os.cpu_count() or 1, "include_dashboard": False, "_node_ip_address": "127.0.0.1"}
+        else:
+            options["address"] = cluster
+        ray.init(**options)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(fn)
+        pending = {task.remote(*args): args for args in calls}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            args = pending.pop(done[0])
+            try:
+                ray.get(done[0])
+            except BaseException:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                raise
+            bar.set_postfix_str(name(args))
+            bar.update(1)
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def exit_with_parent(parent: int, poll_s: float = 0.5) -> None:

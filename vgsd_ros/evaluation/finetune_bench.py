@@ -418,6 +418,7 @@ def run_bench(
     jobs: int = 2,
     force: bool = False,
     quiet: bool = False,
+    cluster: str | None = None,
 ) -> dict:
     """Run the cells not already done with this budget, then write ``OUT/finetune.{json,md,png}``
     from all of them."""
@@ -439,11 +440,12 @@ def run_bench(
     t0 = time.perf_counter()
     run_pool(
         run_bench_cell,
-        [(m, s, budget, tasks, cell_dir, threads_per_job(jobs), force) for m, s in todo],
+        [(m, s, budget, tasks, cell_dir, threads_per_job(jobs, cluster), force) for m, s in todo],
         jobs,
         "finetune-bench cells",
         quiet,
         name=lambda args: cell_name(args[0], args[1]),
+        cluster=cluster,
     )
     results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
     bench = summarise(results, methods, tasks, budget)

@@ -37,6 +37,14 @@ KITCHEN_QUICK = BenchBudget(
 )
 
 
+def trained_skills(run: Path) -> bool:
+    """Whether ``run`` holds phase 2's skills (``vgsd train`` has run)."""
+    try:
+        return json.loads((run / "run.json").read_text()).get("phase") == "train"
+    except (OSError, ValueError):
+        return False
+
+
 def kitchen_skills(seed: int, skills: Path, quiet: bool = True) -> Path:
     """The run directory of seed ``seed``'s kitchen skills in ``skills`` (``seed_S``), pretrained
     and trained with the shipped settings where they are not there yet."""
@@ -48,7 +56,7 @@ def kitchen_skills(seed: int, skills: Path, quiet: bool = True) -> Path:
     meta_file = run / "run.json"
     if not meta_file.is_file():
         pretrain_run(load_config(shipped_path(CONFIG), {"seed": seed}), [shipped_path(PRIOR)], run, quiet)
-    if json.loads(meta_file.read_text()).get("phase") != "train":
+    if not trained_skills(run):
         train_run(run, quiet=quiet)
     return run
 
@@ -126,6 +134,7 @@ def run_kitchen_bench(
     jobs: int = 2,
     force: bool = False,
     quiet: bool = False,
+    cluster: str | None = None,
 ) -> dict:
     """Run the cells not already done with this budget, then write
     ``OUT/kitchen_finetune.{json,md,png}`` from all of them (the cells in
@@ -143,19 +152,22 @@ def run_kitchen_bench(
     cell_dir.mkdir(parents=True, exist_ok=True)
     skills = Path(skills) if skills is not None else out / "kitchen_finetune" / "skills"
     spec = {n: n for n in names}
-    for s in seeds:  # each seed's skills once, before the cells share them
-        kitchen_skills(s, skills, quiet)
+    # each seed's skills once, before the cells share them; one at a time here (a phase 2 acts in
+    # processes of its own beside its learner), on a cluster each a task
+    untrained = [s for s in seeds if not trained_skills(skills / f"seed_{s}")]
+    run_pool(kitchen_skills, [(s, skills) for s in untrained], 1, "kitchen skills", quiet, cluster=cluster)
     cells = [(m, s) for m in methods for s in seeds]
     todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, spec)]
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
     run_pool(
         run_kitchen_cell,
-        [(m, s, budget, names, cell_dir, skills, threads_per_job(jobs), force) for m, s in todo],
+        [(m, s, budget, names, cell_dir, skills, threads_per_job(jobs, cluster), force) for m, s in todo],
         jobs,
         "kitchen finetune-bench cells",
         quiet,
         name=lambda args: cell_name(args[0], args[1]),
+        cluster=cluster,
     )
     results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
     bench = summarise(results, methods, spec, budget, env="kitchen", prior=PRIOR)

@@ -94,6 +94,7 @@ def run_table(
     force: bool = False,
     quiet: bool = False,
     report_only: bool = False,
+    cluster: str | None = None,
 ) -> dict:
     """Run the cells not already done with this budget, then write the table from all of them
     (``report_only``: run nothing, and write it from the cells there are)."""
@@ -118,11 +119,12 @@ def run_table(
     todo.sort(key=lambda c: (not c.method.startswith("vgsd"), c.method == "scratch"))
     run_pool(
         run_cell,
-        [(c, budget, finetune, cell_dir, threads_per_job(jobs)) for c in todo],
+        [(c, budget, finetune, cell_dir, threads_per_job(jobs, cluster)) for c in todo],
         jobs,
         "table1 cells",
         quiet,
         name=lambda args: args[0].name,
+        cluster=cluster,
     )
     found = [c for c in cells if _done(cell_dir / f"{c.name}.json", c, budget, finetune)]
     if not found:
