@@ -38,6 +38,11 @@
     reward_timing: forward
     # the prior's episodes as demonstrations: their frames beside the joint readings the bag
     # recorded, their commands from the arm's controller (joint speeds; the fingers' last move);
-    # half of each DDPG batch, and TD3+BC's imitation term in the actor's step. With alpha 0.02,
-    # 3 of 6 tasks by their own skill in 20 000 steps; 0.1: 1 (2 after 30 000), 0.5: 1 (docs/kitchen.md)
+    # half of each DDPG batch, and TD3+BC's imitation term in the actor's step (alpha 0.02; 0.1 and
+    # 0.5 achieved fewer tasks, docs/kitchen.md)
+    # The actor reads the joints alone (the critic the camera too), and imitates the demonstrations
+    # with DART's corrective labels: their arm joints moved by 0.08 rad of noise, each command
+    # corrected back by half. Tasks by their own skill, 3 seeds: 2, 2, 2 without; with them SEEDS
+    actor_inputs: joints
+    demo_joint_noise: 0.08
     train_steps: 20000   # `vgsd train --run RUN` (twice and more to continue; the noise stays at stddev_final)

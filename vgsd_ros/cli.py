@@ -405,8 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
     ft.add_argument(
         "--task",
         required=True,
-        help="reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y); "
-        "then ;avoid:X,Y,r=R (any number): never enter those discs",
+        help="PointMass: reach:X,Y (optionally ,r=R): end each episode within R m (0.1) of (X, Y); "
+        "then ;avoid:X,Y,r=R (any number): never enter those discs. Kitchen: a task's name (micro_open, "
+        "ldoor_open, ...): rewarded for each step its object is at the goal, from object_states",
     )
     ft.add_argument("--steps", type=int, default=10000)
     ft.add_argument("--out", help="run directory for the finetuned model (default RUN/finetune)")

@@ -25,6 +25,7 @@ def test_cluster_names_are_checked():
             check_cluster(bad)
 
 
+@pytest.mark.slow
 def test_a_table_on_a_local_ray_is_the_process_pools_cell_for_cell(tmp_path, monkeypatch):
     pytest.importorskip("ray", reason="the cluster extra (pip install -e '.[cluster]') is not installed")
     from vgsd_ros.evaluation.table1.cells import QUICK
@@ -43,6 +44,7 @@ def test_a_table_on_a_local_ray_is_the_process_pools_cell_for_cell(tmp_path, mon
     assert table(tmp_path / "ray") == table(tmp_path / "pool")
 
 
+@pytest.mark.slow
 def test_a_failing_cell_on_ray_stops_the_run_with_its_error():
     pytest.importorskip("ray", reason="the cluster extra (pip install -e '.[cluster]') is not installed")
     import operator

@@ -49,6 +49,7 @@ def test_the_replay_keeps_extra_values_beside_each_episode():
         EpisodeReplay(200, 10, 2, 1).add_episode(obs, np.zeros((10, 1)), 0, extra)
 
 
+@pytest.mark.slow
 def test_the_kitchen_finetune_bench_runs_every_cell(tmp_path, monkeypatch):
     """``vgsd finetune-bench --env kitchen --quick`` on the shipped kitchen skills (one seed, one
     task): both cells finetune and the summary has the layout of the PointMass bench's."""

@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -432,31 +432,70 @@ def run_bench(
         raise ValueError(f"finetune-bench: unknown methods {unknown}; expected from {list(METHODS)}")
     out = Path(out)
     cell_dir = out / "finetune" / "cells"
+    return bench_over_cells(
+        out,
+        "finetune",
+        run_bench_cell,
+        lambda m, s, threads: (m, s, budget, tasks, cell_dir, threads, force),
+        methods,
+        seeds,
+        budget,
+        tasks,
+        jobs=jobs,
+        force=force,
+        quiet=quiet,
+        cluster=cluster,
+    )
+
+
+def bench_over_cells(
+    out: Path,
+    stem: str,
+    cell_fn: Callable[..., dict],
+    cell_args: Callable[[str, int, int], tuple],
+    methods: Sequence[str],
+    seeds: Sequence[int],
+    budget: BenchBudget,
+    tasks: dict[str, str],
+    *,
+    jobs: int,
+    force: bool,
+    quiet: bool,
+    cluster: str | None,
+    env: str = "pointmass",
+    prior: str = PRIOR,
+    extra: dict[str, Any] | None = None,
+) -> dict:
+    """Run the cells (a method and a seed each) not already done with ``budget`` on ``tasks``,
+    ``cell_fn(*cell_args(method, seed, threads))`` each writing ``OUT/STEM/cells/<cell>.json``,
+    the longest (VGSD's) first; then write ``OUT/STEM.{json,md,png}`` from all of them."""
+    cell_dir = out / stem / "cells"
     cell_dir.mkdir(parents=True, exist_ok=True)
     cells = [(m, s) for m in methods for s in seeds]
     todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
-    todo.sort(key=lambda c: c[0] != "vgsd")  # the longest first
+    todo.sort(key=lambda c: c[0] != "vgsd")
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
     run_pool(
-        run_bench_cell,
-        [(m, s, budget, tasks, cell_dir, threads_per_job(jobs, cluster), force) for m, s in todo],
+        cell_fn,
+        [cell_args(m, s, threads_per_job(jobs, cluster)) for m, s in todo],
         jobs,
-        "finetune-bench cells",
+        f"{stem} cells",
         quiet,
         name=lambda args: cell_name(args[0], args[1]),
         cluster=cluster,
     )
     results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
-    bench = summarise(results, methods, tasks, budget)
+    bench = summarise(results, methods, tasks, budget, env=env, prior=prior)
     bench |= {
         "wall_seconds_this_call": round(time.perf_counter() - t0, 1),
         "cells_run_this_call": len(todo),
         "jobs": jobs,
         "cell_seconds_total": round(sum(r["seconds"] for r in results), 1),
         "code": sorted({r["code"] for r in results}),
+        **(extra or {}),
     }
-    atomic_write_text(out / "finetune.json", json.dumps(bench, indent=1))
-    atomic_write_text(out / "finetune.md", markdown(bench))
-    plot_bench(out / "finetune.png", bench)
+    atomic_write_text(out / f"{stem}.json", json.dumps(bench, indent=1))
+    atomic_write_text(out / f"{stem}.md", markdown(bench))
+    plot_bench(out / f"{stem}.png", bench)
     return bench

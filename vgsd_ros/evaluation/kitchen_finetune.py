@@ -25,8 +25,8 @@ from typing import Any
 
 from vgsd_ros.data.atomic import atomic_write_text
 from vgsd_ros.envs.kitchen import TASKS
-from vgsd_ros.evaluation.comparison import code_version, run_pool, threads_per_job
-from vgsd_ros.evaluation.finetune_bench import BenchBudget, cell_done, cell_name, markdown, plot_bench, summarise
+from vgsd_ros.evaluation.comparison import code_version, run_pool
+from vgsd_ros.evaluation.finetune_bench import BenchBudget, bench_over_cells, cell_name
 
 METHODS = ("vgsd", "scratch")
 PRIOR = "bags/kitchen_prior"
@@ -149,37 +149,25 @@ def run_kitchen_bench(
         raise ValueError(f"finetune-bench --env kitchen: unknown methods {unknown}; expected from {list(METHODS)}")
     out = Path(out)
     cell_dir = out / "kitchen_finetune" / "cells"
-    cell_dir.mkdir(parents=True, exist_ok=True)
     skills = Path(skills) if skills is not None else out / "kitchen_finetune" / "skills"
-    spec = {n: n for n in names}
     # each seed's skills once, before the cells share them; one at a time here (a phase 2 acts in
     # processes of its own beside its learner), on a cluster each a task
     untrained = [s for s in seeds if not trained_skills(skills / f"seed_{s}")]
     run_pool(kitchen_skills, [(s, skills) for s in untrained], 1, "kitchen skills", quiet, cluster=cluster)
-    cells = [(m, s) for m in methods for s in seeds]
-    todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, spec)]
-    jobs = max(1, min(jobs, len(todo) or 1))
-    t0 = time.perf_counter()
-    run_pool(
+    return bench_over_cells(
+        out,
+        "kitchen_finetune",
         run_kitchen_cell,
-        [(m, s, budget, names, cell_dir, skills, threads_per_job(jobs, cluster), force) for m, s in todo],
-        jobs,
-        "kitchen finetune-bench cells",
-        quiet,
-        name=lambda args: cell_name(args[0], args[1]),
+        lambda m, s, threads: (m, s, budget, names, cell_dir, skills, threads, force),
+        methods,
+        seeds,
+        budget,
+        {n: n for n in names},
+        jobs=jobs,
+        force=force,
+        quiet=quiet,
         cluster=cluster,
+        env="kitchen",
+        prior=PRIOR,
+        extra={"skills": {str(s): str(skills / f"seed_{s}") for s in seeds}},
     )
-    results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
-    bench = summarise(results, methods, spec, budget, env="kitchen", prior=PRIOR)
-    bench |= {
-        "wall_seconds_this_call": round(time.perf_counter() - t0, 1),
-        "cells_run_this_call": len(todo),
-        "jobs": jobs,
-        "cell_seconds_total": round(sum(r["seconds"] for r in results), 1),
-        "code": sorted({r["code"] for r in results}),
-        "skills": {str(s): str(skills / f"seed_{s}") for s in seeds},
-    }
-    atomic_write_text(out / "kitchen_finetune.json", json.dumps(bench, indent=1))
-    atomic_write_text(out / "kitchen_finetune.md", markdown(bench))
-    plot_bench(out / "kitchen_finetune.png", bench)
-    return bench
