@@ -42,7 +42,8 @@
     # 0.5 achieved fewer tasks, docs/kitchen.md)
     # The actor reads the joints alone (the critic the camera too), and imitates the demonstrations
     # with DART's corrective labels: their arm joints moved by 0.08 rad of noise, each command
-    # corrected back by half. Tasks by their own skill, 3 seeds: 2, 2, 2 without; with them SEEDS
+    # corrected back by half. Tasks by their own skill on 3 seeds: 2, 2, 2 without; 5, 3, 4
+    # with them (docs/kitchen.md)
     actor_inputs: joints
     demo_joint_noise: 0.08
     train_steps: 20000   # `vgsd train --run RUN` (twice and more to continue; the noise stays at stddev_final)

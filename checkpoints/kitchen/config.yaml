@@ -16,7 +16,7 @@ trainer_node:
     encoder_size: 42
     feature_dim: 64
     obs_scaling: shared
-    seed: 2
+    seed: 0
     num_skills: 8
     hidden: 256
     pretrain_steps: 3000
@@ -41,6 +41,8 @@ trainer_node:
     skill_relabel: 0.5
     demo_fraction: 0.5
     demo_bc: 0.02
+    demo_joint_noise: 0.08
+    actor_inputs: joints
     value_weight: 3.0
     match_weight: 1.0
     reward_timing: forward
