@@ -159,6 +159,18 @@ def trained_skills(method: str, seed: int, budget: BenchBudget, cache: Path, thr
     return learner, make_env(learner.cfg.env), meta
 
 
+def cell_record(method: str, seed: int, budget: BenchBudget, train_seconds: float = 0.0) -> dict[str, Any]:
+    """A cell's result before its tasks: what ran it, with which budget and code."""
+    return {
+        "method": method,
+        "seed": seed,
+        "budget": asdict(budget),
+        "tasks": {},
+        "code": code_version(),
+        "train_seconds": train_seconds,
+    }
+
+
 def run_bench_cell(
     method: str, seed: int, budget: BenchBudget, tasks: dict[str, str], out: Path, threads: int, force: bool = False
 ) -> dict:
@@ -167,14 +179,7 @@ def run_bench_cell(
     from vgsd_ros.learning.finetune import finetune, parse_task
 
     trained = env = None
-    result: dict[str, Any] = {
-        "method": method,
-        "seed": seed,
-        "budget": asdict(budget),
-        "tasks": {},
-        "code": code_version(),
-        "train_seconds": 0.0,
-    }
+    result = cell_record(method, seed, budget)
     if method != "scratch":
         trained, env, meta = trained_skills(method, seed, budget, out.parent / "skills", threads, force)
         result |= {"skills_code": meta["code"], "train_seconds": meta["seconds"]}

@@ -19,14 +19,12 @@ import copy
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
 from pathlib import Path
-from typing import Any
 
 from vgsd_ros.data.atomic import atomic_write_text
 from vgsd_ros.envs.kitchen import TASKS
-from vgsd_ros.evaluation.comparison import code_version, run_pool
-from vgsd_ros.evaluation.finetune_bench import BenchBudget, bench_over_cells, cell_name
+from vgsd_ros.evaluation.comparison import run_pool
+from vgsd_ros.evaluation.finetune_bench import BenchBudget, bench_over_cells, cell_name, cell_record
 
 METHODS = ("vgsd", "scratch")
 PRIOR = "bags/kitchen_prior"
@@ -94,16 +92,9 @@ def run_kitchen_cell(
     agent, meta = load_checkpoint(run)
     agent.cfg = agent.cfg.updated({**budget.overrides(), "seed": seed})
     env = run_env(agent.cfg, run, meta)
-    result: dict[str, Any] = {
-        "method": method,
-        "seed": seed,
-        "budget": asdict(budget),
-        "tasks": {},
-        "code": code_version(),
-        "skills_run": str(run),
-        # the skills' own training, once for all tasks, made by `vgsd train` (its seconds are the run's)
-        "train_seconds": 0.0 if method == "scratch" else float(meta.get("train_seconds") or 0.0),
-    }
+    # the skills' own training, once for all tasks, made by `vgsd train` (its seconds are the run's)
+    result = cell_record(method, seed, budget, 0.0 if method == "scratch" else float(meta.get("train_seconds") or 0.0))
+    result["skills_run"] = str(run)
     for name in tasks:
         t1 = time.perf_counter()
         learner = scratch_like(agent, env) if method == "scratch" else copy.deepcopy(agent)
