@@ -242,7 +242,16 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     budget = with_settings(budget, parse_overrides(args.set))
     out = args.out or ("runs/finetune_quick" if args.quick else "results")
     bench = run_bench(
-        out, methods, seeds, budget, tasks, jobs=args.jobs, force=args.force, quiet=args.quiet, cluster=args.cluster
+        out,
+        methods,
+        seeds,
+        budget,
+        tasks,
+        jobs=args.jobs,
+        force=args.force,
+        quiet=args.quiet,
+        cluster=args.cluster,
+        report_only=args.report,
     )
     print((Path(out) / "finetune.md").read_text())
     print(f"wrote {out}/finetune.md, finetune.json, finetune.png in {bench['wall_seconds_this_call']:.0f} s")
@@ -271,6 +280,7 @@ def _kitchen_finetune_bench(args: argparse.Namespace) -> int:
         force=args.force,
         quiet=args.quiet,
         cluster=args.cluster,
+        report_only=args.report,
     )
     print((Path(out) / "kitchen_finetune.md").read_text())
     print(
@@ -452,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
         "default OUT/kitchen_finetune/skills)",
     )
     fb.add_argument("--steps", type=int, help="finetuning environment steps per task (default 15000; kitchen 5000)")
+    fb.add_argument("--report", action="store_true", help="run nothing: write the summary from the cells already done")
     fb.add_argument(
         "--set",
         action="append",

@@ -179,3 +179,22 @@ def test_a_cell_written_with_a_budget_field_since_removed_still_counts(tmp_path)
     cell = tmp_path / "vgsd_s0.json"
     cell.write_text(json.dumps({"budget": stored, "tasks": {"off": {"spec": "reach:-0.4,0.3", "selection_steps": 0}}}))
     assert cell_done(cell, budget, tasks)
+
+
+def test_a_report_is_written_from_the_cells_there_are(tmp_path):
+    """``--report``: nothing runs; the summary holds the cells done with this budget and names
+    the missing ones."""
+    from vgsd_ros.evaluation.finetune_bench import run_bench
+
+    cells = tmp_path / "finetune" / "cells"
+    cells.mkdir(parents=True)
+    done = cell("vgsd", 0, [[0, 0.0], [50, 0.9], [100, 1.0]]) | {"budget": asdict(QUICK)}
+    done["tasks"]["off"]["spec"] = "reach:-0.4,0.3"
+    (cells / "vgsd_s0.json").write_text(json.dumps(done))
+    tasks = {"off": "reach:-0.4,0.3"}
+    bench = run_bench(tmp_path, ["vgsd", "scratch"], [0, 1], QUICK, tasks, quiet=True, report_only=True)
+    assert bench["cells_missing"] == ["vgsd_s1", "scratch_s0", "scratch_s1"] and bench["cells_run_this_call"] == 0
+    assert list(bench["tasks"]["off"]) == ["vgsd"] and bench["tasks"]["off"]["vgsd"]["steps_to_success"] == [50]
+    assert (tmp_path / "finetune.md").is_file()
+    with pytest.raises(ValueError, match="no cells with this budget"):
+        run_bench(tmp_path / "empty", ["vgsd"], [0], QUICK, tasks, quiet=True, report_only=True)

@@ -424,9 +424,10 @@ def run_bench(
     force: bool = False,
     quiet: bool = False,
     cluster: str | None = None,
+    report_only: bool = False,
 ) -> dict:
     """Run the cells not already done with this budget, then write ``OUT/finetune.{json,md,png}``
-    from all of them."""
+    from all of them (``report_only``: from those there are)."""
     from vgsd_ros.learning.finetune import parse_task
 
     tasks = dict(TASKS if tasks is None else tasks)
@@ -450,6 +451,7 @@ def run_bench(
         force=force,
         quiet=quiet,
         cluster=cluster,
+        report_only=report_only,
     )
 
 
@@ -470,14 +472,17 @@ def bench_over_cells(
     env: str = "pointmass",
     prior: str = PRIOR,
     extra: dict[str, Any] | None = None,
+    report_only: bool = False,
 ) -> dict:
     """Run the cells (a method and a seed each) not already done with ``budget`` on ``tasks``,
     ``cell_fn(*cell_args(method, seed, threads))`` each writing ``OUT/STEM/cells/<cell>.json``,
-    the longest (VGSD's) first; then write ``OUT/STEM.{json,md,png}`` from all of them."""
+    the longest (VGSD's) first; then write ``OUT/STEM.{json,md,png}`` from all of them
+    (``report_only``: run nothing, and write it from the cells there are, naming those missing)."""
     cell_dir = out / stem / "cells"
     cell_dir.mkdir(parents=True, exist_ok=True)
     cells = [(m, s) for m in methods for s in seeds]
-    todo = [c for c in cells if force or not cell_done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
+    done = [c for c in cells if cell_done(cell_dir / f"{cell_name(*c)}.json", budget, tasks)]
+    todo = [] if report_only else [c for c in cells if force or c not in done]
     todo.sort(key=lambda c: c[0] != "vgsd")
     jobs = max(1, min(jobs, len(todo) or 1))
     t0 = time.perf_counter()
@@ -490,9 +495,14 @@ def bench_over_cells(
         name=lambda args: cell_name(args[0], args[1]),
         cluster=cluster,
     )
-    results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in cells]
+    found = done if report_only else cells
+    if not found:
+        raise ValueError(f"{stem}: no cells with this budget in {cell_dir}")
+    results = [json.loads((cell_dir / f"{cell_name(*c)}.json").read_text()) for c in found]
+    methods = [m for m in methods if any(c[0] == m for c in found)]
     bench = summarise(results, methods, tasks, budget, env=env, prior=prior)
     bench |= {
+        "cells_missing": [cell_name(*c) for c in cells if c not in found],
         "wall_seconds_this_call": round(time.perf_counter() - t0, 1),
         "cells_run_this_call": len(todo),
         "jobs": jobs,

@@ -126,10 +126,12 @@ def run_kitchen_bench(
     force: bool = False,
     quiet: bool = False,
     cluster: str | None = None,
+    report_only: bool = False,
 ) -> dict:
     """Run the cells not already done with this budget, then write
     ``OUT/kitchen_finetune.{json,md,png}`` from all of them (the cells in
-    ``OUT/kitchen_finetune/cells``, the skills in ``skills``, default ``OUT/kitchen_finetune/skills``)."""
+    ``OUT/kitchen_finetune/cells``, the skills in ``skills``, default ``OUT/kitchen_finetune/skills``;
+    ``report_only``: run nothing, and write them from the cells there are)."""
     from vgsd_ros.evaluation.finetune_bench import shipped_budget
 
     budget = budget or shipped_budget("kitchen_finetune_bench")
@@ -143,7 +145,7 @@ def run_kitchen_bench(
     skills = Path(skills) if skills is not None else out / "kitchen_finetune" / "skills"
     # each seed's skills once, before the cells share them; one at a time here (a phase 2 acts in
     # processes of its own beside its learner), on a cluster each a task
-    untrained = [s for s in seeds if not trained_skills(skills / f"seed_{s}")]
+    untrained = [] if report_only else [s for s in seeds if not trained_skills(skills / f"seed_{s}")]
     run_pool(kitchen_skills, [(s, skills) for s in untrained], 1, "kitchen skills", quiet, cluster=cluster)
     return bench_over_cells(
         out,
@@ -161,4 +163,5 @@ def run_kitchen_bench(
         env="kitchen",
         prior=PRIOR,
         extra={"skills": {str(s): str(skills / f"seed_{s}") for s in seeds}},
+        report_only=report_only,
     )
