@@ -38,6 +38,7 @@ def test_a_table_on_a_local_ray_is_the_process_pools_cell_for_cell(tmp_path, mon
     pool, ray = _cells(tmp_path / "pool/table1/cells"), _cells(tmp_path / "ray/table1/cells")
     assert sorted(pool) == sorted(ray) == ["diayn_cardinal_s0.json", "vgsd_cardinal_s0.json"]
     assert pool == ray
+
     def table(out):  # all but the line of timings
         return [line for line in (out / "table1.md").read_text().splitlines() if not line.startswith("Cells:")]
 
