@@ -48,7 +48,5 @@ def test_a_table_on_a_local_ray_is_the_process_pools_cell_for_cell(tmp_path, mon
 @pytest.mark.slow
 def test_a_failing_cell_on_ray_stops_the_run_with_its_error():
     pytest.importorskip("ray", reason="the cluster extra (pip install -e '.[cluster]') is not installed")
-    import operator
-
-    with pytest.raises(ZeroDivisionError):
-        run_pool(operator.truediv, [(1, 0), (2, 1)], 2, "cells", quiet=True, cluster="ray")
+    with pytest.raises(ZeroDivisionError):  # a lambda travels by value, as a cell function by reference
+        run_pool(lambda a, b: a / b, [(1, 0), (2, 1)], 2, "cells", quiet=True, cluster="ray")
