@@ -32,11 +32,12 @@ def test_a_table_on_a_local_ray_is_the_process_pools_cell_for_cell(tmp_path, mon
     from vgsd_ros.evaluation.table1.runner import run_table
 
     monkeypatch.setenv("OMP_NUM_THREADS", "1")  # one thread in both, as a Ray task has
-    small = {"methods": ["vgsd", "diayn"], "dists": ["cardinal"], "seeds": [0], "budget": QUICK, "finetune": False}
+    # two cells, so the pool runs them in two processes and Ray as two tasks at once
+    small = {"methods": ["gcrl"], "dists": ["cardinal"], "seeds": [0, 1], "budget": QUICK, "finetune": False}
     run_table(tmp_path / "pool", jobs=2, quiet=True, **small)
     run_table(tmp_path / "ray", quiet=True, cluster="ray", **small)
     pool, ray = _cells(tmp_path / "pool/table1/cells"), _cells(tmp_path / "ray/table1/cells")
-    assert sorted(pool) == sorted(ray) == ["diayn_cardinal_s0.json", "vgsd_cardinal_s0.json"]
+    assert sorted(pool) == sorted(ray) == ["gcrl_cardinal_s0.json", "gcrl_cardinal_s1.json"]
     assert pool == ray
 
     def table(out):  # all but the line of timings
