@@ -7,10 +7,14 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vgsd_ros.data.pointmass_experts import DISTRIBUTIONS, MOVERS, PRIORS
 from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL
 from vgsd_ros.paths import default_config_path
+
+if TYPE_CHECKING:
+    from vgsd_ros.evaluation.finetune_bench import BenchBudget
 
 
 def _cmd_prior(args: argparse.Namespace) -> int:
@@ -222,9 +226,8 @@ def _cmd_table1(args: argparse.Namespace) -> int:
 
 
 def _cmd_finetune_bench(args: argparse.Namespace) -> int:
-    from dataclasses import replace
 
-    from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench, with_settings
+    from vgsd_ros.evaluation.finetune_bench import FULL, METHODS, QUICK, TASKS, run_bench
 
     if args.env == "kitchen":
         return _kitchen_finetune_bench(args)
@@ -235,12 +238,7 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     if unknown := [n for n in names if n not in TASKS]:
         raise ValueError(f"--tasks: unknown {unknown}; expected from {list(TASKS)}")
     tasks = {n: TASKS[n] for n in names}
-    seeds = list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3))
-    budget = QUICK if args.quick else FULL
-    if args.steps:
-        budget = replace(budget, steps=args.steps)
-    budget = with_settings(budget, parse_overrides(args.set))
-    out = args.out or ("runs/finetune_quick" if args.quick else "results")
+    seeds, budget, out = _bench_run_options(args, QUICK, FULL)
     bench = run_bench(
         out,
         methods,
@@ -258,21 +256,31 @@ def _cmd_finetune_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _kitchen_finetune_bench(args: argparse.Namespace) -> int:
+def _bench_run_options(
+    args: argparse.Namespace, quick: BenchBudget, full: BenchBudget
+) -> tuple[list[int], BenchBudget, str]:
+    """A finetuning bench's seeds, budget (``quick`` or ``full``, then --steps and --set) and output directory."""
     from dataclasses import replace
 
-    from vgsd_ros.evaluation.finetune_bench import shipped_budget, with_settings
-    from vgsd_ros.evaluation.kitchen_finetune import KITCHEN_QUICK, METHODS, run_kitchen_bench
+    from vgsd_ros.evaluation.finetune_bench import with_settings
 
-    budget = KITCHEN_QUICK if args.quick else shipped_budget("kitchen_finetune_bench")
+    seeds = list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3))
+    budget = quick if args.quick else full
     if args.steps:
         budget = replace(budget, steps=args.steps)
     budget = with_settings(budget, parse_overrides(args.set))
-    out = args.out or ("runs/finetune_quick" if args.quick else "results")
+    return seeds, budget, args.out or ("runs/finetune_quick" if args.quick else "results")
+
+
+def _kitchen_finetune_bench(args: argparse.Namespace) -> int:
+    from vgsd_ros.evaluation.finetune_bench import shipped_budget
+    from vgsd_ros.evaluation.kitchen_finetune import KITCHEN_QUICK, METHODS, run_kitchen_bench
+
+    seeds, budget, out = _bench_run_options(args, KITCHEN_QUICK, shipped_budget("kitchen_finetune_bench"))
     bench = run_kitchen_bench(
         out,
         args.methods.split(",") if args.methods else list(METHODS),
-        list(range(args.seeds if args.seeds is not None else 1 if args.quick else 3)),
+        seeds,
         budget,
         args.tasks.split(",") if args.tasks else None,
         skills=args.skills,

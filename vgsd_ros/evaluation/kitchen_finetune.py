@@ -30,9 +30,7 @@ METHODS = ("vgsd", "scratch")
 PRIOR = "bags/kitchen_prior"
 CONFIG = "config/kitchen.yaml"
 #: checks that every cell runs end to end (with skills trained elsewhere: ``--skills``); its figures mean nothing
-KITCHEN_QUICK = BenchBudget(
-    steps=120, eval_every=60, eval_episodes=1, seed_frames=60, finetune_critic_warmup=0, train_steps=None
-)
+KITCHEN_QUICK = BenchBudget(steps=120, eval_every=60, eval_episodes=1, seed_frames=60, finetune_critic_warmup=0)
 
 
 def trained_skills(run: Path) -> bool:
@@ -51,8 +49,7 @@ def kitchen_skills(seed: int, skills: Path, quiet: bool = True) -> Path:
     from vgsd_ros.pipeline import pretrain_run, train_run
 
     run = skills / f"seed_{seed}"
-    meta_file = run / "run.json"
-    if not meta_file.is_file():
+    if not (run / "run.json").is_file():
         pretrain_run(load_config(shipped_path(CONFIG), {"seed": seed}), [shipped_path(PRIOR)], run, quiet)
     if not trained_skills(run):
         train_run(run, quiet=quiet)
@@ -77,7 +74,6 @@ def run_kitchen_cell(
     out: Path,
     skills: Path,
     threads: int,
-    force: bool = False,
 ) -> dict:
     """Finetune seed ``seed``'s skills (or scratch) on each of ``tasks``; writes ``out/<cell>.json``."""
     import torch
@@ -151,7 +147,7 @@ def run_kitchen_bench(
         out,
         "kitchen_finetune",
         run_kitchen_cell,
-        lambda m, s, threads: (m, s, budget, names, cell_dir, skills, threads, force),
+        lambda m, s, threads: (m, s, budget, names, cell_dir, skills, threads),
         methods,
         seeds,
         budget,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import ClassVar, Union
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -120,7 +120,7 @@ class ObjectTask:
         return task_progress(path[:, -self.state_dim :].numpy())[self.name]
 
 
-Task = Union[ReachTask, ObjectTask]
+Task = ReachTask | ObjectTask
 
 
 _NUMBERS = r"[-+0-9.eE]+(?:\s*,\s*[-+0-9.eE]+)*?"

@@ -246,9 +246,9 @@ class DDPGLearner(nn.Module):
         if noise <= 0 or self.demo_command_gains is None:
             return obs, action
         gains = self.demo_command_gains
-        moved = (gains != 0).any(1).float()  # joints the controller moves in proportion to a command
-        eps = torch.as_tensor(rng.normal(0.0, noise, (len(action), len(gains))), dtype=torch.float32) * moved
         J = len(gains)
+        moved = (gains != 0).any(1).float()  # joints the controller moves in proportion to a command
+        eps = torch.as_tensor(rng.normal(0.0, noise, (len(action), J)), dtype=torch.float32) * moved
         if self.history == 1:
             raw = demo.raw_seq[:, 0].clone()
             raw[:, -J:] += eps
