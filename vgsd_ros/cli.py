@@ -30,6 +30,7 @@ def _cmd_prior(args: argparse.Namespace) -> int:
         return 0
     from tqdm import tqdm
 
+    from vgsd_ros.data.camera_look import CameraLook
     from vgsd_ros.data.kitchen_prior import write_kitchen_prior
     from vgsd_ros.envs.kitchen import TASKS
 
@@ -47,6 +48,8 @@ def _cmd_prior(args: argparse.Namespace) -> int:
             steps=args.steps,
             camera=args.camera,
             video_only=args.video_only,
+            look=CameraLook(args.pixel_shift, args.colour_gain, args.exposure),
+            view_offset=args.view_offset,
             progress=bar.update,
         )
     for task, rate in report.rates().items():
@@ -63,6 +66,22 @@ def _cmd_prior(args: argparse.Namespace) -> int:
         contact_sheet(args.contact_sheet, list(first.values()), list(first))
         print(f"contact sheet: {args.contact_sheet}")
     return 0
+
+
+def _numbers(kind: type, count: int):
+    """An argparse type: ``count`` comma-separated numbers of ``kind``, as a tuple."""
+
+    def parse(text: str) -> tuple:
+        parts = [p.strip() for p in text.split(",")]
+        try:
+            values = tuple(kind(p) for p in parts)
+        except ValueError:
+            values = ()
+        if len(values) != count:
+            raise argparse.ArgumentTypeError(f"expected {count} comma-separated {kind.__name__} values, got {text!r}")
+        return values
+
+    return parse
 
 
 def add_set_option(parser: argparse.ArgumentParser, help: str) -> None:
@@ -359,6 +378,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--video-only",
         action="store_true",
         help="kitchen: only the camera topics and the markers (no joint_states, object_states)",
+    )
+    pr.add_argument(
+        "--pixel-shift",
+        type=_numbers(int, 2),
+        default=(0, 0),
+        metavar="DX,DY",
+        help="kitchen: record through another camera: the image moved DX pixels right, DY down",
+    )
+    pr.add_argument(
+        "--colour-gain",
+        type=_numbers(float, 3),
+        default=(1.0, 1.0, 1.0),
+        metavar="R,G,B",
+        help="kitchen: another camera's colour balance, a factor per channel",
+    )
+    pr.add_argument("--exposure", type=float, default=1.0, help="kitchen: another camera's exposure, a factor")
+    pr.add_argument(
+        "--view-offset",
+        type=_numbers(float, 2),
+        default=(0.0, 0.0),
+        metavar="AZ,EL",
+        help="kitchen: the default view turned by AZ degrees of azimuth and EL of elevation",
     )
     pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")

@@ -89,6 +89,34 @@ def load_prior_for(cfg: VGSDConfig, priors: Sequence[str | Path], quiet: bool = 
     )
 
 
+def prior_through_other_cameras(cfg: VGSDConfig, priors: Sequence[str | Path], quiet: bool = True) -> list[PriorData]:
+    """``augment_views`` copies of a video prior's features, each episode of each copy through a
+    random camera look (``random_looks``: ``augment_shift``, ``augment_colour``,
+    ``augment_exposure``), drawn from ``seed``; each copy encoded once and cached as a prior is."""
+    from tqdm import tqdm
+
+    from vgsd_ros.data.camera_look import random_looks
+    from vgsd_ros.data.feature_cache import bag_digest, encoded_prior
+    from vgsd_ros.learning.encoders import encoder_for
+
+    encoder = encoder_for(cfg)
+    copies = []
+    for view in tqdm(range(cfg.augment_views), desc="other cameras", unit="view", disable=quiet, dynamic_ncols=True):
+        looks_of = f"looks={cfg.seed},{view},{cfg.augment_shift},{cfg.augment_colour},{cfg.augment_exposure}"
+
+        def read(bag: Path, view: int = view):
+            video = read_prior(bag, topic=cfg.observation_topic)
+            rng = np.random.default_rng([cfg.seed, view, int(bag_digest(bag)[:8], 16)])
+            looks = random_looks(
+                rng, len(video), shift=cfg.augment_shift, colour=cfg.augment_colour, exposure=cfg.augment_exposure
+            )
+            return video.mapped_each(looks)
+
+        reading = f"topic={cfg.observation_topic}|{looks_of}"
+        copies.append(encoded_prior([Path(p) for p in priors], read, encoder, encoder.identity, reading=reading))
+    return copies
+
+
 def observed_prior(cfg: VGSDConfig, run: str | Path, priors: Sequence[str | Path], quiet: bool = True) -> PriorData:
     """The prior as a trained run's models read it: video through the run's encoder and its
     saved projection (``features.pt``), which must belong to that encoder."""
@@ -131,6 +159,9 @@ def pretrain_run(
         print(f"note: {note}", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
     env = make_env(cfg.env)
+    if cfg.augment_views and prior.kind != "features":
+        raise ValueError(f"augment_views: a prior of {prior.kind} observations has no camera to vary; set it to 0")
+    views: list[list[np.ndarray]] = []
     if prior.kind == "features":
         from vgsd_ros.learning.encoders import encoder_for
         from vgsd_ros.learning.frame_features import FeatureProjection
@@ -142,6 +173,9 @@ def pretrain_run(
         )
         projection.save(out)
         prior = prior.mapped(projection)
+        # projected onto the recording's own components: what the other cameras change is
+        # measured in the directions the recording varies in
+        views = [other.mapped(projection).episodes for other in prior_through_other_cameras(cfg, priors, quiet)]
     if prior.kind == "state" and (
         cfg.joint_names and tuple(cfg.joint_names) != env.joint_names or prior.joint_names != env.joint_names
     ):
@@ -154,7 +188,9 @@ def pretrain_run(
     log = RunLog(out)
     t0 = time.perf_counter()
     with _bar(2 * cfg.pretrain_steps, "pretrain", quiet) as bar:
-        agent = pretrain(cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update, obs_dim=obs_dim)
+        agent = pretrain(
+            cfg, prior.episodes, env.action_spec.dim, log=log, progress=bar.update, obs_dim=obs_dim, views=views
+        )
     log.close()
     meta = {
         "env": cfg.env,

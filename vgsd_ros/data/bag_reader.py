@@ -52,6 +52,12 @@ class PriorData:
         """The same episodes, each passed through ``fn`` (frames → observations)."""
         return replace(self, episodes=[fn(e) for e in self.episodes])
 
+    def mapped_each(self, fns: Sequence[Callable[[np.ndarray], np.ndarray]]) -> "PriorData":
+        """The same episodes, each through its own function of ``fns`` (one per episode)."""
+        if len(fns) != len(self.episodes):
+            raise ValueError(f"expected one function per episode ({len(self.episodes)}), got {len(fns)}")
+        return replace(self, episodes=[fn(e) for fn, e in zip(fns, self.episodes)])
+
 
 def _match_topic(wanted: str, topics: Sequence[str], what: str, path_desc: str) -> str | None:
     """The bag topic for a relative name: exact ``/name`` first, then a unique namespaced match."""

@@ -20,6 +20,7 @@ from msg_adapters import (
     intrinsics_from_fovy,
 )
 from vgsd_ros.data.bag_writer import BagWriter
+from vgsd_ros.data.camera_look import CameraLook
 from vgsd_ros.data.episodes_bag import EPISODE_GAP_NS
 
 IMAGE_TOPIC = "/camera/image_raw"
@@ -51,6 +52,8 @@ def write_kitchen_prior(
     steps: int | None = None,
     camera: str = "default",
     video_only: bool = False,
+    look: CameraLook | None = None,
+    view_offset: tuple[float, float] = (0.0, 0.0),
     progress: Callable[[int], None] | None = None,
 ) -> KitchenPriorReport:
     """``episodes`` expert episodes per task (seeds ``seed``, ``seed+1``, ...), images ``width``×``height``.
@@ -58,7 +61,9 @@ def write_kitchen_prior(
     ``compressed`` is None (sensor_msgs/Image rgb8) or ``png`` / ``jpeg`` (CompressedImage);
     ``steps`` control steps per episode, by default each task's own (``KitchenTask.episode_length``).
     ``video_only`` records what a camera alone gives: the images, their CameraInfo and the
-    markers, no ``joint_states`` or ``object_states``.
+    markers, no ``joint_states`` or ``object_states``. ``look`` records every frame as another
+    camera would see it (``CameraLook``: moved pixels, colour balance, exposure), ``view_offset``
+    turns the default view (azimuth, elevation, degrees): video from a camera that is not the robot's.
     """
     from vgsd_ros.data.kitchen_experts import rollout_kitchen_expert
     from vgsd_ros.envs.kitchen import Kitchen, task_by_name
@@ -67,7 +72,8 @@ def write_kitchen_prior(
         task_by_name(t)
     if compressed not in (None, "png", "jpeg"):
         raise ValueError(f"compressed: expected png or jpeg, got {compressed!r}")
-    env = Kitchen(camera=camera)
+    env = Kitchen(camera=camera, view_offset=view_offset)
+    look = look or CameraLook()
     k = intrinsics_from_fovy(width, height, env.camera_fovy)
     period_ns = int(round(env.control_period * 1e9))
     report = KitchenPriorReport(Path(out))
@@ -78,7 +84,7 @@ def write_kitchen_prior(
             for i in range(episodes):
                 r = rollout_kitchen_expert(env, task, seed + i, render=lambda e: e.render(width, height), steps=steps)
                 bag.write("/episode", ts.String(data=task), t_ns)
-                for frame, q, obj in zip(r["frames"], r["joints"], r["objects"]):
+                for frame, q, obj in zip(look(r["frames"]), r["joints"], r["objects"]):
                     t_ns += period_ns
                     if compressed:
                         img = array_to_compressed(frame, ts, fmt=compressed, stamp_ns=t_ns)

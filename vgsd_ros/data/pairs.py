@@ -22,9 +22,13 @@ class PairBatch:
 
 
 class EpisodeIndex:
-    """Episodes concatenated into one array, for O(batch) vectorised sampling."""
+    """Episodes concatenated into one array, for O(batch) vectorised sampling.
 
-    def __init__(self, episodes: Sequence[np.ndarray]) -> None:
+    ``views``: the same episodes observed otherwise (each a list of arrays of the episodes'
+    shapes: the prior through other cameras); pairs are then drawn from any of them and from
+    the episodes as recorded, each with equal chance. ``frames`` stays the recording itself."""
+
+    def __init__(self, episodes: Sequence[np.ndarray], views: Sequence[Sequence[np.ndarray]] = ()) -> None:
         if not episodes:
             raise ValueError("episodes: expected at least one episode")
         lengths = np.array([len(e) for e in episodes])
@@ -40,6 +44,14 @@ class EpisodeIndex:
         self.frames = np.concatenate(raw).astype(np.float32)
         self.lengths = lengths
         self.starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self.views: np.ndarray | None = None  # (1 + len(views)) × N × ..., the recording first
+        if views:
+            for i, view in enumerate(views):
+                if [np.shape(e) for e in view] != [e.shape for e in raw]:
+                    raise ValueError(f"views: view {i} does not hold the episodes' shapes")
+            self.views = np.stack([self.frames] + [np.concatenate(v).astype(np.float32) for v in views])
+            if not np.isfinite(self.views).all():
+                raise ValueError("views: non-finite values in an observed view of the prior")
 
     @property
     def obs_dim(self) -> int:
@@ -62,10 +74,18 @@ def sample_future_pairs(
     tf = np.minimum(t + offset, length - 1)
     tp = np.maximum(t - rng.integers(1, horizon + 1, size=batch), 0)
     start = index.starts[ep]
-    f = index.frames
-    x_future = f[start + tf]
-    x_step = x_future if step is None else f[start + np.minimum(t + step, length - 1)]
-    return PairBatch(f[start + t], x_future, ep, tf - t, f[start + tp], t > 0, x_step)
+    f = _frames_of(index, rng, batch)  # one view per pair: one video comes through one camera
+    x_future = f(start + tf)
+    x_step = x_future if step is None else f(start + np.minimum(t + step, length - 1))
+    return PairBatch(f(start + t), x_future, ep, tf - t, f(start + tp), t > 0, x_step)
+
+
+def _frames_of(index: EpisodeIndex, rng: np.random.Generator, batch: int):
+    """rows ↦ frames of each row's view, one view drawn per row (no draw without views)."""
+    if index.views is None:
+        return lambda rows: index.frames[rows]
+    view = rng.integers(len(index.views), size=batch)
+    return lambda rows: index.views[view, rows]
 
 
 def sample_episode_pairs(
@@ -80,4 +100,6 @@ def sample_episode_pairs(
     s = (rng.random(batch) * (length - 1)).astype(np.int64)
     s = s + (s >= t)
     start = index.starts[ep]
-    return index.frames[start + t], index.frames[start + s], ep
+    # each frame through its own view: a skill is what the episode does, whichever camera saw it
+    a, b = _frames_of(index, rng, batch), _frames_of(index, rng, batch)
+    return a(start + t), b(start + s), ep

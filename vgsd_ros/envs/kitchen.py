@@ -232,6 +232,7 @@ class Kitchen(MujocoEnv):
         episode_length: int = KITCHEN_EPISODE_LENGTH,
         arm_damping: float = ARM_DAMPING,
         lean_geometry: bool = True,
+        view_offset: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         import mujoco
 
@@ -256,7 +257,7 @@ class Kitchen(MujocoEnv):
         self._object_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in OBJECT_JOINTS])
         self.joint_low = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 0].copy()
         self.joint_high = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 1].copy()
-        self.camera = self._make_camera(camera)
+        self.camera = self._make_camera(camera, view_offset)
         if not isinstance(self.camera, str):
             self.camera_fovy = float(self.model.vis.global_.fovy)
         else:
@@ -264,16 +265,20 @@ class Kitchen(MujocoEnv):
             self.camera_fovy = float(self.model.cam_fovy[cid])
         self.reset()
 
-    def _make_camera(self, camera: str):
+    def _make_camera(self, camera: str, view_offset: tuple[float, float] = (0.0, 0.0)):
+        """The free default view, turned by ``view_offset`` (azimuth, elevation, degrees: another
+        mount of the same camera), or a camera of the model."""
         mujoco = self._mujoco
         if camera == "default":
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FREE
             cam.distance = DEFAULT_VIEW["distance"]
-            cam.azimuth = DEFAULT_VIEW["azimuth"]
-            cam.elevation = DEFAULT_VIEW["elevation"]
+            cam.azimuth = DEFAULT_VIEW["azimuth"] + float(view_offset[0])
+            cam.elevation = DEFAULT_VIEW["elevation"] + float(view_offset[1])
             cam.lookat[:] = DEFAULT_VIEW["lookat"]
             return cam
+        if any(view_offset):
+            raise ValueError(f"view_offset: turns the 'default' view only, not the model's camera {camera!r}")
         if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(self.model.ncam)]
             raise ValueError(f"camera: expected 'default' or one of {names}, got {camera!r}")

@@ -44,6 +44,8 @@ NON_NEGATIVE_INTS = (
     "finetune_critic_warmup",
     "encoder_size",
     "feature_dim",
+    "augment_views",
+    "augment_shift",
 )
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("pretrain_lr", "value_temperature", "lr")
@@ -70,6 +72,14 @@ class VGSDConfig:
     # observations standardised per dimension | shared: one std for all, the dimensions' relative scales kept (video
     # features: per dimension weighs the many small components as much as the few that tell behaviours apart)
     obs_scaling: str = "per_dimension"
+    # video priors: pretraining also sees the prior through this many cameras other than its own, each episode
+    # with a random look: the image moved up to augment_shift pixels on each axis, each colour channel's gain in
+    # 1 ± augment_colour, the exposure in 1 ± augment_exposure (data/camera_look.py); two frames of a pair seen
+    # through different cameras, so a skill does not hang on the camera; 0: the prior as recorded alone
+    augment_views: int = 0
+    augment_shift: int = 4
+    augment_colour: float = 0.1
+    augment_exposure: float = 0.2
     seed: int = 0
     # --- phase 1, skill discovery: q_enc, q_dec by InfoNCE on frame pairs of one episode (the paper's eq. 1) ---
     num_skills: int = 8  # K, the paper's
@@ -167,6 +177,9 @@ class VGSDConfig:
             )
         if not self.demo_bc >= 0.0:
             raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")
+        for key in ("augment_colour", "augment_exposure"):
+            if not 0.0 <= getattr(self, key) < 1.0:
+                raise ValueError(f"config: {key} must be in [0, 1) (a spread about 1), got {getattr(self, key)}")
         if not self.demo_joint_noise >= 0.0:
             raise ValueError(f"config: demo_joint_noise must be >= 0 (rad), got {self.demo_joint_noise}")
 

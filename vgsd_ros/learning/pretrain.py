@@ -56,15 +56,17 @@ def pretrain(
     progress: Callable[[int], None] | None = None,
     obs_dim: int | None = None,
     learner: type[VGSDAgent] = VGSDAgent,
+    views: Sequence[Sequence[np.ndarray]] = (),
 ) -> VGSDAgent:
     """The skills (``train_skills_on_prior``), then V with the skills frozen for as many steps.
 
     The skills are fixed before the value model learns, so the skill labels of its pairs do not
     drift under it. ``learner``: VGSD's class, or one of its ablations (learning/ablations.py).
+    ``views``: the episodes as other cameras saw them (``augment_views``), drawn from beside them.
     """
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    index = EpisodeIndex(episodes)
+    index = EpisodeIndex(episodes, views)
     # the policy may observe more than the prior shows (its joints after a video's features)
     agent = learner(cfg, obs_dim or index.obs_dim, action_dim, reward_dim=index.obs_dim)
     agent.fit_normalizer(index)

@@ -1,0 +1,105 @@
+"""Skills from video through a camera that is not the robot's: `vgsd skills` on unseen expert video
+seen through moved, recoloured and re-exposed cameras.
+
+    OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_camera.py \\
+        [--work runs/kitchen_camera] [--run RUN ...] [--pretrain NAME[:K=V,...] ...] [--seeds 0]
+
+Records the unseen expert episodes (seeds 100-104 of each task, video topics only, raw Image in
+sqlite3) once as the robot's camera sees them and once through each of ``LOOKS`` (each kind of
+change alone at several sizes, and combined), then reports for each run — given with ``--run``,
+or pretrained here with ``vgsd pretrain --config config/kitchen.yaml --prior bags/kitchen_prior``
+and the settings after NAME (``--pretrain aug:augment_views=8``; ``--seeds`` seeds of each) —
+the purity and the tasks on a skill of their own on every one of them. Writes WORK/camera.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+#: name → `vgsd prior kitchen` options (``--opt=VALUE``: a value may start with a minus) of the camera the test video comes through
+LOOKS: dict[str, list[str]] = {
+    "same": [],
+    "shift_1_0": ["--pixel-shift=1,0"],
+    "shift_0_1": ["--pixel-shift=0,1"],
+    "shift_-2_1": ["--pixel-shift=-2,1"],
+    "shift_3_-2": ["--pixel-shift=3,-2"],
+    "warm": ["--colour-gain", "1.1,1.0,0.9"],
+    "cool": ["--colour-gain", "0.92,1.0,1.1"],
+    "dark": ["--exposure", "0.8"],
+    "bright": ["--exposure", "1.2"],
+    "turned_1deg": ["--view-offset=1,-1"],
+    "shift_warm_dark": ["--pixel-shift=2,1", "--colour-gain", "1.08,1.0,0.92", "--exposure", "0.9"],
+    "turned_cool_bright": ["--view-offset=-1.5,0.5", "--colour-gain", "0.94,1.0,1.06", "--exposure", "1.1"],
+}
+
+
+def record_looks(work: Path, looks: dict[str, list[str]], episodes: int = 5) -> dict[str, Path]:
+    from vgsd_ros.cli import main
+
+    bags = {}
+    for name, options in looks.items():
+        bags[name] = work / "video" / name
+        if not bags[name].exists():
+            main(
+                ["prior", "kitchen", "--tasks", "all", "--episodes", str(episodes), "--seed", "100", "--video-only"]
+                + ["--storage", "sqlite3", *options, "--out", str(bags[name])]
+            )
+    return bags
+
+
+def skills_on(run: Path, bags: dict[str, Path]) -> dict[str, dict]:
+    from vgsd_ros.pipeline import skills_run
+
+    out = {}
+    for name, bag in bags.items():
+        report = skills_run(run, [bag])
+        own = len(report["own_skill"])
+        out[name] = {"purity": report["purity"], "own_skill": own, "tasks": len(report["tasks"])}
+        print(f"{run}: {name:20s} purity {report['purity']:.2f}, {own} of 6 on their own", flush=True)
+    return out
+
+
+def pretrained(work: Path, spec: str, seed: int) -> Path:
+    from vgsd_ros.cli import main
+
+    name, _, sets = spec.partition(":")
+    run = work / "runs" / f"{name}_s{seed}"
+    if not (run / "model.pt").exists():
+        options = [f"seed={seed}"] + [s for s in sets.split(",") if s]
+        main(
+            ["pretrain", "--config", str(ROOT / "config/kitchen.yaml"), "--prior", str(ROOT / "bags/kitchen_prior")]
+            + ["--out", str(run), "--force"]
+            + [a for s in options for a in ("--set", s)]
+        )
+    return run
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", type=Path, default=ROOT / "runs/kitchen_camera")
+    ap.add_argument("--run", action="append", default=[], type=Path)
+    ap.add_argument("--pretrain", action="append", default=[])
+    ap.add_argument("--seeds", default="0")
+    ap.add_argument("--looks", default=",".join(LOOKS), help="comma-separated names of LOOKS")
+    args = ap.parse_args()
+    bags = record_looks(args.work, {k: LOOKS[k] for k in args.looks.split(",")})
+    out_path = args.work / "camera.json"
+    results = json.loads(out_path.read_text()) if out_path.exists() else {}
+    seeds = [int(s) for s in args.seeds.split(",")]
+    runs = list(args.run) + [pretrained(args.work, spec, s) for spec in args.pretrain for s in seeds]
+    for run in runs:
+        results[str(run)] = skills_on(run, bags)
+        out_path.write_text(json.dumps(results, indent=1))
+    for run, rows in results.items():
+        cells = ", ".join(f"{k} {v['purity']:.2f}/{v['own_skill']}" for k, v in rows.items())
+        print(f"{run}: {cells}")
+
+
+if __name__ == "__main__":
+    main()
