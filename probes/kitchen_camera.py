@@ -22,7 +22,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-#: name → `vgsd prior kitchen` options (``--opt=VALUE``: a value may start with a minus) of the camera the test video comes through
+#: name → `vgsd prior kitchen` options of the camera the test video comes through (``--opt=VALUE``
+#: where a value may start with a minus)
 LOOKS: dict[str, list[str]] = {
     "same": [],
     "shift_1_0": ["--pixel-shift=1,0"],
@@ -54,14 +55,25 @@ def record_looks(work: Path, looks: dict[str, list[str]], episodes: int = 5) -> 
 
 
 def skills_on(run: Path, bags: dict[str, Path]) -> dict[str, dict]:
+    """`vgsd skills` on each bag, without and with ``--centre-video``."""
     from vgsd_ros.pipeline import skills_run
 
     out = {}
     for name, bag in bags.items():
         report = skills_run(run, [bag])
         own = len(report["own_skill"])
-        out[name] = {"purity": report["purity"], "own_skill": own, "tasks": len(report["tasks"])}
-        print(f"{run}: {name:20s} purity {report['purity']:.2f}, {own} of 6 on their own", flush=True)
+        centred = skills_run(run, [bag], centre_video=True)
+        out[name] = {
+            "purity": report["purity"],
+            "own_skill": own,
+            "centred_purity": centred["purity"],
+            "centred_own_skill": len(centred["own_skill"]),
+        }
+        print(
+            f"{run}: {name:20s} purity {report['purity']:.2f}, {own} of 6 on their own; per-video centred "
+            f"{centred['purity']:.2f}, {len(centred['own_skill'])}",
+            flush=True,
+        )
     return out
 
 
@@ -97,7 +109,7 @@ def main() -> None:
         results[str(run)] = skills_on(run, bags)
         out_path.write_text(json.dumps(results, indent=1))
     for run, rows in results.items():
-        cells = ", ".join(f"{k} {v['purity']:.2f}/{v['own_skill']}" for k, v in rows.items())
+        cells = ", ".join(f"{k} {v['purity']:.2f}/{v['own_skill']} ({v['centred_own_skill']})" for k, v in rows.items())
         print(f"{run}: {cells}")
 
 

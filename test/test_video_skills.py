@@ -78,3 +78,58 @@ def test_skills_errors_name_the_input(tmp_path, capsys):
         == 2
     )
     assert "no model.pt there" in capsys.readouterr().err
+
+
+def test_pretraining_sees_the_prior_through_other_cameras(tmp_path, monkeypatch):
+    """``augment_views``: copies of the prior's features, each episode through its own random
+    look, encoded once and cached; another seed draws other looks."""
+    from vgsd_ros.learning.config import load_config
+    from vgsd_ros.pipeline import load_prior_for, prior_through_other_cameras
+
+    monkeypatch.setenv("VGSD_CACHE_DIR", str(tmp_path / "cache"))
+    prior = write_video_bag(tmp_path / "prior", range(2), compressed=False)
+    cfg = load_config("config/kitchen.yaml", {"augment_views": 2, "augment_shift": 3})
+    recorded = np.concatenate(load_prior_for(cfg, [prior]).episodes)
+    views = [np.concatenate(v.episodes) for v in prior_through_other_cameras(cfg, [prior])]
+    assert len(views) == 2 and all(v.shape == recorded.shape for v in views)
+    moved = [np.linalg.norm(v - recorded, axis=1).mean() / np.linalg.norm(recorded, axis=1).mean() for v in views]
+    assert all(m > 0.01 for m in moved) and not np.allclose(views[0], views[1])
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 3  # the recording and each view, once
+    again = [np.concatenate(v.episodes) for v in prior_through_other_cameras(cfg, [prior])]
+    np.testing.assert_array_equal(again[0], views[0])
+    reseeded = prior_through_other_cameras(cfg.updated({"seed": 1}), [prior])
+    assert not np.allclose(np.concatenate(reseeded[0].episodes), views[0])
+
+
+def test_other_cameras_need_a_video_prior(tmp_path, capsys):
+    bag = tmp_path / "prior"
+    assert main(["prior", "pointmass", "--episodes", "4", "--out", str(bag)]) == 0
+    args = ["pretrain", "--prior", str(bag), "--out", str(tmp_path / "run"), "--set", "augment_views=2", "--quiet"]
+    assert main(args) == 2
+    assert "augment_views: a prior of state observations has no camera to vary" in capsys.readouterr().err
+
+
+def test_skills_of_video_from_another_camera_centred_on_the_prior(tmp_path, monkeypatch, video_skills_run):
+    """``vgsd skills --centre-video``: the video's features moved so their mean is the prior's."""
+    from vgsd_ros.data.camera_look import CameraLook
+    from vgsd_ros.pipeline import skills_run
+
+    run, _ = video_skills_run
+    monkeypatch.setenv("VGSD_CACHE_DIR", str(tmp_path / "cache"))
+    look = CameraLook(shift=(1, 1), gain=(1.1, 1.0, 0.9), exposure=0.7)
+    t = 0
+    with BagWriter(tmp_path / "other", "mcap") as bag:
+        for seed in range(100, 103):
+            for kind in ("right", "down"):
+                t += 2_000_000_000
+                bag.write("/episode", bag.types.String(data=kind), t)
+                for f in look(behaviour(kind, seed)):
+                    t += 80_000_000
+                    bag.write("/camera/image_raw", array_to_image(f, bag.types, stamp_ns=t), t)
+    out = tmp_path / "skills.json"
+    args = ["skills", "--run", str(run), "--prior", str(tmp_path / "other"), "--out", str(out), "--centre-video"]
+    assert main(args) == 0
+    report = json.loads(out.read_text())
+    assert report["centre_video"] is True and report["purity"] == 1.0 and report["own_skill"] == ["down", "right"]
+    plain = skills_run(run, [tmp_path / "other"])
+    assert plain["centre_video"] is False and len(plain["episodes"]) == 6

@@ -166,7 +166,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _cmd_skills(args: argparse.Namespace) -> int:
     from vgsd_ros.pipeline import skills_run
 
-    report = skills_run(args.run, args.prior, args.out, quiet=args.quiet)
+    report = skills_run(args.run, args.prior, args.out, quiet=args.quiet, centre_video=args.centre_video)
     for label, t in sorted(report["tasks"].items()):
         print(
             f"  {label:16s} skill {t['skill']}  purity {t['purity']:.2f} ({t['episodes']} episodes, skills "
@@ -457,6 +457,12 @@ def build_parser() -> argparse.ArgumentParser:
     sk.add_argument("--run", required=True)
     sk.add_argument("--prior", nargs="+", required=True, help="bags with episode markers (read for the report only)")
     sk.add_argument("--out", required=True, help="JSON file to write")
+    sk.add_argument(
+        "--centre-video",
+        action="store_true",
+        help="video from a camera that is not the prior's: its features centred where the prior's are "
+        "(for a video of several behaviours, as the prior; docs/kitchen.md)",
+    )
     sk.set_defaults(func=_cmd_skills)
 
     ft = sub.add_parser("finetune", help="phase 3: finetune the learned skills to a task")

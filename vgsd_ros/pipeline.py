@@ -517,19 +517,34 @@ def finetune_run(
 
 
 def skills_run(
-    run: str | Path, priors: Sequence[str | Path], out: str | Path | None = None, quiet: bool = True
+    run: str | Path,
+    priors: Sequence[str | Path],
+    out: str | Path | None = None,
+    quiet: bool = True,
+    centre_video: bool = False,
 ) -> dict:
     """Which skill q_enc gives each episode of ``priors`` (the one most of its frames read) and
     with what share of its frames; with the episode markers' labels beside them, read for this
-    report only. Written to ``out`` as JSON where given."""
+    report only. Written to ``out`` as JSON where given.
+
+    ``centre_video``: the features normalised per video, their mean over all of ``priors``'
+    frames moved onto the prior's (the projection's origin). Another camera moves every frame's
+    features much the same way, and a video of behaviours mixed as the prior's has the prior's
+    mean; a video of one behaviour alone would be moved off it."""
     from vgsd_ros.evaluation.metrics import skill_task_report
 
     agent, _ = load_checkpoint(run)
     data = observed_prior(agent.cfg, run, priors, quiet)
+    if centre_video:
+        if data.kind != "features":
+            raise ValueError(f"--centre-video: {', '.join(map(str, priors))} is not video (a run on {data.kind})")
+        mean = np.concatenate(data.episodes).mean(0)
+        data = data.mapped(lambda e: e - mean)
     episodes = [agent.episode_skill_share(frames) for frames in data.episodes]
     report = {
         "run": str(run),
         "prior": [str(p) for p in priors],
+        "centre_video": centre_video,
         "episodes": [
             {"label": label, "skill": skill, "share": round(share, 4)}
             for label, (skill, share) in zip(data.labels, episodes)
