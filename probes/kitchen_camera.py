@@ -92,6 +92,23 @@ def pretrained(work: Path, spec: str, seed: int) -> Path:
     return run
 
 
+def markdown_table(results: dict[str, dict], groups: list[str]) -> str:
+    """Per look, per group of runs: the tasks on a skill of their own of each run, without and
+    with ``--centre-video``, and the lowest purity."""
+    named = [(g.split("=", 1)[0], g.split("=", 1)[1].split(",")) for g in groups]
+    head = "| look | " + " | ".join(f"{n}: own skill | {n}, centred" for n, _ in named) + " |"
+    lines = [head, "|---|" + "---|---|" * len(named)]
+    for look in LOOKS:
+        cells = []
+        for _, runs in named:
+            rows = [results[r][look] for r in runs if look in results.get(r, {})]
+            for key in ("", "centred_"):
+                counts = ", ".join(str(r[f"{key}own_skill"]) for r in rows)
+                cells.append(f"{counts} (purity ≥ {min(r[f'{key}purity'] for r in rows):.2f})" if rows else "")
+        lines.append(f"| {look} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, default=ROOT / "runs/kitchen_camera")
@@ -99,7 +116,17 @@ def main() -> None:
     ap.add_argument("--pretrain", action="append", default=[])
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--looks", default=",".join(LOOKS), help="comma-separated names of LOOKS")
+    ap.add_argument(
+        "--table",
+        action="append",
+        default=[],
+        metavar="NAME=RUN,RUN,...",
+        help="print a markdown table of camera.json: per look, each group's tasks on a skill of their own per run",
+    )
     args = ap.parse_args()
+    if args.table:
+        print(markdown_table(json.loads((args.work / "camera.json").read_text()), args.table))
+        return
     bags = record_looks(args.work, {k: LOOKS[k] for k in args.looks.split(",")})
     out_path = args.work / "camera.json"
     results = json.loads(out_path.read_text()) if out_path.exists() else {}
