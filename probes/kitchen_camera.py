@@ -40,7 +40,9 @@ LOOKS: dict[str, list[str]] = {
 }
 
 
-def record_looks(work: Path, looks: dict[str, list[str]], episodes: int = 5) -> dict[str, Path]:
+def record_looks(
+    work: Path, looks: dict[str, list[str]], episodes: int = 5, tasks: str = "all", steps: list[str] = ()
+) -> dict[str, Path]:
     from vgsd_ros.cli import main
 
     bags = {}
@@ -48,8 +50,8 @@ def record_looks(work: Path, looks: dict[str, list[str]], episodes: int = 5) -> 
         bags[name] = work / "video" / name
         if not bags[name].exists():
             main(
-                ["prior", "kitchen", "--tasks", "all", "--episodes", str(episodes), "--seed", "100", "--video-only"]
-                + ["--storage", "sqlite3", *options, "--out", str(bags[name])]
+                ["prior", "kitchen", "--tasks", tasks, "--episodes", str(episodes), "--seed", "100", "--video-only"]
+                + ["--storage", "sqlite3", *steps, *options, "--out", str(bags[name])]
             )
     return bags
 
@@ -102,9 +104,12 @@ def markdown_table(results: dict[str, dict], groups: list[str]) -> str:
         cells = []
         for _, runs in named:
             rows = [results[r][look] for r in runs if look in results.get(r, {})]
+            if not rows:
+                cells += ["", ""]
+                continue
             for key in ("", "centred_"):
                 counts = ", ".join(str(r[f"{key}own_skill"]) for r in rows)
-                cells.append(f"{counts} (purity ≥ {min(r[f'{key}purity'] for r in rows):.2f})" if rows else "")
+                cells.append(f"{counts} (purity ≥ {min(r[f'{key}purity'] for r in rows):.2f})")
         lines.append(f"| {look} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -116,6 +121,9 @@ def main() -> None:
     ap.add_argument("--pretrain", action="append", default=[])
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--looks", default=",".join(LOOKS), help="comma-separated names of LOOKS")
+    ap.add_argument("--episodes", type=int, default=5, help="unseen episodes of each task")
+    ap.add_argument("--tasks", default="all")
+    ap.add_argument("--steps", type=int, help="control steps an episode (default: each task's own)")
     ap.add_argument(
         "--table",
         action="append",
@@ -127,7 +135,8 @@ def main() -> None:
     if args.table:
         print(markdown_table(json.loads((args.work / "camera.json").read_text()), args.table))
         return
-    bags = record_looks(args.work, {k: LOOKS[k] for k in args.looks.split(",")})
+    steps = ["--steps", str(args.steps)] if args.steps else []
+    bags = record_looks(args.work, {k: LOOKS[k] for k in args.looks.split(",")}, args.episodes, args.tasks, steps)
     out_path = args.work / "camera.json"
     results = json.loads(out_path.read_text()) if out_path.exists() else {}
     seeds = [int(s) for s in args.seeds.split(",")]

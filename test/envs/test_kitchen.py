@@ -220,3 +220,29 @@ def test_command_gains_are_the_arm_controllers_specification():
     env.step(delta @ gains)
     np.testing.assert_allclose((env.position_target - before)[:7], delta[:7], atol=1e-9)
     env.close()
+
+
+def test_prior_through_another_camera(tmp_path):
+    """`vgsd prior kitchen` through another camera: the same episode, every frame as
+    ``CameraLook`` shows it; a turned view is re-rendered, not moved."""
+    from vgsd_ros.cli import main
+    from vgsd_ros.data.bag_reader import read_prior
+    from vgsd_ros.data.camera_look import CameraLook
+
+    common = ["prior", "kitchen", "--tasks", "light_on", "--episodes", "1", "--steps", "3", "--width", "32"]
+    common += ["--height", "32", "--video-only", "--storage", "sqlite3"]
+    frames = {}
+    for name, options in {
+        "same": [],
+        "other": ["--pixel-shift=-2,1", "--colour-gain", "1.1,1.0,0.9", "--exposure", "0.8"],
+        "turned": ["--view-offset=2,-1"],
+    }.items():
+        assert main([*common, *options, "--out", str(tmp_path / name)]) == 0
+        frames[name] = read_prior(tmp_path / name, topic="camera/image_raw").episodes[0]
+    look = CameraLook(shift=(-2, 1), gain=(1.1, 1.0, 0.9), exposure=0.8)
+    np.testing.assert_array_equal(frames["other"], look(frames["same"]))
+    assert np.abs(frames["turned"].astype(int) - frames["same"]).mean() > 1.0
+    with pytest.raises(SystemExit):  # argparse: two numbers expected
+        main([*common, "--pixel-shift", "1", "--out", str(tmp_path / "bad")])
+    with pytest.raises(ValueError, match="turns the 'default' view only"):
+        Kitchen(camera="left_cap", view_offset=(1.0, 0.0))

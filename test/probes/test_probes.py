@@ -154,3 +154,14 @@ def test_code_searches(bench_cache):
             design,
         )
         assert {json.loads(line)["design"] for line in out.splitlines()} == {design}
+
+
+def test_kitchen_camera(tmp_path):
+    work = tmp_path / "camera"
+    args = ["--work", str(work), "--looks", "same,shift_warm_dark", "--tasks", "light_on,sdoor_open"]
+    out = probe("kitchen_camera.py", *args, "--episodes", "1", "--steps", "6", "--run", str(KITCHEN))
+    assert "shift_warm_dark" in out and "per-video centred" in out
+    results = json.loads((work / "camera.json").read_text())
+    assert set(results[str(KITCHEN)]) == {"same", "shift_warm_dark"}
+    table = probe("kitchen_camera.py", "--work", str(work), "--table", f"shipped={KITCHEN}")
+    assert "| shift_warm_dark | " in table and "shipped, centred" in table
