@@ -384,7 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_numbers(int, 2),
         default=(0, 0),
         metavar="DX,DY",
-        help="kitchen: record through another camera: the image moved DX pixels right, DY down",
+        help="kitchen: record through another camera: the image moved DX pixels right, DY down "
+        "(--pixel-shift=-2,1 where a value is negative)",
     )
     pr.add_argument(
         "--colour-gain",
@@ -399,7 +400,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_numbers(float, 2),
         default=(0.0, 0.0),
         metavar="AZ,EL",
-        help="kitchen: the default view turned by AZ degrees of azimuth and EL of elevation",
+        help="kitchen: the default view turned by AZ degrees of azimuth and EL of elevation (--view-offset=-1,2)",
     )
     pr.add_argument("--contact-sheet", help="kitchen: also write a PNG of frames from each task's first episode")
     pr.add_argument("--episodes", type=int, default=40, help="pointmass: in all; kitchen: per task")
