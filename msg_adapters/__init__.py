@@ -24,8 +24,10 @@ from msg_adapters.image import (
 )
 from msg_adapters.stamps import ns_to_stamp, stamp_to_ns, stamp_to_sec
 from msg_adapters.types import MessageTypes, make_header, rclpy_types, rosbags_types
+from msg_adapters.weights import WEIGHTS_FORMAT, weights_from_msg, weights_spec, weights_to_msg
 
 __all__ = [
+    "WEIGHTS_FORMAT",
     "JointSelector",
     "MessageTypes",
     "any_image_to_array",
@@ -46,4 +48,7 @@ __all__ = [
     "rosbags_types",
     "stamp_to_ns",
     "stamp_to_sec",
+    "weights_from_msg",
+    "weights_spec",
+    "weights_to_msg",
 ]

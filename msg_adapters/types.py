@@ -19,6 +19,7 @@ class MessageTypes:
     RegionOfInterest: type
     JointState: type
     Float64MultiArray: type
+    UInt8MultiArray: type
     MultiArrayLayout: type
     MultiArrayDimension: type
     String: type
@@ -40,6 +41,7 @@ def rclpy_types() -> MessageTypes:
         MultiArrayDimension,
         MultiArrayLayout,
         String,
+        UInt8MultiArray,
     )
 
     return MessageTypes(
@@ -51,6 +53,7 @@ def rclpy_types() -> MessageTypes:
         RegionOfInterest=RegionOfInterest,
         JointState=JointState,
         Float64MultiArray=Float64MultiArray,
+        UInt8MultiArray=UInt8MultiArray,
         MultiArrayLayout=MultiArrayLayout,
         MultiArrayDimension=MultiArrayDimension,
         String=String,
@@ -74,6 +77,7 @@ def rosbags_types(typestore: Any = None) -> MessageTypes:
         RegionOfInterest=t["sensor_msgs/msg/RegionOfInterest"],
         JointState=t["sensor_msgs/msg/JointState"],
         Float64MultiArray=t["std_msgs/msg/Float64MultiArray"],
+        UInt8MultiArray=t["std_msgs/msg/UInt8MultiArray"],
         MultiArrayLayout=t["std_msgs/msg/MultiArrayLayout"],
         MultiArrayDimension=t["std_msgs/msg/MultiArrayDimension"],
         String=t["std_msgs/msg/String"],
