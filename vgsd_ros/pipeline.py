@@ -100,20 +100,22 @@ def prior_through_other_cameras(cfg: VGSDConfig, priors: Sequence[str | Path], q
     from vgsd_ros.learning.encoders import encoder_for
 
     encoder = encoder_for(cfg)
+    # each bag's looks drawn from its contents: hashed once, not once per view
+    digest = {Path(p): int(bag_digest(p)[:8], 16) for p in priors}
     copies = []
     for view in tqdm(range(cfg.augment_views), desc="other cameras", unit="view", disable=quiet, dynamic_ncols=True):
         looks_of = f"looks={cfg.seed},{view},{cfg.augment_shift},{cfg.augment_colour},{cfg.augment_exposure}"
 
         def read(bag: Path, view: int = view):
             video = read_prior(bag, topic=cfg.observation_topic)
-            rng = np.random.default_rng([cfg.seed, view, int(bag_digest(bag)[:8], 16)])
+            rng = np.random.default_rng([cfg.seed, view, digest[bag]])
             looks = random_looks(
                 rng, len(video), shift=cfg.augment_shift, colour=cfg.augment_colour, exposure=cfg.augment_exposure
             )
             return video.mapped_each(looks)
 
         reading = f"topic={cfg.observation_topic}|{looks_of}"
-        copies.append(encoded_prior([Path(p) for p in priors], read, encoder, encoder.identity, reading=reading))
+        copies.append(encoded_prior(list(digest), read, encoder, encoder.identity, reading=reading))
     return copies
 
 
@@ -157,10 +159,10 @@ def pretrain_run(
     prior = load_prior_for(cfg, priors, quiet)
     for note in prior.notes:  # read, but unlike a prior of behaviours: said, not refused
         print(f"note: {note}", file=sys.stderr)
-    out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
-    env = make_env(cfg.env)
     if cfg.augment_views and prior.kind != "features":
         raise ValueError(f"augment_views: a prior of {prior.kind} observations has no camera to vary; set it to 0")
+    out.mkdir(parents=True, exist_ok=True)  # after the prior is read: a bad bag leaves no empty run behind
+    env = make_env(cfg.env)
     views: list[list[np.ndarray]] = []
     if prior.kind == "features":
         from vgsd_ros.learning.encoders import encoder_for

@@ -52,6 +52,7 @@ class EpisodeIndex:
             self.views = np.stack([self.frames] + [np.concatenate(v).astype(np.float32) for v in views])
             if not np.isfinite(self.views).all():
                 raise ValueError("views: non-finite values in an observed view of the prior")
+            self.frames = self.views[0]  # the recording, held once
 
     @property
     def obs_dim(self) -> int:
