@@ -232,6 +232,36 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
     return out
 
 
+FLEET_SIZES = (1, 2, 4)
+
+
+def bench_fleet(sizes: tuple[int, ...] = FLEET_SIZES, steps: int = 2000) -> dict[str, float]:
+    """``vgsd fleet`` (PointMass, the shipped run, every sim in lockstep): env steps a second the
+    one learner receives once it learns, with each number of robots, one after the other in
+    this run; and each against one robot's."""
+    import tempfile
+
+    from vgsd_ros.fleet import run_fleet
+    from vgsd_ros.paths import shipped_path
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            report = run_fleet(
+                n,
+                shipped_path("checkpoints/pointmass_cardinal"),
+                Path(tmp) / f"fleet_{n}",
+                steps,
+                trainer_params={"seed_frames": steps // 8},
+                quiet=True,
+            )
+            out[f"fleet learner env steps/s ({n} robot{'s' if n > 1 else ''})"] = report["learner_env_steps_per_s"]
+    one = out[next(iter(out))]
+    for n in sizes[1:]:
+        out[f"fleet speed-up ({n} robots / 1)"] = out[f"fleet learner env steps/s ({n} robots)"] / max(one, 1e-9)
+    return out
+
+
 def _pretrain_at_scale(episodes: int, steps: int, queue) -> None:
     """Pretrain on ``episodes`` random-walk episodes of 51 PointMass-like states (in a process of
     its own, so that its peak memory is its own); puts (seconds, peak RSS in MB, RSS in MB before
@@ -286,6 +316,7 @@ def run_bench(args) -> int:
         ("learning", bench_learning),
         ("kitchen", bench_kitchen),
         ("pretrain_scaling", bench_pretrain_scaling),
+        ("fleet", bench_fleet),
     ]
     if args.only:
         sections = [(n, fn) for n, fn in sections if n in args.only.split(",")]

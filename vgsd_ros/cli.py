@@ -323,6 +323,30 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(args)
 
 
+def _cmd_fleet(args: argparse.Namespace) -> int:
+    from vgsd_ros.fleet import run_fleet
+    from vgsd_ros.paths import shipped_path
+
+    report = run_fleet(
+        args.robots,
+        Path(args.checkpoint) if args.checkpoint else shipped_path("checkpoints/pointmass_cardinal"),
+        Path(args.out),
+        args.steps,
+        trainer_params=parse_overrides(args.set),
+        stop_robot=args.stop_robot,
+        stop_after=args.stop_after,
+        restart_after=args.restart_after,
+        quiet=args.quiet,
+    )
+    by_robot = ", ".join(f"{k} {v}" for k, v in report["env_steps_by_robot"].items())
+    print(
+        f"fleet of {report['robots']}: {report['env_steps']} env steps learnt ({by_robot}); the learner received "
+        f"{report['learner_env_steps_per_s']:.1f} env steps/s once learning; run {report['run']}; "
+        f"{args.out}/fleet.json"
+    )
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from vgsd_ros.bench import run_bench
 
@@ -534,9 +558,25 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--rate-hz", type=float, help="sim rate (default: real time, 10 Hz PointMass, 12.5 Hz kitchen)")
     dm.set_defaults(func=_cmd_demo)
 
+    fl = sub.add_parser("fleet", help="phase 2 with N robots feeding one learner over DDS, on this machine")
+    fl.add_argument("--robots", type=int, default=2, help="robots /robot_1 … /robot_N (default 2)")
+    fl.add_argument("--checkpoint", help="the pretrained run to continue (default: the shipped PointMass one)")
+    fl.add_argument("--steps", type=int, default=3000, help="env steps in all, every robot's together (default 3000)")
+    fl.add_argument("--out", default="runs/fleet", help="the learner's run (OUT/run), logs, fleet.json")
+    add_set_option(fl, "a trainer_node parameter (a hyperparameter, robot_timeout_s, weights_every_episodes, ...)")
+    fl.add_argument("--stop-robot", type=int, metavar="I", help="stop robot I's sim_node during the run")
+    fl.add_argument(
+        "--stop-after", type=int, default=500, metavar="S", help="... once the learner has S env steps (default 500)"
+    )
+    fl.add_argument("--restart-after", type=int, metavar="R", help="... and start it again R env steps later")
+    fl.add_argument("--quiet", action="store_true", help="no progress bar")
+    fl.set_defaults(func=_cmd_fleet)
+
     be = sub.add_parser("bench", help="the performance report")
     be.add_argument("--out", default=None, help="write the report as JSON here too")
-    be.add_argument("--only", help="comma-separated sections: adapters, pointmass, learning, kitchen, pretrain_scaling")
+    be.add_argument(
+        "--only", help="comma-separated sections: adapters, pointmass, learning, kitchen, pretrain_scaling, fleet"
+    )
     be.set_defaults(func=_cmd_bench)
 
     for sp in (pt, tr, ev, sk, ft, t1, fb):

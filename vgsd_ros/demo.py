@@ -39,11 +39,16 @@ RECORDED = {
 }
 
 
-def start_node(module: str, params: dict, log_dir: Path) -> subprocess.Popen:
+def start_node(module: str, params: dict, log_dir: Path, namespace: str = "", log_suffix: str = "") -> subprocess.Popen:
+    """The node ``module`` of this package as a process of its own (in ``namespace``), its
+    output to ``LOG_DIR/[NAMESPACE_]MODULE[_SUFFIX].log``."""
     cmd = [sys.executable, "-m", f"vgsd_ros.nodes.{module}", "--ros-args"]
+    if namespace:
+        cmd += ["-r", f"__ns:={namespace}"]
     for k, v in params.items():
         cmd += ["-p", f"{k}:={v}"]
-    log = open(log_dir / f"{module}.log", "w")
+    stem = "_".join(part for part in (namespace.strip("/").replace("/", "_"), module, log_suffix) if part)
+    log = open(log_dir / f"{stem}.log", "w")
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=os.environ.copy())
 
 

@@ -38,13 +38,13 @@ def arguments(checkpoint: str, params_file: str, env: str | None = None) -> list
     return args
 
 
-def node(executable: str, **parameters) -> Node:
-    """``executable`` of this package in the launch's namespace, with the parameter file, then
-    use_sim_time and ``parameters`` (values or launch substitutions)."""
+def node(executable: str, namespace=None, **parameters) -> Node:
+    """``executable`` of this package in ``namespace`` (default: the launch's), with the
+    parameter file, then use_sim_time and ``parameters`` (values or launch substitutions)."""
     return Node(
         package=PACKAGE,
         executable=executable,
-        namespace=LaunchConfiguration("namespace"),
+        namespace=LaunchConfiguration("namespace") if namespace is None else namespace,
         parameters=[
             LaunchConfiguration("params_file"),
             {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool), **parameters},

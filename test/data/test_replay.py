@@ -22,3 +22,17 @@ def test_replay_sample_shapes():
     np.testing.assert_array_equal(h["history_seq"][mine, :, 0, 0], np.maximum(ends - 4, 0))
     with pytest.raises(ValueError, match="expected 11 observations"):
         r.add_episode(np.zeros((5, 2)), np.zeros((10, 2)), 0)
+
+
+def test_a_saved_replay_keeps_each_episodes_robot_and_reads_replays_saved_before_fleets(tmp_path):
+    replay = EpisodeReplay(30, 10, 2, 2)
+    for i in range(4):  # room for 3: the oldest goes
+        replay.add_episode(np.full((11, 2), i, np.float32), np.zeros((10, 2)), skill=i, source=i % 2)
+    replay.save(tmp_path / "replay.npz")
+    back = EpisodeReplay.load(tmp_path / "replay.npz", room_steps=0, max_steps=100)
+    np.testing.assert_array_equal(back.skill[:3], [1, 2, 3])
+    np.testing.assert_array_equal(back.source[:3], [1, 0, 1])
+    with np.load(tmp_path / "replay.npz") as z:  # as a replay saved before sources were kept
+        np.savez(tmp_path / "old.npz", **{k: z[k] for k in z.files if k != "source"})
+    old = EpisodeReplay.load(tmp_path / "old.npz", room_steps=0, max_steps=100)
+    np.testing.assert_array_equal(old.source[:3], [0, 0, 0])

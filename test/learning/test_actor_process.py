@@ -13,8 +13,9 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.prior import pointmass_prior_episodes
 from vgsd_ros.envs import make_env
 from vgsd_ros.envs.pointmass import PointMass
-from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weights
+from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan
 from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.module_state import module_weights
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import collect_episode, train_skills
 from vgsd_ros.pipeline import agent_like

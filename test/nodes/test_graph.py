@@ -2,6 +2,7 @@
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,6 +164,17 @@ def test_bag_player_into_live_trainer_equals_reading_the_bag(graph, tmp_path):
             player.stop()
 
 
+def robot_nodes(name: str, checkpoint: Path, log_dir: Path) -> list[NodeProcess]:
+    """One robot of a fleet under namespace ``name``: its sim in lockstep, its exploring policy, its reward node."""
+    log_dir.mkdir(exist_ok=True)
+    ns = ["-r", f"__ns:={name}"] if name else []
+    return [
+        NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, log_dir, ns),
+        NodeProcess("policy_node", {"checkpoint": checkpoint, "explore": "true"}, log_dir, ns),
+        NodeProcess("skill_reward_node", {"checkpoint": checkpoint}, log_dir, ns),
+    ]
+
+
 @pytest.mark.slow
 def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint):
     import shutil
@@ -173,9 +185,7 @@ def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint
     graph.node.create_subscription(
         String, "trainer/status", lambda m: status.append(json.loads(m.data)), reliable_qos()
     )
-    sim = NodeProcess("sim_node", {"lockstep": "true", "auto_reset": "false", "publish_images": "false"}, tmp_path)
-    policy = NodeProcess("policy_node", {"checkpoint": run, "explore": "true"}, tmp_path)
-    reward = NodeProcess("skill_reward_node", {"checkpoint": run}, tmp_path)
+    sim, policy, reward = robot_nodes("", run, tmp_path)
     trainer = NodeProcess(
         "trainer_node",
         {"mode": "online", "checkpoint": run, "train_steps": 150, "seed_frames": 100, "save_every_episodes": 2},
@@ -188,10 +198,38 @@ def test_online_training_over_the_live_graph(graph, tmp_path, shipped_checkpoint
         # 3 episodes, learning after the 2nd (75 steps in) and the 3rd
         assert meta["env_steps"] == before["env_steps"] + 150
         assert "critic_loss" in status[-1]["losses"]
-        assert "loaded" in policy.log().split("loaded", 1)[1]  # reloaded at least once after the start
+        assert "actor weights received" in policy.log()  # over DDS, not from the file
+        assert "dropped" not in trainer.log()
     finally:
         for p in (trainer, sim, policy, reward):
             assert p.stop() == 0
+
+
+@pytest.mark.slow
+def test_a_fleet_feeds_one_learner_and_a_robot_that_stops_neither_stalls_it_nor_is_lost(
+    graph, tmp_path, shipped_checkpoint
+):
+    from vgsd_ros.cli import main
+
+    out = tmp_path / "fleet"
+    args = ["fleet", "--robots", "2", "--steps", "1500", "--out", str(out), "--quiet", "--set", "seed_frames=100"]
+    args += ["--set", "robot_timeout_s=2.0", "--stop-robot", "2", "--stop-after", "300", "--restart-after", "400"]
+    assert main(args) == 0
+    report = json.loads((out / "fleet.json").read_text())
+    stopped, restarted = report["stopped"]["env_steps_by_robot"], report["restarted"]["env_steps_by_robot"]
+    final = report["env_steps_by_robot"]
+    assert report["env_steps"] == 1500 == sum(final.values())
+    # while robot 2's sim was down, robot 1 went on and robot 2 gave at most what it had collected
+    # (the episodes waiting for the learner and the one under way); once back, it was picked up again
+    assert restarted["/robot_1"] >= stopped["/robot_1"] + 100
+    assert restarted["/robot_2"] <= stopped["/robot_2"] + 4 * 50
+    assert final["/robot_2"] > restarted["/robot_2"]
+    _, meta = load_checkpoint(out / "run")
+    _, before = load_checkpoint(shipped_checkpoint)
+    assert meta["env_steps"] == before["env_steps"] + 1500 and meta["env_steps_by_robot"] == final
+    for robot in ("robot_1", "robot_2"):  # each read a checkpoint of its own: the weights came over DDS
+        assert "actor weights received" in (out / "logs" / f"{robot}_policy_node.log").read_text()
+    assert "Traceback" not in (out / "logs" / "trainer_node.log").read_text()
 
 
 def test_sim_publishes_images_and_matching_camera_info(graph, tmp_path):

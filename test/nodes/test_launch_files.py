@@ -32,7 +32,7 @@ def launched(path: Path) -> dict[str, set[str]]:
     """Executable → the parameters the file gives it (beside its params_file and use_sim_time);
     a file that calls ``skill_graph`` starts the nodes that function starts."""
     nodes = calls(path, "node") + (calls(GRAPH, "node") if calls(path, "skill_graph") else [])
-    return {c.args[0].value: {k.arg for k in c.keywords} for c in nodes}
+    return {c.args[0].value: {k.arg for k in c.keywords} - {"namespace"} for c in nodes}
 
 
 def defaults_call(path: Path) -> ast.Call:
@@ -52,7 +52,12 @@ def console_scripts() -> set[str]:
 
 
 def test_there_are_the_three_graphs():
-    assert [p.name for p in LAUNCH_FILES] == ["kitchen.launch.py", "online_training.launch.py", "pointmass.launch.py"]
+    assert [p.name for p in LAUNCH_FILES] == [
+        "fleet.launch.py",
+        "kitchen.launch.py",
+        "online_training.launch.py",
+        "pointmass.launch.py",
+    ]
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
@@ -93,7 +98,8 @@ def test_every_parameter_a_launch_file_gives_is_one_its_node_declares(graph, tmp
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
 def test_each_file_loads_as_ros2_launch_loads_it(path):
     pytest.importorskip("launch_ros", reason="launch_ros is not installed here (not on this machine's registries)")
-    from launch.actions import DeclareLaunchArgument
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch_ros.actions import Node
 
     spec = importlib.util.spec_from_file_location(path.stem, path)
@@ -101,4 +107,12 @@ def test_each_file_loads_as_ros2_launch_loads_it(path):
     spec.loader.exec_module(module)
     entities = module.generate_launch_description().entities
     assert {e.name for e in entities if isinstance(e, DeclareLaunchArgument)} >= ARGUMENTS
-    assert len([e for e in entities if isinstance(e, Node)]) == len(launched(path))
+    opaque = [e for e in entities if isinstance(e, OpaqueFunction)]
+    if opaque:  # the fleet: its nodes come when the robots argument is known
+        context = LaunchContext()
+        context.launch_configurations.update({"robots": "3", "env": "pointmass", "checkpoint": "run"})
+        (fleet,) = opaque
+        nodes = [e for e in fleet.execute(context) if isinstance(e, Node)]
+        assert len(nodes) == 3 * 3 + 1
+    else:
+        assert len([e for e in entities if isinstance(e, Node)]) == len(launched(path))

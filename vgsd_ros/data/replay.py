@@ -10,7 +10,8 @@ from vgsd_ros.data.atomic import atomic_write_bytes
 
 
 class EpisodeReplay:
-    """Ring buffer of episodes: obs (T+1) × D, actions T × A, one skill per episode, and with
+    """Ring buffer of episodes: obs (T+1) × D, actions T × A, one skill and one source (the robot
+    that collected it, of a fleet; 0 for one robot) per episode, and with
     ``extra_dim`` E > 0, (T+1) × E values beside each episode's observations that the policy does
     not see (phase 3's task state: the kitchen's object joints, for a task's reward).
 
@@ -25,12 +26,15 @@ class EpisodeReplay:
         self.obs = np.zeros((self.capacity, self.T + 1, obs_dim), np.float32)
         self.action = np.zeros((self.capacity, self.T, action_dim), np.float32)
         self.skill = np.zeros(self.capacity, np.int64)
+        self.source = np.zeros(self.capacity, np.int64)
         self.extra = np.zeros((self.capacity, self.T + 1, extra_dim), np.float32) if extra_dim else None
         self.size = 0
         self.added = 0  # episodes ever added: which slots hold new ones (FrozenRewardCache)
         self._next = 0
 
-    def add_episode(self, obs: np.ndarray, action: np.ndarray, skill: int, extra: np.ndarray | None = None) -> None:
+    def add_episode(
+        self, obs: np.ndarray, action: np.ndarray, skill: int, extra: np.ndarray | None = None, source: int = 0
+    ) -> None:
         if obs.shape[0] != self.T + 1 or action.shape[0] != self.T:
             raise ValueError(
                 f"episode: expected {self.T + 1} observations and {self.T} actions, got {obs.shape[0]} and "
@@ -46,6 +50,7 @@ class EpisodeReplay:
         self.obs[self._next] = obs
         self.action[self._next] = action
         self.skill[self._next] = skill
+        self.source[self._next] = source
         self._next = (self._next + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         self.added += 1
@@ -101,7 +106,12 @@ class EpisodeReplay:
         atomic_write_bytes(
             Path(path),
             lambda f: np.savez(
-                f, obs=self.obs[order], action=self.action[order], skill=self.skill[order], added=self.added
+                f,
+                obs=self.obs[order],
+                action=self.action[order],
+                skill=self.skill[order],
+                source=self.source[order],
+                added=self.added,
             ),
         )
 
@@ -113,12 +123,14 @@ class EpisodeReplay:
         try:
             with np.load(path, allow_pickle=False) as z:
                 obs, action, skill, added = z["obs"], z["action"], z["skill"], int(z["added"])
+                source = z["source"] if "source" in z else np.zeros_like(skill)  # saved before fleets
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"replay {path}: not a saved replay ({type(exc).__name__}: {exc})") from None
         saved_steps = action.shape[0] * action.shape[1]
         replay = cls(min(max_steps, saved_steps + room_steps), action.shape[1], obs.shape[2], action.shape[2])
-        for o, a, k in zip(obs[-replay.capacity :], action[-replay.capacity :], skill[-replay.capacity :]):
-            replay.add_episode(o, a, int(k))
+        keep = slice(-replay.capacity, None)
+        for o, a, k, r in zip(obs[keep], action[keep], skill[keep], source[keep]):
+            replay.add_episode(o, a, int(k), source=int(r))
         replay.added = max(added, replay.added)
         return replay
 

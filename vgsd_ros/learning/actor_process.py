@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from vgsd_ros.envs.base import Env
+from vgsd_ros.learning.module_state import load_module_weights
 
 ACTOR_PROCESSES = 2
 
@@ -44,15 +45,6 @@ class EpisodePlan:
     track: np.ndarray | None = None  # joint positions to follow closed loop instead (train.collect_episode)
 
 
-def module_weights(module: torch.nn.Module) -> dict[str, np.ndarray]:
-    """``module``'s state as numpy arrays (copies): what plans and ``load_learner`` carry."""
-    return {k: v.detach().cpu().numpy().copy() for k, v in module.state_dict().items()}
-
-
-def _load(module: torch.nn.Module, state: dict[str, np.ndarray]) -> None:
-    module.load_state_dict({k: torch.from_numpy(v) for k, v in state.items()})
-
-
 def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int) -> None:
     """An actor process: builds its env and learner, then answers ``("learner", state)`` by
     taking the whole learner's state and each ``EpisodePlan`` by an episode, until it is sent
@@ -67,10 +59,10 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
         conn.send(("ready",))
         while (msg := conn.recv()) is not None:
             if isinstance(msg, tuple):  # ("learner", state): the whole learner, so both start equal
-                _load(learner, msg[1])
+                load_module_weights(learner, msg[1])
                 continue
             if msg.actor_weights is not None:
-                _load(learner.actor, msg.actor_weights)
+                load_module_weights(learner.actor, msg.actor_weights)
             learner.set_exploration(msg.stddev)
             torch.manual_seed(msg.seed)
             t = time.perf_counter()

@@ -262,6 +262,11 @@ TRAINER_NODE_DEFAULTS: dict[str, Any] = {
     "checkpoint": "",
     "idle_timeout_s": 3.0,
     "save_every_episodes": 20,
+    # online: the robots' namespaces (each runs sim_node, policy_node, skill_reward_node); "" is
+    # the trainer's own namespace, one robot as before fleets
+    "robots": [""],
+    "robot_timeout_s": 10.0,  # online: a robot silent this long mid-episode loses the episode
+    "weights_every_episodes": 1,  # online: the actor's weights to every robot after this many learnt
 }
 _ROS_PARAMS = {"use_sim_time"}
 

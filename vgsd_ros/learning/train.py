@@ -13,10 +13,11 @@ import torch
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan, module_weights
+from vgsd_ros.learning.actor_process import ActorPool, EpisodePlan
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.finite import check_finite_metrics
 from vgsd_ros.learning.learner import DDPGLearner
+from vgsd_ros.learning.module_state import module_weights
 from vgsd_ros.learning.prior_demos import rehearsal_paths
 
 Logger = Callable[[str, dict[str, float], int], None]

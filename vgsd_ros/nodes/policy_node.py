@@ -16,6 +16,12 @@ controller's joints are (a forward command controller takes ``std_msgs/Float64Mu
 ``<controller>/commands``: remap ``commands`` to it), and ``command_scale`` turns the policy's
 bounded command (each axis clipped to [−1, 1]) into the controller's units (PointMass: 0.25 m/s
 at 1; see the README).
+
+In phase 2 over the graph (one robot or a fleet), ``trainer_node`` sends the actor's newest
+weights on ``actor_weights`` (``std_msgs/UInt8MultiArray``, msg_adapters/weights.py; reliable,
+transient local, so a policy that starts or restarts gets the latest): they are loaded as data
+only, into the actor the checkpoint gave, and refused (logged, the actor unchanged) unless their
+format, names, shapes and dtypes are that actor's. No file is shared with the trainer.
 """
 
 from __future__ import annotations
@@ -25,14 +31,16 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns
+from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns, weights_from_msg, weights_spec
 from vgsd_ros.envs import control_period_of
+from vgsd_ros.learning.module_state import load_module_weights, module_weights
 from vgsd_ros.nodes.common import (
     RateMeter,
     Report,
     declare_ranged,
+    latched_qos,
     publish_diagnostics,
     reliable_qos,
     sensor_qos,
@@ -69,6 +77,7 @@ class PolicyNode(SkillNode):
         self.latest: tuple[np.ndarray, dict] | None = None  # with control_rate_hz: the newest state, unanswered
         self.answered = 0
         self.late = 0
+        self.weights_loaded = 0  # actor weights received over DDS and loaded
         self.answers = RateMeter()
         self.types = rclpy_types()
         # a plain publisher, not a lifecycle one: deactivating still commands the robot to hold still
@@ -80,6 +89,8 @@ class PolicyNode(SkillNode):
         if self.control_rate_hz > 0:
             self.io.append(wall_timer(self, 1.0 / self.control_rate_hz, self.on_control_tick))
         self.keep_recent_states()  # for an actor that reads the last k states (history)
+        self.actor_spec = weights_spec(module_weights(self.agent.actor))
+        self.io.append(self.create_subscription(UInt8MultiArray, "actor_weights", self.on_weights, latched_qos()))
         self.io.append(self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos()))
         # a video run: camera features and joints of one stamp, waiting for each other
         self.pending: dict[int, dict] = {}
@@ -125,8 +136,20 @@ class PolicyNode(SkillNode):
             "answers_per_s": round(self.answers.rate(), 2),
             "answered": self.answered,
             "late": self.late,
+            "weights_loaded": self.weights_loaded,
         }
         return level, f"{state}, skill {self.skill}; {self.late} of {self.answered} answers late", values
+
+    def on_weights(self, msg: UInt8MultiArray) -> None:
+        """The trainer's newest actor: loaded if it is this actor's network, else refused and said why."""
+        try:
+            load_module_weights(self.agent.actor, weights_from_msg(msg, self.actor_spec))
+        except ValueError as exc:
+            self.bad.bad_input("actor_weights", exc)
+            return
+        self.weights_loaded += 1
+        if self.weights_loaded == 1:
+            self.get_logger().info("actor weights received on actor_weights: acting with the trainer's actor")
 
     def on_joint_state(self, msg: JointState, info: dict) -> None:
         if not self.active:

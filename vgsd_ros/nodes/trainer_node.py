@@ -5,17 +5,23 @@
   after an error (a bad bag, a bad setting), as a job that a launch file or a script waits on.
 - ``live``: ingest the observation topic and ``episode`` markers (e.g. while ``bag_player``
   replays a bag) until ``idle_timeout_s`` of silence or a ``~/finish`` call, then pretrain.
-- ``online``: phase 2 on the live graph from the pretrained run ``checkpoint``: the sim runs in
-  lockstep, ``policy_node`` explores; this node picks a skill per episode, resets the sim, stores
-  what happened, updates the agent, saves the checkpoint and asks the policy to reload.
+- ``online``: phase 2 on the live graph from the pretrained run ``checkpoint``, one robot or a
+  fleet (``robots``: their namespaces, each running sim_node in lockstep, policy_node exploring
+  and skill_reward_node): this node picks a skill per episode per robot, resets its sim, stores
+  every robot's episodes in one replay (tagged by robot), updates one learner, sends the actor's
+  weights to every robot's policy on ``actor_weights`` (over DDS, as data) and saves the
+  checkpoint. A robot that stops, lags or restarts loses at most the episode under way
+  (``robot_timeout_s``) and is picked up again once its sim's ``reset`` answers.
 
-Learning runs in a worker thread so that status keeps flowing; ``trainer/status`` carries JSON
-{phase, step, losses}.
+Learning runs in a worker thread so that status keeps flowing and robots keep acting;
+``trainer/status`` carries JSON {phase, step, losses}.
 """
 
 from __future__ import annotations
 
 import json
+import queue
+import re
 import threading
 import time
 from pathlib import Path
@@ -25,16 +31,17 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float32, Float64MultiArray, Int32, String
+from std_msgs.msg import Float32, Float64MultiArray, Int32, String, UInt8MultiArray
 from std_srvs.srv import Trigger
 
-from msg_adapters import JointSelector, float64_multiarray_to_array
+from msg_adapters import JointSelector, float64_multiarray_to_array, rclpy_types, stamp_to_ns, weights_to_msg
 from vgsd_ros.data.live_ingestion import LiveIngestion
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.envs import make_env
 from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
-from vgsd_ros.learning.online import OnlineEpisodes
+from vgsd_ros.learning.module_state import module_weights
+from vgsd_ros.learning.online import CollectedEpisode, OnlineLearner, RobotEpisode
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.nodes.common import (
     BadInputLog,
@@ -49,6 +56,7 @@ from vgsd_ros.nodes.common import (
 from vgsd_ros.pipeline import load_prior_for, pretrain_run
 
 MODES = ("bags", "live", "online")
+COMMAND_WAIT_S = 0.5  # online: how long a complete episode waits for its last command
 
 
 def declare_config(node: Node) -> VGSDConfig:
@@ -75,6 +83,10 @@ class TrainerNode(Node):
         self.checkpoint = own["checkpoint"]
         self.idle_timeout_s = float(own["idle_timeout_s"])
         self.save_every_episodes = int(own["save_every_episodes"])
+        self.robot_names = list(own["robots"])
+        self.robot_timeout_s = float(own["robot_timeout_s"])
+        self.weights_every_episodes = max(1, int(own["weights_every_episodes"]))
+        self.types = rclpy_types()
         if self.mode not in MODES:
             raise SystemExit(f"trainer_node: mode must be one of {MODES}, got {self.mode!r}")
         self.bad = BadInputLog(self.get_logger())
@@ -211,7 +223,7 @@ class TrainerNode(Node):
         prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
         env = make_env(self.cfg.env)
         self.action_dim = env.action_spec.dim
-        self.online = OnlineEpisodes(
+        self.learner = OnlineLearner(
             self.agent,
             prior,
             episode_length=env.episode_length,
@@ -219,84 +231,195 @@ class TrainerNode(Node):
             env_steps=int(self.meta.get("env_steps", 0)),
             save_every_episodes=self.save_every_episodes,
         )
+        self.skill_rng = np.random.default_rng(self.cfg.seed + 3)  # the executor's own: the learner's is its thread's
         self.selector = JointSelector(self.cfg.joint_names)
-        self.skill_pub = self.create_publisher(Int32, "skill", latched_qos())
-        self.create_subscription(JointState, "joint_states", self.on_online_state, reliable_qos(depth=100))
-        self.create_subscription(Float64MultiArray, "commands", self.on_online_command, reliable_qos(depth=100))
-        self.create_subscription(
-            Float32, "intrinsic_reward", lambda m: self.online.add_reward(m.data), reliable_qos(depth=100)
+        names = check_robot_names(self.robot_names)
+        self.links = [RobotLink(self, i, name, env.episode_length) for i, name in enumerate(names)]
+        self.episodes: queue.Queue[CollectedEpisode | None] = queue.Queue()  # complete, for the learner
+        self.waiting = 0  # episodes in the queue or being learnt
+        self.waiting_lock = threading.Lock()
+        self.stopping = threading.Event()
+        wall_timer(self, 0.1, self.tend_robots)
+        self.set_status("online", self.learner.env_steps)
+        self.get_logger().info(
+            f"online: {len(self.links)} robot(s) {[link.name or '(own namespace)' for link in self.links]}, "
+            f"{self.cfg.train_steps} env steps from {self.learner.env_steps}"
         )
-        self.create_subscription(String, "episode", self.on_online_marker, reliable_qos())
-        self.reset_client = self.create_client(Trigger, "reset", qos_profile=service_qos())
-        self.reload_clients = [
-            self.create_client(Trigger, n, qos_profile=service_qos())
-            for n in ("policy_node/reload", "skill_reward_node/reload")
-        ]
-        self.awaiting_reset = False
-        wall_timer(self, 0.5, self.maybe_start_episode)
-        self.set_status("online", self.online.env_steps)
+        self.start_worker(self.learn_online)
 
-    def maybe_start_episode(self) -> None:
-        """Pick a skill, tell the policy, reset the sim; collecting starts at its episode marker."""
-        if (
-            self.online.collecting
-            or self.awaiting_reset
-            or self.done.is_set()
-            or not self.reset_client.service_is_ready()
-        ):
+    def tend_robots(self) -> None:
+        """Drop the episode of a robot gone silent, and start one on every idle robot that can take it."""
+        now = time.monotonic()
+        for link in self.links:
+            episode = link.episode
+            if episode.complete and now - episode.heard > COMMAND_WAIT_S:
+                self.maybe_hand_over(link, waited=True)
+            if episode.busy and now - episode.heard > self.robot_timeout_s:
+                episode.drop()
+                self.get_logger().warning(
+                    f"robot {link.label}: nothing heard for {self.robot_timeout_s:g} s, its episode dropped; "
+                    "it is picked up again when its reset service answers"
+                )
+            if not episode.busy:
+                self.maybe_start_episode(link)
+
+    def maybe_start_episode(self, link: "RobotLink") -> None:
+        """Pick a skill, tell the robot's policy, reset its sim; collecting starts at its episode
+        marker. A robot waits while more episodes than there are robots wait for the learner, so
+        every env step gets its updates (a slow learner slows the fleet instead of skipping any)."""
+        if self.done.is_set() or link.episode.busy or not link.reset_client.service_is_ready():
             return
-        self.skill_pub.publish(Int32(data=self.online.start_episode()))
-        self.awaiting_reset = True
-        self.reset_client.call_async(Trigger.Request())
+        with self.waiting_lock:
+            if self.waiting > len(self.links):
+                return
+            under_way = self.waiting + sum(other.episode.busy for other in self.links)
+        if not self.learner.wants_episode(under_way):
+            return
+        skill = self.agent.init_meta(self.skill_rng)
+        link.skill_pub.publish(Int32(data=skill))
+        link.episode.start(skill, time.monotonic())
+        link.reset_client.call_async(Trigger.Request()).add_done_callback(lambda f: self.on_reset_answered(link, f))
 
-    def on_online_marker(self, msg: String) -> None:
-        if self.awaiting_reset:
-            self.awaiting_reset = False
-            self.online.begin()
+    def on_reset_answered(self, link: "RobotLink", future) -> None:
+        """The sim's reset answered: the stamp of the episode's first state (sim_node's reply)."""
+        try:
+            first_stamp = int(json.loads(future.result().message)["stamp_ns"])
+        except Exception as exc:  # a sim that cannot answer it: the episode never begins
+            self.get_logger().warning(f"robot {link.label}: its reset gave no first stamp ({exc}); retrying")
+            link.episode.drop()
+            return
+        link.episode.begin(first_stamp, time.monotonic())
+        self.maybe_hand_over(link)
 
-    def on_online_state(self, msg: JointState) -> None:
-        if not self.online.collecting:
+    def on_robot_state(self, link: "RobotLink", msg: JointState, info: dict) -> None:
+        episode = link.episode
+        if not episode.busy:
             return
         try:
             obs = self.selector(msg)
         except ValueError as exc:
-            self.bad.bad_input("joint_states", exc)
+            self.bad.bad_input(link.topic("joint_states"), exc)
             return
-        self.online.add_state(obs)
-        if self.online.complete:
-            self.finish_episode()
+        episode.add_state(obs, stamp_to_ns(msg.header.stamp), info["source_timestamp"], time.monotonic())
+        self.maybe_hand_over(link)
 
-    def on_online_command(self, msg: Float64MultiArray) -> None:
-        if not (self.online.collecting or self.awaiting_reset):
+    def on_robot_command(self, link: "RobotLink", msg: Float64MultiArray, info: dict) -> None:
+        try:
+            command = float64_multiarray_to_array(msg, self.action_dim, name=link.topic("commands"))
+        except ValueError as exc:
+            self.bad.bad_input(link.topic("commands"), exc)
+            return
+        link.episode.add_command(command, info["source_timestamp"], time.monotonic())
+        self.maybe_hand_over(link)
+
+    def maybe_hand_over(self, link: "RobotLink", waited: bool = False) -> None:
+        """A robot's episode to the learner once it is complete with every command (or, after
+        waiting for them, as it is: short of one, it is dropped), and the robot's next one started."""
+        episode = link.episode
+        if not (episode.ready or (waited and episode.complete)):
             return
         try:
-            self.online.add_command(float64_multiarray_to_array(msg, self.action_dim, name="commands"))
+            collected = episode.take()
         except ValueError as exc:
-            self.bad.bad_input("commands", exc)
-
-    def finish_episode(self) -> None:
-        result = self.online.finish()
-        if not result.kept:
-            self.get_logger().warning(result.reason)
-            self.maybe_start_episode()
-            return
-        self.log_metrics("online", result.metrics, self.online.env_steps)
-        if result.save:
-            self.save_and_reload()
-        if result.finished:
-            self.set_status("done", self.online.env_steps, self.status["losses"])
-            self.done.set()
+            self.get_logger().warning(f"robot {link.label}: {exc}")
         else:
-            self.maybe_start_episode()
+            with self.waiting_lock:
+                self.waiting += 1
+            self.episodes.put(collected)
+        self.maybe_start_episode(link)
 
-    def save_and_reload(self) -> None:
+    def learn_online(self) -> None:
+        """The learner's thread: each complete episode of any robot into the replay and its
+        updates, the actor's weights to every robot, checkpoints; until the run's steps are done."""
+        while (collected := self.episodes.get()) is not None and not self.stopping.is_set():
+            result = self.learner.add_episode(collected)
+            with self.waiting_lock:
+                self.waiting -= 1
+            if not result.kept:
+                continue
+            self.log_metrics("online", result.metrics, self.learner.env_steps)
+            self.status["robots"] = self.steps_by_robot()
+            self.publish_status()  # each learnt episode as it comes: what a fleet's rate is measured by
+            if self.learner.episodes_done % self.weights_every_episodes == 0 or result.finished:
+                self.publish_weights()
+            if result.save:
+                self.save_online()
+            if result.finished:
+                self.set_status("done", self.learner.env_steps, self.status["losses"])
+                self.status["robots"] = self.steps_by_robot()
+                return
+
+    def steps_by_robot(self) -> dict[str, int]:
+        """The env steps learnt from each robot, by its namespace."""
+        return {link.label: self.learner.steps_by_robot.get(link.index, 0) for link in self.links}
+
+    def publish_weights(self) -> None:
+        """The actor's weights, as data (msg_adapters/weights.py), to every robot's policy_node."""
+        msg = weights_to_msg(module_weights(self.agent.actor), self.types)
+        for link in self.links:
+            link.weights_pub.publish(msg)
+
+    def save_online(self) -> None:
         # online training continues the pretrained run unless another ``out`` is given
         out = self.out if str(self.out) != TRAINER_NODE_DEFAULTS["out"] else Path(self.checkpoint)
-        self.meta.update(phase="train", env_steps=self.online.env_steps)
+        self.meta.update(phase="train", env_steps=self.learner.env_steps, env_steps_by_robot=self.steps_by_robot())
         save_checkpoint(out, self.agent, self.meta)
-        for client in self.reload_clients:
-            if client.service_is_ready():
-                client.call_async(Trigger.Request())
+
+    def close(self) -> None:
+        """End the learner's thread after the update it is in (spin_node calls this at shutdown):
+        a thread cut off inside torch or a publish as the process exits aborts it."""
+        if self.mode == "online" and self.worker is not None:
+            self.stopping.set()
+            self.episodes.put(None)
+            self.worker.join(timeout=60)
+
+
+def check_robot_names(names: list[str]) -> list[str]:
+    """The ``robots`` parameter: distinct namespaces ("" for the node's own, alone); a
+    ValueError naming the bad one."""
+    names = [n.rstrip("/") if n != "/" else "" for n in names] or [""]
+    for n in names:
+        if n and not re.fullmatch(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*", n):
+            raise ValueError(f"parameter robots: {n!r} is not a namespace (e.g. /robot_1)")
+    if len(set(names)) != len(names) or ("" in names and len(names) > 1):
+        raise ValueError(f'parameter robots: expected distinct namespaces ("" only alone), got {names}')
+    return names
+
+
+class RobotLink:
+    """One robot's topics and services as the trainer uses them, under its namespace, and the
+    episode they are filling."""
+
+    def __init__(self, node: TrainerNode, index: int, name: str, episode_length: int) -> None:
+        self.index, self.name = index, name
+        self.label = name or node.get_namespace()
+        self.episode = RobotEpisode(index, self.label, episode_length)
+        self.skill_pub = node.create_publisher(Int32, self.topic("skill"), latched_qos())
+        self.weights_pub = node.create_publisher(UInt8MultiArray, self.topic("actor_weights"), latched_qos())
+        # deep queues: a robot's whole episode can arrive while the learner holds the GIL
+        node.create_subscription(
+            JointState,
+            self.topic("joint_states"),
+            lambda m, info: node.on_robot_state(self, m, info),
+            reliable_qos(depth=1000),
+        )
+        node.create_subscription(
+            Float64MultiArray,
+            self.topic("commands"),
+            lambda m, info: node.on_robot_command(self, m, info),
+            reliable_qos(depth=1000),
+        )
+        node.create_subscription(
+            Float32,
+            self.topic("intrinsic_reward"),
+            lambda m: self.episode.add_reward(m.data, time.monotonic()),
+            reliable_qos(depth=1000),
+        )
+        self.reset_client = node.create_client(Trigger, self.topic("reset"), qos_profile=service_qos())
+
+    def topic(self, name: str) -> str:
+        """``name`` under this robot's namespace (relative to the node's own for "")."""
+        return f"{self.name}/{name}" if self.name else name
 
 
 def main(args: list[str] | None = None) -> None:
