@@ -182,20 +182,28 @@ def bench_kitchen() -> dict[str, float]:
 
 #: the ways phase 2 is measured: (label, lean visual geometry and folded encoder, actor processes)
 PHASE2_PATHS = (
-    ("before: one process, full geometry, encoder modules", False, 0),
-    ("one process, lean geometry, folded encoder", True, 0),
-    ("one actor process, lean geometry, folded encoder", True, 1),
-    ("now: two actor processes, lean geometry, folded encoder", True, 2),
+    ("before: one process, full geometry, encoder modules", False, None),
+    ("one process, lean geometry, folded encoder", True, None),
+    ("one actor process, lean geometry, folded encoder", True, ("process", 1)),
+    ("now: two actor processes, lean geometry, folded encoder", True, ("process", 2)),
+)
+WORKER_PATHS = (
+    ("one process", True, None),
+    ("1 simulator worker on Ray", True, ("ray", 1)),
+    ("2 simulator workers on Ray", True, ("ray", 2)),
 )
 
 
-def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
+def kitchen_phase2_rates(
+    steps: int = 1500, paths: tuple = PHASE2_PATHS, ratio: str = "now / before"
+) -> dict[str, float]:
     """``vgsd train``'s phase 2 on a copy of the shipped kitchen run (past its seed phase, so
     every episode is followed by its updates, the prior's demonstrations in every batch), env
-    steps a second over ``steps`` steps, for each of ``PHASE2_PATHS`` one after the other in this
-    process; and the ratio of now to before. Not counted, for every path alike: the actor
-    process's start (a second or two) and a first episode with its updates, which also bring the
-    reward terms of the saved replay's 20 000 states up to date (once per resumed run)."""
+    steps a second over ``steps`` steps, for each of ``paths`` (label, lean geometry, actors:
+    None for one process, or ("process" | "ray", how many)) one after the other in this
+    process; and ``ratio``, the last's against the first's. Not counted, for every path alike: the
+    actors' start (seconds) and a first episode with its updates, which also bring the reward
+    terms of the saved replay's 20 000 states up to date (once per resumed run)."""
     import shutil
     import tempfile
 
@@ -208,7 +216,7 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
     source = shipped_path("checkpoints/kitchen")
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, lean, processes in PHASE2_PATHS:
+        for label, lean, actors in paths:
             run = Path(tmp) / "run"
             shutil.rmtree(run, ignore_errors=True)
             shutil.copytree(source, run, ignore=shutil.ignore_patterns("tb", "log.jsonl"))
@@ -217,8 +225,13 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
             p = phase2_of(run, steps + KITCHEN_EPISODE_LENGTH, prior, lean_geometry=lean)
             encoder = encoder_for(p.agent.cfg)
             encoder.folded = lean
+            if actors is None:
+                acting = contextlib.nullcontext()
+            else:
+                kind, n = actors
+                acting = p.actor_pool(n) if kind == "process" else p.ray_workers(n)
             try:
-                with p.actor_pool(processes) if processes else contextlib.nullcontext() as actor:
+                with acting as actor:
                     T = p.env.episode_length
                     replay = train_skills(p.agent, p.env, p.prior, T, start_step=p.start, replay=p.replay, actor=actor)
                     t = time.perf_counter()
@@ -228,8 +241,14 @@ def kitchen_phase2_rates(steps: int = 1500) -> dict[str, float]:
                 encoder.folded = True
                 p.env.close()
     rates = list(out.values())
-    out["kitchen phase-2 speed-up (now / before, measured side by side)"] = rates[-1] / rates[0]
+    out[f"kitchen phase-2 speed-up ({ratio}, measured side by side)"] = rates[-1] / rates[0]
     return out
+
+
+def bench_workers(steps: int = 1000) -> dict[str, float]:
+    """``vgsd train --workers N`` in the kitchen: phase 2 with 1 and 2 simulator workers on a
+    local Ray against the one-process path, in one run (``kitchen_phase2_rates``)."""
+    return kitchen_phase2_rates(steps, WORKER_PATHS, "2 workers / one process")
 
 
 FLEET_SIZES = (1, 2, 4)
@@ -317,6 +336,7 @@ def run_bench(args) -> int:
         ("kitchen", bench_kitchen),
         ("pretrain_scaling", bench_pretrain_scaling),
         ("fleet", bench_fleet),
+        ("workers", bench_workers),
     ]
     if args.only:
         sections = [(n, fn) for n, fn in sections if n in args.only.split(",")]

@@ -127,6 +127,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         actor=args.actor,
         actor_processes=args.actor_processes,
         checkpoint_every=args.checkpoint_every,
+        workers=args.workers,
+        cluster=args.cluster,
     )
     print(f"trained {run}")
     return 0
@@ -460,6 +462,20 @@ def build_parser() -> argparse.ArgumentParser:
         "learner's waits)",
     )
     tr.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="act in N simulator workers on Ray (stepping, rendering, encoding) beside this learner, instead of "
+        "--actor (the cluster extra)",
+    )
+    tr.add_argument(
+        "--cluster",
+        default="ray",
+        metavar="ray|ray://HOST:PORT",
+        help="with --workers: a local Ray (default) or a cluster's (docs/cluster.md)",
+    )
+    tr.add_argument(
         "--checkpoint-every",
         type=int,
         default=CHECKPOINT_EVERY,
@@ -574,9 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     be = sub.add_parser("bench", help="the performance report")
     be.add_argument("--out", default=None, help="write the report as JSON here too")
-    be.add_argument(
-        "--only", help="comma-separated sections: adapters, pointmass, learning, kitchen, pretrain_scaling, fleet"
-    )
+    sections = "adapters, pointmass, learning, kitchen, pretrain_scaling, fleet, workers"
+    be.add_argument("--only", help=f"comma-separated sections: {sections}")
     be.set_defaults(func=_cmd_bench)
 
     for sp in (pt, tr, ev, sk, ft, t1, fb):

@@ -6,7 +6,7 @@ import contextlib
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -26,6 +26,7 @@ from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL, 
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.prior_demos import give_prior_demos
 from vgsd_ros.learning.train import REPLAY_SIZE, train_skills
+from vgsd_ros.ray_cluster import check_cluster
 
 if TYPE_CHECKING:
     from vgsd_ros.learning.agent import VGSDAgent
@@ -254,16 +255,25 @@ class Phase2:
     steps: int  # how many steps this phase 2 takes
     env_options: dict[str, Any]
 
+    def actor_makers(self) -> tuple[Callable[[], Any], Callable[[], Any]]:
+        """What builds, wherever an actor acts, an env as ``env`` is built and a learner of this agent's shape."""
+        a, cfg = self.agent, self.agent.cfg
+        return (
+            partial(run_env, cfg, self.run, self.meta, **self.env_options),
+            partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim),
+        )
+
     def actor_pool(self, processes: int = ACTOR_PROCESSES):
         """An ``ActorPool`` acting as this run's agent, each process in an env of its own built as ``env`` is."""
         from vgsd_ros.learning.actor_process import ActorPool
 
-        a, cfg = self.agent, self.agent.cfg
-        return ActorPool(
-            partial(run_env, cfg, self.run, self.meta, **self.env_options),
-            partial(agent_like, cfg, a.obs_dim, a.action_dim, a.reward_dim),
-            processes=processes,
-        )
+        return ActorPool(*self.actor_makers(), processes=processes)
+
+    def ray_workers(self, workers: int, cluster: str = "ray"):
+        """A ``RayActorPool``: ``workers`` simulator workers as Ray actors, each acting as this run's agent."""
+        from vgsd_ros.learning.ray_workers import RayActorPool
+
+        return RayActorPool(*self.actor_makers(), workers=workers, cluster=cluster)
 
 
 def phase2_of(
@@ -301,16 +311,24 @@ def train_run(
     actor: str = "auto",
     actor_processes: int | None = None,
     checkpoint_every: int = CHECKPOINT_EVERY,
+    workers: int = 0,
+    cluster: str = "ray",
 ) -> Path:
     """Phase 2; continues from the run's checkpoint and saves over it. With ``actor`` (see
     ``uses_actor_process``) the robot acts in ``actor_processes`` processes of its own while this
-    one learns (learning/actor_process.py; ``ACTOR_PROCESSES`` where None).
+    one learns (learning/actor_process.py; ``ACTOR_PROCESSES`` where None); with ``workers``, in
+    that many simulator workers on Ray (``cluster``: a local Ray or ``ray://HOST:PORT``;
+    learning/ray_workers.py) instead.
 
     Hyperparameters come from the run's ``config.yaml`` and then ``overrides``, so phase 2
     settings can be changed between ``vgsd pretrain`` and ``vgsd train``.
     """
     if actor not in ACTOR_MODES:  # before anything is read or written
         raise ValueError(f"actor: expected one of {', '.join(ACTOR_MODES)}, got {actor!r}")
+    if workers < 0:
+        raise ValueError(f"--workers: expected 0 (none) or more simulator workers, got {workers}")
+    if workers:
+        check_cluster(cluster)
     run = Path(run)
     p = phase2_of(run, steps, prior, overrides)
     agent, meta, steps = p.agent, p.meta, p.steps
@@ -324,11 +342,12 @@ def train_run(
         replay.save(run / REPLAY_FILE)
 
     with contextlib.ExitStack() as stack:
-        acting = (
-            stack.enter_context(p.actor_pool(actor_processes or ACTOR_PROCESSES))
-            if uses_actor_process(actor, meta)
-            else None
-        )
+        if workers:
+            acting = stack.enter_context(p.ray_workers(workers, cluster))
+        elif uses_actor_process(actor, meta):
+            acting = stack.enter_context(p.actor_pool(actor_processes or ACTOR_PROCESSES))
+        else:
+            acting = None
         bar = stack.enter_context(_bar(steps, "train", quiet))
         replay = train_skills(
             agent,

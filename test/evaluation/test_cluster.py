@@ -5,7 +5,8 @@ import json
 
 import pytest
 
-from vgsd_ros.evaluation.comparison import check_cluster, run_pool
+from vgsd_ros.evaluation.comparison import run_pool
+from vgsd_ros.ray_cluster import check_cluster
 
 #: what differs between two runs of one cell whatever ran it
 TIMINGS = {"seconds", "train_seconds", "finetune_seconds", "code"}

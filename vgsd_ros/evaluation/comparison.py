@@ -10,6 +10,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from vgsd_ros.ray_cluster import check_cluster, ray_session
+
 
 def threads_per_job(jobs: int, cluster: str | None = None) -> int:
     """One torch thread per core in all: more threads than cores make every process crawl (their
@@ -18,19 +20,6 @@ def threads_per_job(jobs: int, cluster: str | None = None) -> int:
     if cluster:
         return 1
     return int(os.environ.get("OMP_NUM_THREADS") or max(1, (os.cpu_count() or 1) // jobs))
-
-
-def check_cluster(cluster: str | None) -> None:
-    """``--cluster``: ``ray`` (a local Ray) or ``ray://HOST:PORT``; a ValueError otherwise, and
-    where Ray is not installed (the ``cluster`` extra)."""
-    if cluster is None:
-        return
-    if cluster != "ray" and not (cluster.startswith("ray://") and len(cluster) > 6):
-        raise ValueError(f"--cluster: expected ray (a local Ray) or ray://HOST:PORT, got {cluster!r}")
-    import importlib.util
-
-    if importlib.util.find_spec("ray") is None:
-        raise ValueError("--cluster: Ray is not installed here; pip install -e '.[cluster]'")
 
 
 def run_pool(
@@ -75,18 +64,7 @@ def run_on_ray(fn: Callable[..., Any], calls: Sequence[tuple], cluster: str, bar
     whose nodes need vgsd_ros installed and the cells' directory at the same path (a shared
     filesystem: the cells write their files there, docs/cluster.md). The first failure cancels
     the cells not yet done and raises its error."""
-    import ray
-
-    started = not ray.is_initialized()
-    if started:
-        env = {k: os.environ[k] for k in ("MUJOCO_GL", "PYTHONPATH", "VGSD_CACHE_DIR") if k in os.environ}
-        options: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
-        if cluster == "ray":
-            options |= {"num_cpus": os.cpu_count() or 1, "include_dashboard": False, "_node_ip_address": "127.0.0.1"}
-        else:
-            options["address"] = cluster
-        ray.init(**options)
-    try:
+    with ray_session(cluster) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(fn)
         pending = {task.remote(*args): args for args in calls}
         while pending:
@@ -100,9 +78,6 @@ def run_on_ray(fn: Callable[..., Any], calls: Sequence[tuple], cluster: str, bar
                 raise
             bar.set_postfix_str(name(args))
             bar.update(1)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def exit_with_parent(parent: int, poll_s: float = 0.5) -> None:

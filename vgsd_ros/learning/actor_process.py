@@ -45,37 +45,65 @@ class EpisodePlan:
     track: np.ndarray | None = None  # joint positions to follow closed loop instead (train.collect_episode)
 
 
-def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int) -> None:
-    """An actor process: builds its env and learner, then answers ``("learner", state)`` by
-    taking the whole learner's state and each ``EpisodePlan`` by an episode, until it is sent
-    None (or the learner's end of the pipe closes)."""
-    from vgsd_ros.learning.train import collect_episode
+class EpisodeActor:
+    """What acts beside the learner, in an actor process or a Ray worker: an env and a learner
+    of the learning one's shape, collecting each episode it is planned (its randomness from the
+    plan's seed, so any actor collects the same episode)."""
 
-    torch.set_num_threads(threads)
-    env = None
+    def __init__(self, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int = 1) -> None:
+        torch.set_num_threads(threads)
+        self.env = make_env()
+        try:
+            self.learner = make_learner()
+            self.env.reset(seed=0)  # the renderer and the encoder's first pass are made before the first episode
+        except BaseException:
+            self.env.close()
+            raise
+
+    def ready(self) -> bool:
+        return True
+
+    def load_learner(self, state: dict[str, np.ndarray]) -> None:
+        """The whole learner's state (``module_weights``), so this actor starts equal to it."""
+        load_module_weights(self.learner, state)
+
+    def collect(self, plan: EpisodePlan) -> tuple[np.ndarray, np.ndarray, float]:
+        """The planned episode: observations (T+1) × D, actions T × A, and the seconds it took."""
+        from vgsd_ros.learning.train import collect_episode
+
+        if plan.actor_weights is not None:
+            load_module_weights(self.learner.actor, plan.actor_weights)
+        self.learner.set_exploration(plan.stddev)
+        torch.manual_seed(plan.seed)
+        t = time.perf_counter()
+        obs, act = collect_episode(
+            self.env,
+            self.learner,
+            plan.skill,
+            explore=True,
+            rng=np.random.default_rng(plan.seed),
+            uniform=plan.uniform,
+            track=plan.track,
+        )
+        return obs, act, time.perf_counter() - t
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], object], threads: int) -> None:
+    """An actor process: an ``EpisodeActor`` answering ``("learner", state)`` by taking the whole
+    learner's state and each ``EpisodePlan`` by an episode, until it is sent None (or the
+    learner's end of the pipe closes)."""
+    actor = None
     try:
-        env, learner = make_env(), make_learner()
-        env.reset(seed=0)  # the renderer and the encoder's first pass are made before the first episode
+        actor = EpisodeActor(make_env, make_learner, threads)
         conn.send(("ready",))
         while (msg := conn.recv()) is not None:
             if isinstance(msg, tuple):  # ("learner", state): the whole learner, so both start equal
-                load_module_weights(learner, msg[1])
+                actor.load_learner(msg[1])
                 continue
-            if msg.actor_weights is not None:
-                load_module_weights(learner.actor, msg.actor_weights)
-            learner.set_exploration(msg.stddev)
-            torch.manual_seed(msg.seed)
-            t = time.perf_counter()
-            obs, act = collect_episode(
-                env,
-                learner,
-                msg.skill,
-                explore=True,
-                rng=np.random.default_rng(msg.seed),
-                uniform=msg.uniform,
-                track=msg.track,
-            )
-            conn.send(("episode", obs, act, time.perf_counter() - t))
+            conn.send(("episode", *actor.collect(msg)))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass  # the learner is gone: nothing to report to
     except BaseException:
@@ -84,8 +112,8 @@ def _actor_main(conn, make_env: Callable[[], Env], make_learner: Callable[[], ob
         except (BrokenPipeError, OSError):
             pass
     finally:
-        if env is not None:
-            env.close()
+        if actor is not None:
+            actor.close()
 
 
 class _Worker:
