@@ -28,11 +28,12 @@
     # skill merges, re-derived on these features: halves of one task 0.6-1.0 neighbour
     # spacings apart, two tasks at least 3.75 (docs/kitchen.md)
     skill_gap: 2.0
-    # for video from cameras other than the prior's, `--set augment_views=8` at pretraining (the prior
-    # also seen through 8 random other cameras) and `vgsd skills --centre-video`: unseen video through
-    # 11 other cameras kept 6 of 6 tasks on their own skills on 3 seeds; not shipped, as phase 2 from
-    # those runs achieved 4, 3, 3 tasks against 5, 3, 4 without (docs/kitchen_camera.md)
-    augment_views: 0
+    # the skill model also sees the prior through 8 random other cameras (shifts up to 4 px, colour
+    # gains within 10 %, exposure within 20 %; the value model the recording alone): with `vgsd
+    # skills --centre-video`, unseen video through 11 other cameras kept 6 of 6 tasks on their own
+    # skills on 3 seeds (1-2 of 6 without, for a camera moved by one pixel); phase 2 then achieved
+    # 5, 3, 3 tasks on 3 seeds against 5, 3, 4 without (docs/kitchen_camera.md)
+    augment_views: 8
     # phase 2 (`vgsd train --run RUN`): the arm acquires the skills from its own camera (through
     # the same encoder) and its 9 joint positions, on the intrinsic reward of the rendered frames;
     # the DDPG actor learns by its own critic and the prior's episodes as demonstrations

@@ -96,6 +96,8 @@ def video_run(tmp_path_factory) -> Path:
                 "num_skills=2",
                 "--set",
                 "feature_dim=8",
+                "--set",
+                "augment_views=0",  # not what these tests are about: the views' encoding is skipped
             ]
         )
     assert done == 0

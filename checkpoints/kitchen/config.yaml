@@ -16,6 +16,10 @@ trainer_node:
     encoder_size: 42
     feature_dim: 64
     obs_scaling: shared
+    augment_views: 8
+    augment_shift: 4
+    augment_colour: 0.1
+    augment_exposure: 0.2
     seed: 0
     num_skills: 8
     hidden: 256

@@ -24,7 +24,6 @@ def collect(robot: RobotEpisode, skill: int, stale_commands: int = 0, commands: 
         if t > 0:
             robot.add_state(np.array([x0 + 0.01 * t, 0.0]), stamp=100 + t, source_timestamp=base + 10 * t, now=0.3)
             robot.add_state(np.full(2, 5.0), stamp=100 + t, source_timestamp=base + 10 * t + 1, now=0.3)  # a heartbeat
-        robot.add_reward(0.5, now=0.3)
         if t < (T if commands is None else commands) and t != T - 1:
             robot.add_command(np.array([1.0, t]), source_timestamp=base + 10 * t + 5, now=0.3)
     assert robot.complete and (commands is not None and commands < T or not robot.ready)
@@ -44,7 +43,7 @@ def test_episodes_go_to_the_replay_learning_starts_after_the_seed_steps_and_save
     skill = learner.next_skill()
     first = learner.add_episode(collect(robot, skill, stale_commands=2))
     assert first.kept and skill in agent.live_skills and not robot.busy
-    assert first.metrics["live_intrinsic_reward"] == 0.5 and "critic_loss" not in first.metrics
+    assert "critic_loss" not in first.metrics
     expected = np.stack([np.ones(T), np.arange(T)], axis=1)  # in step order, stale and late answers apart
     np.testing.assert_array_equal(learner.replay.action[0], expected)
     assert np.isclose(learner.replay.obs[0, -1, 0], 0.1) and learner.replay.skill[0] == skill

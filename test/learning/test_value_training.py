@@ -53,3 +53,28 @@ def test_noise_box_widens_to_the_states_the_agent_reached():
     assert noise[:, 0].max() > 0.9 * reached[0]
     agent.value_training.widen_noise_box(np.zeros((3, 2), np.float32))  # states inside the box never shrink it
     assert agent.noise_high[0] == reached[0]
+
+
+def test_with_other_cameras_the_skills_see_them_and_the_value_model_the_recording_alone(monkeypatch):
+    """``augment_views``: which skill a video shows must not depend on its camera, but the value
+    model scores the robot's own camera in phase 2, so it learns on the recording alone."""
+    from vgsd_ros.learning.pretrain import pretrain
+    from vgsd_ros.learning.skill_discovery import SkillDiscovery
+    from vgsd_ros.learning.value_training import ValueTraining
+
+    episodes = [np.linspace(0, 0.5, 11)[:, None] * np.array([[1.0, s]]) for s in (0.0, 1.0, -1.0)]
+    views = [[e + 0.05 for e in episodes]]  # another camera: every frame moved
+    seen = {"skill": set(), "value": set()}
+    skill_step, value_step = SkillDiscovery.skill_step, ValueTraining.value_step
+    monkeypatch.setattr(
+        SkillDiscovery,
+        "skill_step",
+        lambda self, index, rng: seen["skill"].add(index.views is not None) or skill_step(self, index, rng),
+    )
+    monkeypatch.setattr(
+        ValueTraining,
+        "value_step",
+        lambda self, index, rng: seen["value"].add(index.views is not None) or value_step(self, index, rng),
+    )
+    pretrain(small_cfg(pretrain_steps=3), episodes, 2, views=views)
+    assert seen == {"skill": {True}, "value": {False}}

@@ -1,7 +1,7 @@
 """Phase 2 over live graphs, without ROS: one learner, fed by one robot or a fleet of them.
 
 ``trainer_node`` keeps a ``RobotEpisode`` for each robot, filled from that robot's topics
-(its states, commands and rewards from its sim's reset on), and hands each complete
+(its states and commands from its sim's reset on), and hands each complete
 episode to ``OnlineLearner``, which stores it tagged by its robot, makes the updates one
 episode is due and says when to save and when the run's steps are done. The in-process loop is
 ``train.train_skills``.
@@ -40,7 +40,6 @@ class CollectedEpisode:
     skill: int
     obs: np.ndarray  # (T+1) × D
     commands: np.ndarray  # T × A
-    rewards: list[float]
 
 
 class RobotEpisode:
@@ -70,7 +69,6 @@ class RobotEpisode:
         self.first_stamp: int | None = None
         self.states: list[tuple[int, int, np.ndarray]] = []  # (stamp, source timestamp, obs)
         self.commands: list[tuple[int, np.ndarray]] = []  # (source timestamp, command)
-        self.rewards: list[float] = []
 
     @property
     def busy(self) -> bool:
@@ -95,7 +93,7 @@ class RobotEpisode:
         from here on, the episode's picked out by ``begin``."""
         self.skill, self.phase, self.heard = skill, RESETTING, now
         self.first_stamp = None
-        self.states, self.rewards = [], []
+        self.states = []
 
     def begin(self, first_stamp: int, now: float) -> None:
         """The reset's answer: the episode's first state carries ``first_stamp``."""
@@ -121,11 +119,6 @@ class RobotEpisode:
         if len(self.commands) > 2 * self.T + 8:  # enough for an episode and what came between two
             del self.commands[0]
 
-    def add_reward(self, reward: float, now: float) -> None:
-        self.heard = now
-        if self.phase == COLLECTING:
-            self.rewards.append(float(reward))
-
     def _episode_commands(self) -> list[np.ndarray]:
         last = self.states[-1][1]
         return [a for t, a in sorted(self.commands, key=lambda c: c[0]) if t < last][-self.T :]
@@ -138,7 +131,7 @@ class RobotEpisode:
         if len(commands) != self.T:
             raise ValueError(f"episode dropped: {len(commands)} commands for {self.T} steps")
         obs = np.stack([s[2] for s in self.states])
-        return CollectedEpisode(self.index, self.skill, obs, np.stack(commands), self.rewards)
+        return CollectedEpisode(self.index, self.skill, obs, np.stack(commands))
 
     def drop(self) -> None:
         """Give up the episode under way (the robot went silent): the robot is idle again."""
@@ -192,10 +185,7 @@ class OnlineLearner:
         self.episodes_done += 1
         self.steps_by_robot[episode.robot] = self.steps_by_robot.get(episode.robot, 0) + self.T
         cfg = self.agent.cfg
-        metrics = {
-            "live_intrinsic_reward": float(np.mean(episode.rewards)) if episode.rewards else 0.0,
-            **episode_distances(episode.obs, episode.skill),
-        }
+        metrics = episode_distances(episode.obs, episode.skill)
         if self.replay.num_steps >= min(cfg.seed_frames, cfg.train_steps // 2):
             metrics.update(self.agent.learn(self.replay, self.prior, self.rng))
         save = self.finished or self.episodes_done % self.save_every_episodes == 0

@@ -62,7 +62,10 @@ def pretrain(
 
     The skills are fixed before the value model learns, so the skill labels of its pairs do not
     drift under it. ``learner``: VGSD's class, or one of its ablations (learning/ablations.py).
-    ``views``: the episodes as other cameras saw them (``augment_views``), drawn from beside them.
+    ``views``: the episodes as other cameras saw them (``augment_views``), drawn from beside them
+    by the skill model alone: which skill a video shows must not depend on its camera, but the
+    value model scores the robot's own camera in phase 2: learnt on the other cameras too, phase 2
+    achieved 4, 3, 3 kitchen tasks on three seeds instead of 5, 3, 3 (docs/kitchen_camera.md).
     """
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -73,8 +76,9 @@ def pretrain(
     live = train_skills_on_prior(agent, index, rng, log, progress)
     if log:
         log("pretrain", {"live_skills": len(live)}, cfg.pretrain_steps)
+    value_index = EpisodeIndex(episodes) if views else index
     for step in range(cfg.pretrain_steps):
-        m = agent.value_training.value_step(index, rng)
+        m = agent.value_training.value_step(value_index, rng)
         check_finite_metrics(m, "pretrain (value model)", step)
         if log and step % 100 == 0:
             log("pretrain", m, cfg.pretrain_steps + step)

@@ -118,7 +118,8 @@ class SimNode(Node):
     def publish_state(self) -> None:
         ns = self.sim_time_ns
         stamp = ns_to_stamp(ns, self.types.Time)
-        self.clock_pub.publish(Clock(clock=stamp))
+        if self.clock_pub.get_subscription_count():  # nodes on use_sim_time; a message a step costs
+            self.clock_pub.publish(Clock(clock=stamp))
         self.joint_pub.publish(
             array_to_joint_state(self.env.joint_names, self.env.joint_positions(), self.types, stamp_ns=ns)
         )

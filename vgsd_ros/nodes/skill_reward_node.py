@@ -4,8 +4,8 @@ It reads what the checkpoint's models read: ``joint_states``, or for a run pretr
 the camera (``sensor_msgs/Image`` on the run's ``observation_topic``, through its frozen encoder).
 Online and causal: at state x_t it publishes r_t = w_v·phi(x_{t-k}, z)ᵀpsi(x_t) + sign·w_m·||z −
 q_enc(x_t)||², the reward the trainer computes for the transition into x_t, seen k steps later
-(x_0 stands in for x_{t-k} early in an episode). A managed node (skill_node.py): it publishes
-while active.
+(x_0 stands in for x_{t-k} early in an episode). Each is computed only while something subscribes
+to it. A managed node (skill_node.py): it publishes while active.
 """
 
 from __future__ import annotations
@@ -50,9 +50,12 @@ class SkillRewardNode(SkillNode):
         if obs is None:
             return
         past = self.remember(obs, self.agent.cfg.reward_horizon + 1)[0]  # x_{t−k}, or x_0 early on
-        reward = self.agent.reward_for(past, self.skill, obs, obs)
-        self.reward_pub.publish(Float32(data=reward))
-        self.estimate_pub.publish(Int32(data=self.agent.skill_estimate(obs)))
+        # computed for whoever listens only: phase 2's learner computes its own rewards, and on a
+        # fleet's shared cores this node's models took a sixth of every step's CPU
+        if self.reward_pub.get_subscription_count():
+            self.reward_pub.publish(Float32(data=self.agent.reward_for(past, self.skill, obs, obs)))
+        if self.estimate_pub.get_subscription_count():
+            self.estimate_pub.publish(Int32(data=self.agent.skill_estimate(obs)))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -31,7 +31,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float32, Float64MultiArray, Int32, String, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, Int32, String, UInt8MultiArray
 from std_srvs.srv import Trigger
 
 from msg_adapters import JointSelector, float64_multiarray_to_array, rclpy_types, stamp_to_ns, weights_to_msg
@@ -407,12 +407,6 @@ class RobotLink:
             Float64MultiArray,
             self.topic("commands"),
             lambda m, info: node.on_robot_command(self, m, info),
-            reliable_qos(depth=1000),
-        )
-        node.create_subscription(
-            Float32,
-            self.topic("intrinsic_reward"),
-            lambda m: self.episode.add_reward(m.data, time.monotonic()),
             reliable_qos(depth=1000),
         )
         self.reset_client = node.create_client(Trigger, self.topic("reset"), qos_profile=service_qos())
