@@ -19,3 +19,15 @@ def agent_on_a_line_prior(cfg: VGSDConfig) -> tuple[VGSDAgent, EpisodeIndex]:
     index = EpisodeIndex([np.linspace(0, 0.5, 51)[:, None] * np.array([[1.0, 0.0]]) for _ in range(4)])
     agent.fit_normalizer(index)
     return agent, index
+
+
+def pretrained_on_cardinal() -> tuple[VGSDAgent, EpisodeIndex]:
+    """An agent briefly pretrained on 8 cardinal PointMass episodes, for phase 2 with a short
+    seed phase (300 steps, updates after 100), and its prior: what the actor tests start from."""
+    from vgsd_ros.data.prior import pointmass_prior_episodes
+    from vgsd_ros.learning.pretrain import pretrain
+
+    torch.manual_seed(0)
+    cfg = VGSDConfig(pretrain_steps=30, train_steps=300, seed_frames=100, batch_size=32)
+    episodes, _ = pointmass_prior_episodes("cardinal", 8)
+    return pretrain(cfg, episodes, 2), EpisodeIndex(episodes)

@@ -7,14 +7,12 @@ from functools import partial
 import numpy as np
 import pytest
 import torch
+from learning_helpers import pretrained_on_cardinal
 
-from vgsd_ros.data.pairs import EpisodeIndex
-from vgsd_ros.data.prior import pointmass_prior_episodes
 from vgsd_ros.envs import make_env
 from vgsd_ros.envs.pointmass import PointMass
 from vgsd_ros.learning.actor_process import ActorPool
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.train import train_skills
 from vgsd_ros.pipeline import agent_like
 
@@ -25,10 +23,7 @@ from vgsd_ros.learning.ray_workers import RayActorPool  # noqa: E402
 
 @pytest.fixture(scope="module")
 def pointmass_agent():
-    torch.manual_seed(0)
-    cfg = VGSDConfig(pretrain_steps=30, train_steps=300, seed_frames=100, batch_size=32)
-    episodes, _ = pointmass_prior_episodes("cardinal", 8)
-    return pretrain(cfg, episodes, 2), EpisodeIndex(episodes)
+    return pretrained_on_cardinal()
 
 
 def _makers(agent):
