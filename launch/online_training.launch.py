@@ -1,6 +1,6 @@
 """Phase 2 over the live graph: sim_node in lockstep, policy_node exploring, skill_reward_node and
 trainer_node in online mode, which picks each episode's skill, learns from what the robot did and
-has the policy reload the weights it saves.
+sends the policy the actor's weights over DDS (``actor_weights``). Several robots: fleet.launch.py.
 
     ros2 launch vgsd_ros online_training.launch.py checkpoint:=RUN [namespace:=robot_1]
         [params_file:=FILE] [use_sim_time:=true] [env:=pointmass]

@@ -80,7 +80,7 @@ def test_the_installed_package_runs_from_its_share_directory(workspace):
     assert out[1:] == [str(share / "config" / "pointmass.yaml"), str(share / "checkpoints" / "pointmass_cardinal")]
     # ros2 launch vgsd_ros <file> finds the launch files here, and they the files they default to
     launch_files = sorted(p.name for p in (share / "launch").glob("*.launch.py"))
-    assert launch_files == ["kitchen.launch.py", "online_training.launch.py", "pointmass.launch.py"]
+    assert launch_files == ["fleet.launch.py", "kitchen.launch.py", "online_training.launch.py", "pointmass.launch.py"]
     for shipped in ("config/finetune_bench.yaml", "config/kitchen.yaml", "checkpoints/kitchen/model.pt"):
         assert (share / shipped).is_file(), shipped
     vgsd = subprocess.run(

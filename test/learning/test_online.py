@@ -3,6 +3,7 @@ and the one learner every robot's episodes go to."""
 
 import numpy as np
 import pytest
+import torch
 from learning_helpers import agent_on_a_line_prior, small_cfg
 
 from vgsd_ros.learning.online import OnlineLearner, RobotEpisode
@@ -107,3 +108,20 @@ def test_an_answer_to_the_last_episodes_final_state_that_reached_the_sim_after_i
             robot.add_command(np.array([1.0, t]), source_timestamp=100 + 10 * t + 15, now=0.2)
     assert robot.ready
     np.testing.assert_array_equal(robot.take().commands, [[7.0, 7.0], [1.0, 0.0], [1.0, 1.0]])
+
+
+def test_the_robots_get_the_actor_and_the_exploration_noise_of_phase_2s_schedule_as_data():
+    from msg_adapters import rosbags_types, weights_from_msg, weights_to_msg
+    from vgsd_ros.learning.online import actor_arrays, actor_arrays_spec, load_actor_arrays
+
+    cfg = small_cfg(seed_frames=100, train_steps=1100, stddev=0.4, stddev_final=0.1)
+    learner, _ = agent_on_a_line_prior(cfg)
+    policy, _ = agent_on_a_line_prior(cfg)
+    with torch.no_grad():
+        for p in learner.actor.parameters():
+            p.add_(1.0)
+    msg = weights_to_msg(actor_arrays(learner, env_step=600), rosbags_types())
+    load_actor_arrays(policy, weights_from_msg(msg, actor_arrays_spec(policy)))
+    for name, value in learner.actor.state_dict().items():
+        torch.testing.assert_close(policy.actor.state_dict()[name], value)
+    assert policy.ddpg.stddev == pytest.approx(0.25)  # half way from the seed phase's end to train_steps

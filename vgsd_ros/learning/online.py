@@ -13,12 +13,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from msg_adapters import weights_spec
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.agent import VGSDAgent
-from vgsd_ros.learning.train import REPLAY_SIZE, episode_distances
+from vgsd_ros.learning.module_state import load_module_weights, module_weights
+from vgsd_ros.learning.train import REPLAY_SIZE, episode_distances, exploration_stddev
 
 IDLE, RESETTING, COLLECTING = "idle", "resetting", "collecting"
+#: beside the actor's arrays in the weights the robots get: the exploration noise to act with
+EXPLORATION_STDDEV = "exploration_stddev"
+
+
+def actor_arrays(agent: VGSDAgent, env_step: int) -> dict[str, np.ndarray]:
+    """What the robots' policies get after an update: the actor's weights and the exploration
+    noise of phase 2's schedule at ``env_step`` (``train.exploration_stddev``), as in-process."""
+    return {**module_weights(agent.actor), EXPLORATION_STDDEV: np.array(exploration_stddev(agent.cfg, env_step))}
+
+
+def actor_arrays_spec(agent: VGSDAgent) -> dict[str, tuple[tuple[int, ...], str]]:
+    """The names, shapes and dtypes a policy accepts in ``actor_arrays``' message."""
+    return {**weights_spec(module_weights(agent.actor)), EXPLORATION_STDDEV: ((), "float64")}
+
+
+def load_actor_arrays(agent: VGSDAgent, arrays: dict[str, np.ndarray]) -> None:
+    """``actor_arrays`` into a policy's agent: its actor's weights, its exploration noise."""
+    arrays = dict(arrays)
+    agent.set_exploration(float(arrays.pop(EXPLORATION_STDDEV)))
+    load_module_weights(agent.actor, arrays)
 
 
 @dataclass

@@ -18,10 +18,11 @@ bounded command (each axis clipped to [−1, 1]) into the controller's units (Po
 at 1; see the README).
 
 In phase 2 over the graph (one robot or a fleet), ``trainer_node`` sends the actor's newest
-weights on ``actor_weights`` (``std_msgs/UInt8MultiArray``, msg_adapters/weights.py; reliable,
-transient local, so a policy that starts or restarts gets the latest): they are loaded as data
-only, into the actor the checkpoint gave, and refused (logged, the actor unchanged) unless their
-format, names, shapes and dtypes are that actor's. No file is shared with the trainer.
+weights and the exploration noise of phase 2's schedule on ``actor_weights``
+(``std_msgs/UInt8MultiArray``, msg_adapters/weights.py; reliable, transient local, so a policy
+that starts or restarts gets the latest): they are loaded as data only, into the actor the
+checkpoint gave, and refused (logged, the actor unchanged) unless their format, names, shapes
+and dtypes are that actor's. No file is shared with the trainer.
 """
 
 from __future__ import annotations
@@ -33,9 +34,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns, weights_from_msg, weights_spec
+from msg_adapters import array_to_float64_multiarray, rclpy_types, stamp_to_ns, weights_from_msg
 from vgsd_ros.envs import control_period_of
-from vgsd_ros.learning.module_state import load_module_weights, module_weights
+from vgsd_ros.learning.online import actor_arrays_spec, load_actor_arrays
 from vgsd_ros.nodes.common import (
     RateMeter,
     Report,
@@ -89,7 +90,7 @@ class PolicyNode(SkillNode):
         if self.control_rate_hz > 0:
             self.io.append(wall_timer(self, 1.0 / self.control_rate_hz, self.on_control_tick))
         self.keep_recent_states()  # for an actor that reads the last k states (history)
-        self.actor_spec = weights_spec(module_weights(self.agent.actor))
+        self.actor_spec = actor_arrays_spec(self.agent)
         self.io.append(self.create_subscription(UInt8MultiArray, "actor_weights", self.on_weights, latched_qos()))
         self.io.append(self.create_subscription(JointState, "joint_states", self.on_joint_state, reliable_qos()))
         # a video run: camera features and joints of one stamp, waiting for each other
@@ -143,7 +144,7 @@ class PolicyNode(SkillNode):
     def on_weights(self, msg: UInt8MultiArray) -> None:
         """The trainer's newest actor: loaded if it is this actor's network, else refused and said why."""
         try:
-            load_module_weights(self.agent.actor, weights_from_msg(msg, self.actor_spec))
+            load_actor_arrays(self.agent, weights_from_msg(msg, self.actor_spec))
         except ValueError as exc:
             self.bad.bad_input("actor_weights", exc)
             return

@@ -38,11 +38,11 @@ from msg_adapters import JointSelector, float64_multiarray_to_array, rclpy_types
 from vgsd_ros.data.live_ingestion import LiveIngestion
 from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.envs import make_env
-from vgsd_ros.learning.checkpoint import load_checkpoint, save_checkpoint
+from vgsd_ros.learning.checkpoint import load_checkpoint, resolve_model_path, save_checkpoint
 from vgsd_ros.learning.config import TRAINER_NODE_DEFAULTS, VGSDConfig
-from vgsd_ros.learning.module_state import module_weights
-from vgsd_ros.learning.online import CollectedEpisode, OnlineLearner, RobotEpisode
+from vgsd_ros.learning.online import CollectedEpisode, OnlineLearner, RobotEpisode, actor_arrays
 from vgsd_ros.learning.pretrain import pretrain
+from vgsd_ros.learning.prior_demos import give_prior_demos
 from vgsd_ros.nodes.common import (
     BadInputLog,
     Report,
@@ -53,7 +53,7 @@ from vgsd_ros.nodes.common import (
     spin_node,
     wall_timer,
 )
-from vgsd_ros.pipeline import load_prior_for, pretrain_run
+from vgsd_ros.pipeline import observed_prior, pretrain_run
 
 MODES = ("bags", "live", "online")
 COMMAND_WAIT_S = 0.5  # online: how long a complete episode waits for its last command
@@ -220,8 +220,13 @@ class TrainerNode(Node):
         given = {k: self.get_parameter(k).value for k in VGSDConfig.field_names() if k in self._parameter_overrides}
         self.agent.cfg = self.agent.cfg.updated(given)
         self.cfg = self.agent.cfg
-        prior = EpisodeIndex(load_prior_for(self.cfg, self.meta.get("prior") or self.prior_bags).episodes)
+        paths = [Path(p) for p in (self.meta.get("prior") or self.prior_bags)]
+        # the prior as the run's models read it (a video run: through its saved projection), and
+        # its episodes as demonstrations, as `vgsd train` gives them
+        data = observed_prior(self.cfg, resolve_model_path(self.checkpoint).parent, paths)
+        prior = EpisodeIndex(data.episodes)
         env = make_env(self.cfg.env)
+        give_prior_demos(self.agent, data, paths, env)
         self.action_dim = env.action_spec.dim
         self.learner = OnlineLearner(
             self.agent,
@@ -354,8 +359,9 @@ class TrainerNode(Node):
         return {link.label: self.learner.steps_by_robot.get(link.index, 0) for link in self.links}
 
     def publish_weights(self) -> None:
-        """The actor's weights, as data (msg_adapters/weights.py), to every robot's policy_node."""
-        msg = weights_to_msg(module_weights(self.agent.actor), self.types)
+        """The actor's weights and exploration noise, as data (msg_adapters/weights.py), to every
+        robot's policy_node."""
+        msg = weights_to_msg(actor_arrays(self.agent, self.learner.env_steps), self.types)
         for link in self.links:
             link.weights_pub.publish(msg)
 
