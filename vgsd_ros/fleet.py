@@ -44,9 +44,10 @@ def robot_params(node: str, checkpoint: Path, sim: dict) -> dict:
 
 
 class StatusFollower:
-    """An rclpy node keeping each ``trainer/status`` with the time it came."""
+    """An rclpy node keeping each ``trainer/status`` of the trainer training ``checkpoint`` with
+    the time it came (another graph in the domain has trainers of its own)."""
 
-    def __init__(self) -> None:
+    def __init__(self, checkpoint: str) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import String
@@ -54,6 +55,7 @@ class StatusFollower:
         from vgsd_ros.nodes.common import reliable_qos
 
         self.node = rclpy.create_node("vgsd_fleet")
+        self.checkpoint = checkpoint
         self.lock = threading.Lock()
         self.statuses: list[tuple[float, dict]] = []
         self.node.create_subscription(String, "trainer/status", self._on_status, reliable_qos(depth=1000))
@@ -63,8 +65,11 @@ class StatusFollower:
         self.thread.start()
 
     def _on_status(self, msg) -> None:
+        status = json.loads(msg.data)
+        if status.get("checkpoint") != self.checkpoint:
+            return
         with self.lock:
-            self.statuses.append((time.monotonic(), json.loads(msg.data)))
+            self.statuses.append((time.monotonic(), status))
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
@@ -153,7 +158,7 @@ def run_fleet(
     events: dict[str, dict] = {}  # what each robot had given when one was stopped and restarted
     t0 = time.monotonic()
     try:
-        follower = StatusFollower()
+        follower = StatusFollower(trainer["checkpoint"])
         with tqdm(total=steps, desc=f"fleet of {robots}", unit="step", disable=quiet, dynamic_ncols=True) as bar:
             while True:
                 status = follower.latest()

@@ -116,7 +116,8 @@ class TrainerNode(Node):
         return level, f"{s['phase']}, step {s['step']}", values
 
     def publish_status(self) -> None:
-        self.status_pub.publish(String(data=json.dumps(self.status)))
+        # the run it trains, so a listener can tell this trainer's status from another's
+        self.status_pub.publish(String(data=json.dumps({**self.status, "checkpoint": self.checkpoint})))
 
     def start_worker(self, target, exit_after: bool = False) -> None:
         """Run ``target`` in a thread; with ``exit_after`` the node ends once it returns (exit 0)
