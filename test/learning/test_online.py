@@ -125,3 +125,13 @@ def test_the_robots_get_the_actor_and_the_exploration_noise_of_phase_2s_schedule
     for name, value in learner.actor.state_dict().items():
         torch.testing.assert_close(policy.actor.state_dict()[name], value)
     assert policy.ddpg.stddev == pytest.approx(0.25)  # half way from the seed phase's end to train_steps
+
+
+def test_robot_namespaces_are_checked():
+    from vgsd_ros.nodes.trainer_node import check_robot_names
+
+    assert check_robot_names([""]) == [""] and check_robot_names([]) == [""]
+    assert check_robot_names(["/robot_1", "robot_2/"]) == ["/robot_1", "robot_2"]
+    for bad, message in ((["/robot 1"], "not a namespace"), (["/a", "/a"], "distinct"), (["", "/a"], "only alone")):
+        with pytest.raises(ValueError, match=message):
+            check_robot_names(bad)

@@ -239,7 +239,10 @@ class TrainerNode(Node):
         )
         self.skill_rng = np.random.default_rng(self.cfg.seed + 3)  # the executor's own: the learner's is its thread's
         self.selector = JointSelector(self.cfg.joint_names)
-        names = check_robot_names(self.robot_names)
+        try:
+            names = check_robot_names(self.robot_names)
+        except ValueError as exc:  # a bad parameter ends the node with one line, as a bad mode does
+            raise SystemExit(f"trainer_node: {exc}") from None
         self.links = [RobotLink(self, i, name, env.episode_length) for i, name in enumerate(names)]
         self.episodes: queue.Queue[CollectedEpisode | None] = queue.Queue()  # complete, for the learner
         self.waiting = 0  # episodes in the queue or being learnt
