@@ -162,7 +162,8 @@ def run_fleet(
         with tqdm(total=steps, desc=f"fleet of {robots}", unit="step", disable=quiet, dynamic_ncols=True) as bar:
             while True:
                 status = follower.latest()
-                bar.n = max(0, status.get("step", start_steps) - start_steps)
+                learnt = status.get("step", start_steps) - start_steps
+                bar.n = max(0, learnt)
                 bar.refresh()
                 if status.get("phase") == "done":
                     break
@@ -173,8 +174,6 @@ def run_fleet(
                 dead = [k for k, p in procs.items() if p.poll() is not None and k != stopped_at]
                 if dead:
                     raise RuntimeError(f"{', '.join(dead)} stopped (see its log in {logs})")
-                now = time.monotonic() - t0
-                learnt = status.get("step", start_steps) - start_steps
                 if stop_robot is not None and "stopped" not in events and learnt >= stop_after:
                     stopped_at = f"{names[stop_robot - 1]}/sim_node"
                     stop_nodes([procs[stopped_at]])
@@ -187,12 +186,12 @@ def run_fleet(
                     and learnt >= events["stopped"]["env_steps"] + restart_after
                 ):
                     name = names[stop_robot - 1]
-                    params = robot_params("sim_node", copies[stop_robot - 1], sim_params or {})
-                    procs[stopped_at] = start_node("sim_node", params, logs, namespace=name, log_suffix="restarted")
+                    sim = robot_params("sim_node", copies[stop_robot - 1], sim_params or {})
+                    procs[stopped_at] = start_node("sim_node", sim, logs, namespace=name, log_suffix="restarted")
                     stopped_at = None
                     events["restarted"] = {"env_steps": learnt, "env_steps_by_robot": status.get("robots", {})}
                     print(f"\nrestarted {name}/sim_node at {learnt} env steps")
-                if now > timeout_s:
+                if time.monotonic() - t0 > timeout_s:
                     raise RuntimeError(f"the fleet did not finish {steps} steps in {timeout_s:g} s")
                 time.sleep(0.2)
         with follower.lock:
