@@ -44,12 +44,14 @@
     reward_timing: forward
     # the prior's episodes as demonstrations: their frames beside the joint readings the bag
     # recorded, their commands from the arm's controller (joint speeds; the fingers' last move);
-    # half of each DDPG batch, and TD3+BC's imitation term in the actor's step (alpha 0.02; 0.1 and
-    # 0.5 achieved fewer tasks, docs/kitchen.md)
+    # half of each DDPG batch, and TD3+BC's imitation term in the actor's step (demo_bc below)
     # The actor reads the joints alone (the critic the camera too), and imitates the demonstrations
     # with DART's corrective labels: their arm joints moved by 0.08 rad of noise, each command
     # corrected back by half. Tasks by their own skill on 3 seeds: 2, 2, 2 without; 5, 3, 4
     # with them (docs/kitchen.md)
     actor_inputs: joints
     demo_joint_noise: 0.08
+    # TD3+BC's alpha: the critic's term at a quarter of the default's 0.02 beside the imitation;
+    # tasks by their own skill on seeds 0, 1, 2: 4, 5, 4 against 5, 4, 3 at 0.02 (docs/kitchen.md)
+    demo_bc: 0.005
     train_steps: 20000   # `vgsd train --run RUN` (twice and more to continue; the noise stays at stddev_final)

@@ -20,7 +20,7 @@ trainer_node:
     augment_shift: 4
     augment_colour: 0.1
     augment_exposure: 0.2
-    seed: 0
+    seed: 1
     num_skills: 8
     hidden: 256
     pretrain_steps: 3000
@@ -44,7 +44,7 @@ trainer_node:
     history: false
     skill_relabel: 0.5
     demo_fraction: 0.5
-    demo_bc: 0.02
+    demo_bc: 0.005
     demo_joint_noise: 0.08
     actor_inputs: joints
     value_weight: 3.0

@@ -42,6 +42,7 @@ def test_kitchen_file_holds_the_video_settings():
     assert (cfg.env, cfg.observation_topic, cfg.encoder) == ("kitchen", "camera/image_raw", "efficientnet-lite0")
     assert cfg.obs_scaling == "shared" and cfg.feature_dim == 64
     assert cfg.augment_views == 8  # skills that survive another camera (docs/kitchen_camera.md)
+    assert cfg.demo_bc == 0.005  # the critic's term a quarter of the default beside the imitation (docs/kitchen.md)
 
 
 def test_whole_floats_are_integers_and_the_file_is_named(tmp_path):
