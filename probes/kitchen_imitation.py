@@ -5,7 +5,7 @@ robot's camera.
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_imitation.py RUN \
         [--labels controller inverse_dynamics] [--camera prior raw] [--steps 8000] [--episodes 5] \
-        [--actor-inputs all joints] [--joint-noise 0.02] [--noise-correction 0.5] [--out FILE.json]
+        [--actor-inputs all joints] [--joint-noise 0.02] [--noise-correction 0.5] [--trace TASK] [--out FILE.json]
 
 RUN is a pretrained kitchen run (``vgsd pretrain --config config/kitchen.yaml``; its actor is
 trained afresh here). The prior's episodes become demonstrations as in phase 2
@@ -19,7 +19,11 @@ camera's features zeroed, in training and in the rollouts); ``--joint-noise S`` 
 demonstration's arm joints by Gaussian noise of S rad in every batch and, with
 ``--noise-correction G``, moves its arm command by G times the controller's command back from the
 moved joints to the recorded ones (G = 1: all of it), DART's corrective labels from the
-controller's specification (the arm's velocity scale and control period).
+controller's specification (the arm's velocity scale and control period). ``--trace TASK`` then
+rolls out once the skill most of TASK's demonstrations are under and prints each step beside the
+demonstration nearest it at that step: the two commands, the arm's offset from it (rad), the
+fingers and TASK's object joint — where and how the imitation leaves the demonstrations (the task
+names of the episode markers are read here, for this diagnosis only).
 """
 
 from __future__ import annotations
@@ -47,6 +51,28 @@ class JointsOnly(torch.nn.Module):
         return self.actor(torch.cat([torch.zeros_like(obs[..., : -self.joints]), obs[..., -self.joints :]], -1), skill)
 
 
+def trace_rollout(agent, env, task: str, demo_joints, demo_commands, demo_skills: list[int]) -> None:
+    """One noise-free rollout of the skill most of ``task``'s demonstrations are under, printed
+    step by step beside the demonstration nearest it at each step."""
+    from vgsd_ros.envs.kitchen import OBJECT_JOINTS, task_by_name
+
+    skill = max(set(demo_skills), key=demo_skills.count)
+    column = OBJECT_JOINTS.index(task_by_name(task).joint)
+    arm = slice(0, 7)
+    print(f"trace: {task}, skill {skill} ({demo_skills.count(skill)} of its {len(demo_skills)} demonstrations)")
+    obs = env.reset(seed=0)
+    for t in range(min(env.episode_length, demo_commands.shape[1])):
+        q = env.joint_positions()
+        action = agent.act(obs, skill, False)
+        k = int(np.argmin(np.linalg.norm(demo_joints[:, t, arm] - q[arm], axis=1)))
+        print(
+            f"{t:3d} command {np.round(action, 2)} | demonstration {k}: {np.round(demo_commands[k, t], 2)}"
+            f" | offset {np.round(q[arm] - demo_joints[k, t, arm], 2)} | fingers {q[7]:.3f} {q[8]:.3f}"
+            f" | {OBJECT_JOINTS[column]} {env.object_positions()[column]:.2f}"
+        )
+        obs = env.step(action)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run")
@@ -57,6 +83,7 @@ def main() -> None:
     ap.add_argument("--actor-inputs", nargs="+", default=["all"], choices=["all", "joints"])
     ap.add_argument("--joint-noise", type=float, default=0.0, help="rad of noise on the demonstrations' arm joints")
     ap.add_argument("--noise-correction", type=float, default=0.0, help="share of the noise the label corrects")
+    ap.add_argument("--trace", default=None, help="a task whose skill's rollout to print step by step")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
 
@@ -78,9 +105,8 @@ def main() -> None:
         env = run_env(agent.cfg, args.run, meta)
         if camera == "raw":
             env.observer.projection = replace(env.observer.projection, frame_codec="")
-        demos = prior_demo_observations(
-            observed_prior(agent.cfg, args.run, prior_paths(meta, None)), prior_paths(meta, None), env
-        )
+        prior = observed_prior(agent.cfg, args.run, prior_paths(meta, None))
+        demos = prior_demo_observations(prior, prior_paths(meta, None), env)
         joints = demos[..., -len(env.joint_names) :]
         if labels == "controller":
             commands = np.stack([env.commands_between(q) for q in joints])
@@ -126,6 +152,11 @@ def main() -> None:
             "success_rate": {s["skill"]: {t: r for t, r in s["success_rate"].items() if r > 0} for s in m["skills"]},
         }
         print(key, json.dumps(results[key]), flush=True)
+        if args.trace:
+            episodes = [k for k, label in enumerate(prior.labels) if label == args.trace]
+            if not episodes:
+                raise SystemExit(f"--trace: no episode of the prior is labelled {args.trace!r}")
+            trace_rollout(agent, env, args.trace, joints[episodes], commands[episodes], [skills[k] for k in episodes])
         env.close()
     if args.out:
         Path(args.out).write_text(json.dumps({"run": args.run, "args": vars(args), "results": results}, indent=1))

@@ -92,8 +92,10 @@ def test_kitchen_returns(tmp_path):
 def test_kitchen_imitation(tmp_path):
     args = ["--labels", "controller", "--camera", "prior", "--steps", "10", "--episodes", "1"]
     noise = ["--actor-inputs", "joints", "--joint-noise", "0.02", "--noise-correction", "0.5"]  # all: the default
-    out = probe("kitchen_imitation.py", str(KITCHEN), *args, *noise, "--out", str(tmp_path / "i.json"))
+    trace = ["--trace", "sdoor_open"]
+    out = probe("kitchen_imitation.py", str(KITCHEN), *args, *noise, *trace, "--out", str(tmp_path / "i.json"))
     assert "controller, camera prior, actor inputs joints" in out
+    assert "trace: sdoor_open, skill" in out and " 49 command [" in out  # every step of a 50-step task
 
 
 def test_kitchen_demo_replay(tmp_path, kitchen_prior):
