@@ -13,8 +13,17 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # 1–100: ROS's safe range. A domain above 101 puts DDS's ports (7400 + 250 × domain + …) inside
 # Linux's ephemeral range (32768–60999), where any socket on the machine may already hold one, and
 # discovery in that domain fails at random: CI's domains 190–215 lost a sim_node for 90 s.
-DOMAINS = range(1, 101)
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).choice(DOMAINS)))
+ALL_DOMAINS = range(1, 101)
+# Under pytest-xdist each worker process takes a slice of them of its own, so two tests running at
+# once (a graph in each, or a demo beside a fleet) never share a domain.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw"))
+_SLICE = len(ALL_DOMAINS) // _WORKERS
+DOMAINS = ALL_DOMAINS[_WORKER * _SLICE : (_WORKER + 1) * _SLICE]
+_base = int(os.environ.get("ROS_DOMAIN_ID") or random.Random(os.getpid()).choice(ALL_DOMAINS))
+if _WORKERS > 1 and _base in ALL_DOMAINS:  # CI's fixed domain: the same place in each worker's slice
+    _base = DOMAINS[ALL_DOMAINS.index(_base) % _SLICE]
+os.environ["ROS_DOMAIN_ID"] = str(_base)
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 

@@ -38,6 +38,7 @@ def test_demo_reproduces_every_mode_in_real_time_beside_a_busy_core(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("video_run")
 def test_kitchen_demo_runs_the_graph_to_the_end(tmp_path, video_run):
     """A run pretrained on video: sim_node env:=kitchen in real time with the camera at the
     prior's size, policy and reward nodes reading it; the demo records the bag, the contact

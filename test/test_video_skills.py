@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from msg_adapters import array_to_compressed, array_to_image
 from vgsd_ros.cli import main
@@ -40,6 +41,7 @@ def write_video_bag(path, seeds, compressed: bool, storage: str = "mcap"):
     return path
 
 
+@pytest.mark.xdist_group("video_skills_run")
 def test_pretrain_on_video_then_skills_of_unseen_episodes(tmp_path, capsys, video_skills_run, monkeypatch):
     run, _ = video_skills_run  # `vgsd pretrain --config config/kitchen.yaml` on a video-only JPEG bag
     meta = json.loads((run / "run.json").read_text())
@@ -109,6 +111,7 @@ def test_other_cameras_need_a_video_prior(tmp_path, capsys):
     assert "augment_views: a prior of state observations has no camera to vary" in capsys.readouterr().err
 
 
+@pytest.mark.xdist_group("video_skills_run")
 def test_skills_of_video_from_another_camera_centred_on_the_prior(tmp_path, monkeypatch, video_skills_run):
     """``vgsd skills --centre-video``: the video's features moved so their mean is the prior's."""
     from vgsd_ros.data.camera_look import CameraLook

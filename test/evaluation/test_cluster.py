@@ -8,6 +8,9 @@ import pytest
 from vgsd_ros.evaluation.comparison import run_pool
 from vgsd_ros.ray_cluster import check_cluster
 
+# one local Ray at a time: under pytest-xdist the Ray tests share a worker
+pytestmark = pytest.mark.xdist_group("ray")
+
 #: what differs between two runs of one cell whatever ran it
 TIMINGS = {"seconds", "train_seconds", "finetune_seconds", "code"}
 

@@ -71,6 +71,7 @@ def test_metrics_give_each_task_its_own_skill_only_when_one_to_one():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("video_run")
 def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     import shutil
 

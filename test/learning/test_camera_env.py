@@ -1,6 +1,7 @@
 """The kitchen as a video run's policy sees it: encoded camera frames, then the joints."""
 
 import numpy as np
+import pytest
 
 from vgsd_ros.envs.kitchen import Kitchen
 from vgsd_ros.learning.camera_env import CameraEnv
@@ -8,6 +9,7 @@ from vgsd_ros.learning.checkpoint import load_checkpoint
 from vgsd_ros.learning.frame_features import FrameObserver
 
 
+@pytest.mark.xdist_group("video_run")
 def test_observation_is_the_frames_features_then_the_joints(video_run):
     run = video_run
     agent, _ = load_checkpoint(run)

@@ -16,6 +16,9 @@ from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.train import train_skills
 from vgsd_ros.pipeline import agent_like
 
+# one local Ray at a time: under pytest-xdist the Ray tests share a worker
+pytestmark = pytest.mark.xdist_group("ray")
+
 pytest.importorskip("ray", reason="the cluster extra (pip install -e '.[cluster]') is not installed")
 
 from vgsd_ros.learning.ray_workers import RayActorPool  # noqa: E402

@@ -388,6 +388,7 @@ def test_a_burst_of_reset_calls_is_answered_every_one(graph, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("video_skills_run")
 def test_reward_node_reads_the_camera_for_a_video_run(graph, tmp_path, video_skills_run):
     """A run pretrained on a video-only bag: the reward node encodes each camera image with the
     run's encoder and projection, and its skill estimates are the skills of `vgsd skills`."""

@@ -123,6 +123,22 @@ def test_kitchen_seeds(tmp_path, kitchen_prior):
     assert "seed 0:" in out and json.loads((tmp_path / "seeds.json").read_text())["seeds"][0]["env_steps"] == 120
 
 
+def test_kitchen_pose(tmp_path, kitchen_prior):
+    out = probe(
+        "kitchen_pose.py",
+        "--frames",
+        "40",
+        "--epochs",
+        "1",
+        "--prior",
+        str(kitchen_prior),
+        "--out",
+        str(tmp_path / "p.json"),
+    )
+    report = json.loads((tmp_path / "p.json").read_text())
+    assert "MAE held-out play" in out and len(report["epochs"][0]["prior"]) == 9
+
+
 def test_kitchen_skills(tmp_path, kitchen_prior):
     args = ["--work", str(tmp_path), "--prior", str(kitchen_prior), "--tasks", "light_on,sdoor_open"]
     args += ["--unseen-episodes", "1", "--variants", "default", "--set", "pretrain_steps=20", "--set", "feature_dim=8"]

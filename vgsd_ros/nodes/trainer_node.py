@@ -278,6 +278,8 @@ class TrainerNode(Node):
         every env step gets its updates (a slow learner slows the fleet instead of skipping any)."""
         if self.done.is_set() or link.episode.busy or not link.reset_client.service_is_ready():
             return
+        if not link.policy_matched():
+            return
         with self.waiting_lock:
             if self.waiting > len(self.links):
                 return
@@ -413,13 +415,19 @@ class RobotLink:
             lambda m, info: node.on_robot_state(self, m, info),
             reliable_qos(depth=1000),
         )
-        node.create_subscription(
+        self.commands_sub = node.create_subscription(
             Float64MultiArray,
             self.topic("commands"),
             lambda m, info: node.on_robot_command(self, m, info),
             reliable_qos(depth=1000),
         )
         self.reset_client = node.create_client(Trigger, self.topic("reset"), qos_profile=service_qos())
+
+    def policy_matched(self) -> bool:
+        """Whether the robot's policy hears the skill and its commands reach here: before discovery
+        has matched both (a node still starting on a loaded machine), an episode would be dropped
+        for want of its commands."""
+        return self.skill_pub.get_subscription_count() > 0 and self.commands_sub.get_publisher_count() > 0
 
     def topic(self, name: str) -> str:
         """``name`` under this robot's namespace (relative to the node's own for "")."""
