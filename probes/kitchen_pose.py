@@ -102,7 +102,7 @@ def main() -> None:
     def error(frames: np.ndarray, truth: np.ndarray) -> list[float]:
         with torch.no_grad():
             pred = torch.cat([net(torch.from_numpy(frames[i : i + 256])) for i in range(0, len(frames), 256)])
-        return np.abs(pred.numpy() * std + mean - truth).mean(0).round(3).tolist()
+        return np.abs(pred.numpy() * std + mean - truth).mean(0).astype(float).round(3).tolist()
 
     report = {"frames": args.frames, "objects": args.objects, "prior": str(args.prior), "epochs": []}
     t0 = time.time()
@@ -123,7 +123,7 @@ def main() -> None:
             print(
                 f"epoch {epoch} ({row['seconds']} s): MAE held-out play {row['play']}, prior {row['prior']}", flush=True
             )
-    report["prior_spread"] = PY.std(0).round(3).tolist()
+    report["prior_spread"] = PY.std(0).astype(float).round(3).tolist()
     print(f"the prior's own spread (std) {report['prior_spread']}")
     args.out.write_text(json.dumps(report, indent=1))
 
