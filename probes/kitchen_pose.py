@@ -7,8 +7,9 @@ The robot's own play: ``--frames`` postures drawn uniformly round its start post
 joint within ``SPREAD`` rad, clipped to its range; the fingers anywhere), the cabinet's doors, the
 knobs and the microwave left closed or (``--objects random``) each moved to a random place in its
 range half the time, seen through its camera at the prior's frame size and coded as the prior's
-frames are (JPEG q90). A small CNN (four convolutions, shifts of up to 2 px as pixel-based RL
-augments) regresses the 9 joint readings from the frame. Reported every 3 epochs: the mean
+frames are (``bag_reader.frame_codec``: JPEG q90 for the shipped one). A small CNN (four
+convolutions, shifts of up to 2 px as pixel-based RL augments) regresses the 9 joint readings
+from the frame. Reported every 3 epochs: the mean
 absolute error per joint on a tenth of the play held out, and on every frame of ``--prior``
 against the joints that bag recorded — read here to score, never to train (a video-only prior
 has none). The demonstrations' commands need the arm's joints to about 0.08 rad (docs/kitchen.md).
@@ -29,12 +30,11 @@ from torch import nn
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vgsd_ros.data.bag_reader import read_prior  # noqa: E402
+from vgsd_ros.data.bag_reader import frame_codec, read_prior  # noqa: E402
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, Kitchen  # noqa: E402
 from vgsd_ros.learning.frame_features import coded_like_the_prior  # noqa: E402
 
 SPREAD = np.array([2.2, 1.2, 2.0, 1.4, 2.0, 1.4, 2.2])  # rad each arm joint is drawn within
-CODEC = "jpeg:90"  # the shipped prior's frame codec
 SIZE = 84
 
 
@@ -53,8 +53,9 @@ class PoseNet(nn.Module):
         return self.head(self.conv(frames.permute(0, 3, 1, 2).float() / 255 - 0.5))
 
 
-def play_frames(n: int, objects: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` frames of random postures of the robot's own and the joint readings beside them."""
+def play_frames(n: int, objects: str, codec: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` frames of random postures of the robot's own, coded by ``codec``, and the joint
+    readings beside them."""
     import mujoco
 
     env = Kitchen(lean_geometry=True, fast_render=True)
@@ -73,7 +74,7 @@ def play_frames(n: int, objects: str, rng: np.random.Generator) -> tuple[np.ndar
                     env.data.qpos[env.model.jnt_qposadr[j]] = rng.uniform(low, high)
             mujoco.mj_forward(env.model, env.data)
         frames[i], joints[i] = env.render(SIZE, SIZE), env.joint_positions()
-    return coded_like_the_prior(frames, CODEC), joints
+    return coded_like_the_prior(frames, codec), joints
 
 
 def main() -> None:
@@ -87,12 +88,11 @@ def main() -> None:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
-    t0 = time.time()
-    X, Y = play_frames(args.frames, args.objects, rng)
-    print(f"{args.frames} play frames in {time.time() - t0:.0f} s", flush=True)
-    names = Kitchen.joint_names
     video = read_prior(args.prior, topic="camera/image_raw")
-    recorded = read_prior(args.prior, topic="joint_states", joint_names=names)  # to score only
+    recorded = read_prior(args.prior, topic="joint_states", joint_names=Kitchen.joint_names)  # to score only
+    t0 = time.time()
+    X, Y = play_frames(args.frames, args.objects, frame_codec(args.prior, "camera/image_raw"), rng)
+    print(f"{args.frames} play frames in {time.time() - t0:.0f} s", flush=True)
     PX, PY = np.concatenate(video.episodes), np.concatenate(recorded.episodes).astype(np.float32)
     net, mean, std = PoseNet(), Y.mean(0), Y.std(0) + 1e-3
     opt = torch.optim.Adam(net.parameters(), 1e-3)
