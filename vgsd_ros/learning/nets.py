@@ -18,33 +18,65 @@ def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2, layernorm_trunk
     return nn.Sequential(*mods)
 
 
-class LazyAdam:
-    """Adam as every model here uses it: the fused kernel, one pass over all parameters a step
-    instead of a few small ops per tensor (on CPU about half the cost of a critic's step), built
-    at its first use (``zero_grad``, ``step``, ``param_groups``, …, passed through).
+class FusedAdam:
+    """Adam with torch.optim.Adam's defaults (betas 0.9, 0.999, eps 1e-8, no weight decay), one
+    fused kernel over all parameters a step: the kernel ``torch.optim.Adam(fused=True)`` runs (on
+    CPU about half the cost of a critic's step against a few small ops per tensor), called here
+    directly. Why not through ``torch.optim``: a process's first torch optimiser imports
+    ``torch._dynamo``, 2–4 s on this 2-core machine, paid by every process that trains (a
+    pretraining, each benchmark cell, a trainer node) and, built up front, by every one that
+    only loads a model to act.
 
-    A process's first torch optimiser imports ``torch._dynamo``, 2–4 s on this 2-core machine; a
-    process that only acts with a loaded model (a policy or reward node, an evaluation) never
-    steps one, so it never pays that: loading a checkpoint took 2.3 s, now 0.05."""
+    The interface is the part of ``torch.optim.Optimizer`` the models here use: ``zero_grad``,
+    ``step`` and ``param_groups`` (its ``lr`` may be set between steps)."""
+
+    BETAS = (0.9, 0.999)
+    EPS = 1e-8
 
     def __init__(self, params: Iterable[nn.Parameter], lr: float) -> None:
-        self._params, self._lr = list(params), lr
-        self._optimizer: torch.optim.Adam | None = None
+        self.params = list(params)
+        self.param_groups = [{"params": self.params, "lr": lr}]
+        # per parameter: first and second moment, and its step count (a float tensor, as the kernel reads it)
+        self.state: dict[nn.Parameter, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
 
-    @property
-    def optimizer(self) -> torch.optim.Adam:
-        if self._optimizer is None:
-            self._optimizer = torch.optim.Adam(self._params, lr=self._lr, fused=True)
-        return self._optimizer
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        for p in self.params:
+            if set_to_none:
+                p.grad = None
+            elif p.grad is not None:
+                p.grad.zero_()
 
-    def __getattr__(self, name: str):
-        if name.startswith("_"):  # copy and pickle look these up before __init__ has run
-            raise AttributeError(name)
-        return getattr(self.optimizer, name)
+    @torch.no_grad()
+    def step(self) -> None:
+        params = [p for p in self.params if p.grad is not None]
+        if not params:
+            return
+        for p in params:
+            if p not in self.state:
+                self.state[p] = (torch.zeros_like(p), torch.zeros_like(p), torch.zeros((), dtype=torch.float32))
+        exp_avg, exp_avg_sq, steps = (list(m) for m in zip(*(self.state[p] for p in params)))
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            params,
+            [p.grad for p in params],
+            exp_avg,
+            exp_avg_sq,
+            [],
+            steps,
+            amsgrad=False,
+            lr=float(self.param_groups[0]["lr"]),
+            beta1=self.BETAS[0],
+            beta2=self.BETAS[1],
+            weight_decay=0.0,
+            eps=self.EPS,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
 
 
-def adam(params: Iterable[nn.Parameter], lr: float) -> LazyAdam:
-    return LazyAdam(params, lr)
+def adam(params: Iterable[nn.Parameter], lr: float) -> FusedAdam:
+    return FusedAdam(params, lr)
 
 
 def one_hot(skill: torch.Tensor, num_skills: int) -> torch.Tensor:
