@@ -5,7 +5,8 @@ robot's camera.
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_imitation.py RUN \
         [--labels controller inverse_dynamics] [--camera prior raw] [--steps 8000] [--episodes 5] \
-        [--actor-inputs all joints] [--joint-noise 0.02] [--noise-correction 0.5] [--trace TASK] [--out FILE.json]
+        [--actor-inputs all joints] [--joint-noise 0.02] [--noise-correction 0.5] [--moved-share 1.0] \
+        [--hold-grip] [--trace TASK] [--out FILE.json]
 
 RUN is a pretrained kitchen run (``vgsd pretrain --config config/kitchen.yaml``; its actor is
 trained afresh here). The prior's episodes become demonstrations as in phase 2
@@ -19,7 +20,10 @@ camera's features zeroed, in training and in the rollouts); ``--joint-noise S`` 
 demonstration's arm joints by Gaussian noise of S rad in every batch and, with
 ``--noise-correction G``, moves its arm command by G times the controller's command back from the
 moved joints to the recorded ones (G = 1: all of it), DART's corrective labels from the
-controller's specification (the arm's velocity scale and control period). ``--trace TASK`` then
+controller's specification (the arm's velocity scale and control period); ``--moved-share P``
+moves only that share of the rows, and ``--hold-grip`` gives a moved row the gripper command its
+demonstration gave the step before (off the path an expert does not change its grip: the change
+is imitated on the rows left on it). ``--trace TASK`` then
 rolls out once the skill most of TASK's demonstrations are under and prints each step beside the
 demonstration nearest it at that step: the two commands, the arm's offset from it (rad), the
 fingers and TASK's object joint — where and how the imitation leaves the demonstrations (the task
@@ -83,6 +87,12 @@ def main() -> None:
     ap.add_argument("--actor-inputs", nargs="+", default=["all"], choices=["all", "joints"])
     ap.add_argument("--joint-noise", type=float, default=0.0, help="rad of noise on the demonstrations' arm joints")
     ap.add_argument("--noise-correction", type=float, default=0.0, help="share of the noise the label corrects")
+    ap.add_argument("--moved-share", type=float, default=1.0, help="with --joint-noise: the share of rows moved")
+    ap.add_argument(
+        "--hold-grip",
+        action="store_true",
+        help="with --joint-noise: a moved row's gripper command is the one its demonstration gave a step before",
+    )
     ap.add_argument("--trace", default=None, help="a task whose skill's rollout to print step by step")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
@@ -91,6 +101,7 @@ def main() -> None:
     from vgsd_ros.evaluation.kitchen_eval import kitchen_metrics, rollout_kitchen_skills
     from vgsd_ros.learning.agent import INVERSE_DYNAMICS_STEPS
     from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.learning.nets import adam
     from vgsd_ros.learning.prior_demos import InverseDynamics, prior_demo_observations
     from vgsd_ros.learning.train import SEED_HOLD_MAX, held_uniform_actions
     from vgsd_ros.pipeline import observed_prior, prior_paths, run_env
@@ -129,17 +140,22 @@ def main() -> None:
         actor = agent.actor
         n_arm = len(env.joint_names) - 2  # the arm's joints, before the two fingers
         arm_cols = slice(demos.shape[-1] - len(env.joint_names), demos.shape[-1] - 2)
-        opt = torch.optim.Adam(actor.parameters(), 3e-4)
+        opt = adam(actor.parameters(), 3e-4)
+        steps = demos.shape[1] - 1  # rows of one demonstration in x (its steps, in order)
         for _ in range(args.steps):
             i = torch.as_tensor(rng.integers(len(x), size=256))
             xi, ai = x[i], a[i]
             if args.joint_noise > 0:
                 moved = raw[i].clone()
-                eps = args.joint_noise * torch.randn(len(i), n_arm)
+                shifted = torch.rand(len(i)) < args.moved_share  # the rows whose arm is moved off its path
+                eps = args.joint_noise * torch.randn(len(i), n_arm) * shifted[:, None]
                 moved[:, arm_cols] += eps
                 xi, ai = agent.normalizer(moved), ai.clone()
                 back = -eps / (VELOCITY_SCALE * env.control_period)  # the command undoing the move
                 ai[:, :n_arm] = (ai[:, :n_arm] + args.noise_correction * back).clamp(-0.9, 0.9)
+                if args.hold_grip:  # off the path the gripper keeps the command it had a step before
+                    before = torch.where(i % steps > 0, i - 1, i)
+                    ai[shifted, n_arm:] = a[before][shifted, n_arm:]
             loss = (actor(xi, z[i]) - ai).pow(2).mean()
             opt.zero_grad()
             loss.backward()

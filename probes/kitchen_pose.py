@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 from vgsd_ros.data.bag_reader import frame_codec, read_prior  # noqa: E402
 from vgsd_ros.envs.kitchen import OBJECT_JOINTS, Kitchen  # noqa: E402
 from vgsd_ros.learning.frame_features import coded_like_the_prior  # noqa: E402
+from vgsd_ros.learning.nets import adam  # noqa: E402
 
 SPREAD = np.array([2.2, 1.2, 2.0, 1.4, 2.0, 1.4, 2.2])  # rad each arm joint is drawn within
 SIZE = 84
@@ -95,7 +96,7 @@ def main() -> None:
     print(f"{args.frames} play frames in {time.time() - t0:.0f} s", flush=True)
     PX, PY = np.concatenate(video.episodes), np.concatenate(recorded.episodes).astype(np.float32)
     net, mean, std = PoseNet(), Y.mean(0), Y.std(0) + 1e-3
-    opt = torch.optim.Adam(net.parameters(), 1e-3)
+    opt = adam(net.parameters(), 1e-3)
     held = max(args.frames // 10, 1)
     Xt, Yt = torch.from_numpy(X), torch.from_numpy((Y - mean) / std)
 

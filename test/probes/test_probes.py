@@ -92,6 +92,7 @@ def test_kitchen_returns(tmp_path):
 def test_kitchen_imitation(tmp_path):
     args = ["--labels", "controller", "--camera", "prior", "--steps", "10", "--episodes", "1"]
     noise = ["--actor-inputs", "joints", "--joint-noise", "0.02", "--noise-correction", "0.5"]  # all: the default
+    noise += ["--moved-share", "0.5", "--hold-grip"]
     trace = ["--trace", "sdoor_open"]
     out = probe("kitchen_imitation.py", str(KITCHEN), *args, *noise, *trace, "--out", str(tmp_path / "i.json"))
     assert "controller, camera prior, actor inputs joints" in out
