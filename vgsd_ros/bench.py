@@ -327,12 +327,63 @@ def bench_pretrain_scaling(sizes: tuple[int, int] = (1000, 10000), steps: int = 
     return out
 
 
+#: what a fresh process does before its work starts: torch alone, loading the shipped PointMass
+#: checkpoint and acting once (a policy or reward node, ``vgsd eval``), building an agent and
+#: taking its first optimiser step (``vgsd pretrain``, a benchmark cell, a trainer node)
+STARTUP_SNIPPETS = {
+    "import torch": "import torch",
+    "load a checkpoint and act": (
+        "import numpy as np\n"
+        "from vgsd_ros.learning.checkpoint import load_checkpoint\n"
+        "from vgsd_ros.paths import shipped_path\n"
+        "agent, _ = load_checkpoint(shipped_path('checkpoints/pointmass_cardinal'))\n"
+        "agent.act(np.zeros((agent.cfg.reward_horizon, 2)), agent.eval_skills()[0])"
+    ),
+    "build an agent and take a skill step": (
+        "import numpy as np\n"
+        "from vgsd_ros.data.pairs import EpisodeIndex\n"
+        "from vgsd_ros.learning.agent import VGSDAgent\n"
+        "from vgsd_ros.learning.config import load_config\n"
+        "from vgsd_ros.paths import default_config_path\n"
+        "index = EpisodeIndex([np.linspace([0, 0], [s, 0.5], 20).astype(np.float32) for s in (-0.8, 0.8)])\n"
+        "agent = VGSDAgent(load_config(default_config_path()), 2, 2)\n"
+        "agent.fit_normalizer(index)\n"
+        "agent.discovery.skill_step(index, np.random.default_rng(0))"
+    ),
+}
+
+
+def bench_startup(repeat: int = 3) -> dict[str, float]:
+    """Seconds from a fresh interpreter to the end of each ``STARTUP_SNIPPETS`` (best of
+    ``repeat``, one torch thread), and how many of them imported ``torch._dynamo``."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out: dict[str, float] = {}
+    dynamo = 0
+    for name, code in STARTUP_SNIPPETS.items():
+        probe = code + "\nimport sys\nprint('torch._dynamo' in sys.modules)"
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
+            best = min(best, time.perf_counter() - t0)
+        dynamo += run.stdout.strip().endswith("True")
+        out[f"{name} s"] = best
+    out["of them importing torch._dynamo"] = float(dynamo)
+    return out
+
+
 def run_bench(args) -> int:
     report = {}
     sections = [
         ("adapters", bench_adapters),
         ("pointmass", bench_pointmass),
         ("learning", bench_learning),
+        ("startup", bench_startup),
         ("kitchen", bench_kitchen),
         ("pretrain_scaling", bench_pretrain_scaling),
         ("fleet", bench_fleet),
