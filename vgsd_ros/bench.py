@@ -353,19 +353,23 @@ STARTUP_SNIPPETS = {
 }
 
 
+def startup_probe(name: str) -> str:
+    """``STARTUP_SNIPPETS[name]``, then a line printing whether it imported ``torch._dynamo``."""
+    return STARTUP_SNIPPETS[name] + "\nimport sys\nprint('torch._dynamo' in sys.modules)"
+
+
 def bench_startup(repeat: int = 3) -> dict[str, float]:
     """Seconds from a fresh interpreter to the end of each ``STARTUP_SNIPPETS`` (best of
     ``repeat``, one torch thread), and how many of them imported ``torch._dynamo``."""
     import os
     import subprocess
     import sys
-    import time
 
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     out: dict[str, float] = {}
     dynamo = 0
-    for name, code in STARTUP_SNIPPETS.items():
-        probe = code + "\nimport sys\nprint('torch._dynamo' in sys.modules)"
+    for name in STARTUP_SNIPPETS:
+        probe = startup_probe(name)
         best = float("inf")
         for _ in range(repeat):
             t0 = time.perf_counter()

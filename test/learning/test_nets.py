@@ -6,6 +6,7 @@ import sys
 import torch
 from torch import nn
 
+from vgsd_ros.bench import startup_probe
 from vgsd_ros.learning.nets import FusedAdam, mlp
 
 
@@ -41,19 +42,6 @@ def test_zero_grad_keeps_or_drops_the_gradients():
 
 def test_a_process_that_trains_never_imports_torch_dynamo():
     # a torch.optim optimiser would import it (2-4 s of every training process's start here)
-    code = (
-        "import sys, numpy as np, torch\n"
-        "sys.path.insert(0, 'test')\n"
-        "from learning_helpers import small_cfg\n"
-        "from vgsd_ros.data.pairs import EpisodeIndex\n"
-        "from vgsd_ros.learning.agent import VGSDAgent\n"
-        "agent = VGSDAgent(small_cfg(), 2, 2)\n"
-        "index = EpisodeIndex([np.linspace([0, 0], [s, 0.5], 20).astype(np.float32) for s in (-0.8, 0.8)])\n"
-        "agent.fit_normalizer(index)\n"
-        "rng = np.random.default_rng(0)\n"
-        "for _ in range(3):\n"
-        "    agent.discovery.skill_step(index, rng)\n"
-        "print('torch._dynamo' in sys.modules)\n"
-    )
+    code = startup_probe("build an agent and take a skill step")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
