@@ -184,3 +184,12 @@ def test_kitchen_camera(tmp_path):
     assert set(results[str(KITCHEN)]) == {"same", "shift_warm_dark"}
     table = probe("kitchen_camera.py", "--work", str(work), "--table", f"shipped={KITCHEN}")
     assert "| shift_warm_dark | " in table and "shipped, centred" in table
+
+
+def test_kitchen_joint_reading(tmp_path, kitchen_prior):
+    args = ["--prior", str(kitchen_prior), "--play", "20", "--rounds", "0.1", "--per-round", "10", "--fit-steps", "5"]
+    out = probe("kitchen_joint_reading.py", *args, "--out", str(tmp_path / "r.json"))
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert "synthesis 1" in out and set(report["readers"]) == {"replay", "play", "synthesis 1"}
+    assert len(report["readers"]["play"]["mae_per_joint"]) == 9
+    assert report["readers"]["synthesis 1"]["trained_on_frames"] == 30
