@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_joint_reading.py \
         [--run checkpoints/kitchen] [--prior BAG] [--play 6000] [--rounds 0.3,0.2,0.12,0.08,0.05] \
-        [--per-round 2500] [--out FILE.json]
+        [--per-round 2500] [--label VIDEO_BAG --labelled OUT_BAG] [--out FILE.json]
 
 A video-only prior has no joint readings to pair its frames with (phase 2's demonstrations need
 them to about 0.08 rad, docs/kitchen.md). Here a reader, an MLP from the run's frame features
@@ -19,6 +19,10 @@ that bag recorded (read to score only, never to train):
 - ``synthesis``: analysis by synthesis from ``play`` — the reader reads the prior, the robot
   re-enacts each read posture (smoothed along its episode, moved by Gaussian noise of each
   ``--rounds`` rad in turn), sees itself and learns from that; ``--per-round`` postures a round.
+
+``--label VIDEO_BAG`` re-enacts from that bag's frames instead (a video alone: none of its joints is
+read, it has none) and ``--labelled OUT_BAG`` writes it again with the last reader's joints beside
+each frame: a prior phase 2 takes demonstrations from (``vgsd train`` on a run pretrained on it).
 """
 
 from __future__ import annotations
@@ -148,6 +152,22 @@ def smoothed(q: np.ndarray, window: int = 5) -> np.ndarray:
     return np.mean([padded[:, i : i + q.shape[1]] for i in range(window)], 0)
 
 
+def write_labelled(video: Path, out: Path, joints: list[np.ndarray], stamps: list[np.ndarray], names) -> None:
+    """``video``'s messages, and a ``joint_states`` message of ``joints`` at each frame's stamp."""
+    from msg_adapters.arrays import array_to_joint_state
+    from vgsd_ros.data.bag_reader import bag_messages, open_bag
+    from vgsd_ros.data.bag_writer import BagWriter
+
+    reader = open_bag(video)
+    with BagWriter(out) as bag:
+        for conn, t_ns, raw in bag_messages(reader, reader.connections, video):
+            bag.write(conn.topic, reader.deserialize(raw, conn.msgtype), t_ns)
+        for q_episode, t_episode in zip(joints, stamps):
+            for q, t_ns in zip(q_episode, t_episode):
+                bag.write("/joint_states", array_to_joint_state(names, q, bag.types, stamp_ns=int(t_ns)), int(t_ns))
+    reader.close()
+
+
 def main() -> None:
     from vgsd_ros.learning.checkpoint import load_checkpoint
     from vgsd_ros.learning.prior_demos import prior_demo_observations
@@ -161,6 +181,8 @@ def main() -> None:
     p.add_argument("--per-round", type=int, default=2500)
     p.add_argument("--fit-steps", type=int, default=8000)
     p.add_argument("--out", type=Path, default=ROOT / "probes/kitchen_joint_reading.json")
+    p.add_argument("--label", type=Path, default=None, help="a video-only bag: re-enacted from and labelled")
+    p.add_argument("--labelled", type=Path, default=None, help="with --label: the bag written, it and the read joints")
     args = p.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -173,12 +195,19 @@ def main() -> None:
     video, recorded = demos[..., :d].reshape(-1, d), demos[..., d:]  # recorded: to score only
     report: dict = {"run": str(args.run), "prior": [str(x) for x in paths], "frames": len(video), "readers": {}}
 
+    # what the reader reads and the robot re-enacts: with --label that bag's frames alone (no joints
+    # of it are read), else the scored prior's
+    label = observed_prior(agent.cfg, args.run, [args.label]) if args.label else None
+
+    def read_episodes(reader: JointReader) -> list[np.ndarray]:
+        return [smoothed(reader(f)[None])[0] for f in label.episodes]
+
     def score(name: str, reader: JointReader, frames: int) -> np.ndarray:
         read = smoothed(reader(video).reshape(recorded.shape))
         err = np.abs(read - recorded).reshape(-1, recorded.shape[-1]).mean(0)
         report["readers"][name] = {"trained_on_frames": frames, "mae_per_joint": err.astype(float).round(3).tolist()}
         print(f"{name:14s} {frames:6d} frames  MAE per joint {err.round(3)}  arm {err[:7].mean():.3f} rad", flush=True)
-        return read
+        return np.concatenate(read_episodes(reader)) if label else read.reshape(-1, recorded.shape[-1])
 
     replay = np.load(args.run / "replay.npz")["obs"]
     own = replay.reshape(-1, replay.shape[-1])
@@ -191,13 +220,16 @@ def main() -> None:
         reader = JointReader(x, q, args.fit_steps, rng)
         read = score("play", reader, len(x))
         for r, sigma in enumerate(float(s) for s in args.rounds.split(",")):
-            postures = read.reshape(-1, recorded.shape[-1])[rng.integers(len(video), size=args.per_round)].copy()
+            postures = read[rng.integers(len(read), size=args.per_round)].copy()
             postures[:, :7] += rng.normal(0.0, sigma, (len(postures), 7))
             postures[:, 7:] = np.clip(postures[:, 7:], 0.0, 0.04)
             nx, nq = view.features(postures)
             x, q = np.concatenate([x, nx]), np.concatenate([q, nq])
             reader = JointReader(x, q, args.fit_steps, rng)
             read = score(f"synthesis {r + 1}", reader, len(x))
+        if args.labelled:
+            write_labelled(args.label, args.labelled, read_episodes(reader), label.stamps_ns, env.joint_names)
+            print(f"wrote {args.labelled}: {args.label} and the joints read off its frames", flush=True)
     report["command"] = " ".join(sys.argv)
     args.out.write_text(json.dumps(report, indent=1) + "\n")
 
