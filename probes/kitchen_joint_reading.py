@@ -23,6 +23,8 @@ that bag recorded (read to score only, never to train):
 ``--label VIDEO_BAG`` re-enacts from that bag's frames instead (a video alone: none of its joints is
 read, it has none) and ``--labelled OUT_BAG`` writes it again with the last reader's joints beside
 each frame: a prior phase 2 takes demonstrations from (``vgsd train`` on a run pretrained on it).
+``--keep-replay`` keeps the run's replay in the reader's frames beside play and re-enactments (a
+run trained on such a prior: the robot's own phase 2, where it went, teaches the next reader).
 """
 
 from __future__ import annotations
@@ -180,6 +182,7 @@ def main() -> None:
     p.add_argument("--rounds", default="0.3,0.2,0.12,0.08,0.05", help="rad of noise on each round's re-enactments")
     p.add_argument("--per-round", type=int, default=2500)
     p.add_argument("--fit-steps", type=int, default=8000)
+    p.add_argument("--keep-replay", action="store_true", help="play and re-enactments add to the replay's frames")
     p.add_argument("--out", type=Path, default=ROOT / "probes/kitchen_joint_reading.json")
     p.add_argument("--label", type=Path, default=None, help="a video-only bag: re-enacted from and labelled")
     p.add_argument("--labelled", type=Path, default=None, help="with --label: the bag written, it and the read joints")
@@ -211,12 +214,15 @@ def main() -> None:
 
     replay = np.load(args.run / "replay.npz")["obs"]
     own = replay.reshape(-1, replay.shape[-1])
-    score("replay", JointReader(own[:, :d], own[:, d:], args.fit_steps, rng), len(own))
+    x, q = own[:, :d], own[:, d:]
+    reader = JointReader(x, q, args.fit_steps, rng)
+    read = score("replay", reader, len(x))
     if args.play:  # 0: the replay's reader alone
         view = SelfView(env, rng)
         t0 = time.time()
-        x, q = view.features(view.reaching_postures(args.play))
+        px, pq = view.features(view.reaching_postures(args.play))
         print(f"{args.play} play frames in {time.time() - t0:.0f} s", flush=True)
+        x, q = (np.concatenate([x, px]), np.concatenate([q, pq])) if args.keep_replay else (px, pq)
         reader = JointReader(x, q, args.fit_steps, rng)
         read = score("play", reader, len(x))
         for r, sigma in enumerate(float(s) for s in args.rounds.split(",")):
@@ -227,9 +233,9 @@ def main() -> None:
             x, q = np.concatenate([x, nx]), np.concatenate([q, nq])
             reader = JointReader(x, q, args.fit_steps, rng)
             read = score(f"synthesis {r + 1}", reader, len(x))
-        if args.labelled:
-            write_labelled(args.label, args.labelled, read_episodes(reader), label.stamps_ns, env.joint_names)
-            print(f"wrote {args.labelled}: {args.label} and the joints read off its frames", flush=True)
+    if args.labelled:
+        write_labelled(args.label, args.labelled, read_episodes(reader), label.stamps_ns, env.joint_names)
+        print(f"wrote {args.labelled}: {args.label} and the joints read off its frames", flush=True)
     report["command"] = " ".join(sys.argv)
     args.out.write_text(json.dumps(report, indent=1) + "\n")
 
