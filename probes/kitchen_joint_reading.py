@@ -37,12 +37,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vgsd_ros.learning.nets import adam  # noqa: E402
+from vgsd_ros.learning.nets import adam, mlp  # noqa: E402
 
 REACH = 0.85  # m from the Panda's shoulder its gripper reaches
 SHOULDER_HEIGHT = 0.333  # m above the arm's base
@@ -56,8 +55,7 @@ class JointReader:
         x, y = torch.as_tensor(features, dtype=torch.float32), torch.as_tensor(joints, dtype=torch.float32)
         self.x_mean, self.x_std = x.mean(0), x.std(0) + 1e-6
         self.y_mean, self.y_std = y.mean(0), y.std(0) + 1e-6
-        self.net = nn.Sequential(nn.Linear(x.shape[1], 512), nn.ReLU(), nn.Linear(512, 512), nn.ReLU())
-        self.net.append(nn.Linear(512, y.shape[1]))
+        self.net = mlp(x.shape[1], 512, y.shape[1], layernorm_trunk=False)
         opt = adam(self.net.parameters(), 1e-3)
         xn, yn = (x - self.x_mean) / self.x_std, (y - self.y_mean) / self.y_std
         for _ in range(steps):
@@ -205,12 +203,13 @@ def main() -> None:
     def read_episodes(reader: JointReader) -> list[np.ndarray]:
         return [smoothed(reader(f)[None])[0] for f in label.episodes]
 
-    def score(name: str, reader: JointReader, frames: int) -> np.ndarray:
+    def score(name: str, reader: JointReader, frames: int) -> list[np.ndarray]:
+        """Scores ``reader`` on the prior; returns its readings of each episode it labels."""
         read = smoothed(reader(video).reshape(recorded.shape))
         err = np.abs(read - recorded).reshape(-1, recorded.shape[-1]).mean(0)
         report["readers"][name] = {"trained_on_frames": frames, "mae_per_joint": err.astype(float).round(3).tolist()}
         print(f"{name:14s} {frames:6d} frames  MAE per joint {err.round(3)}  arm {err[:7].mean():.3f} rad", flush=True)
-        return np.concatenate(read_episodes(reader)) if label else read.reshape(-1, recorded.shape[-1])
+        return read_episodes(reader) if label else list(read)
 
     replay = np.load(args.run / "replay.npz")["obs"]
     own = replay.reshape(-1, replay.shape[-1])
@@ -226,7 +225,8 @@ def main() -> None:
         reader = JointReader(x, q, args.fit_steps, rng)
         read = score("play", reader, len(x))
         for r, sigma in enumerate(float(s) for s in args.rounds.split(",")):
-            postures = read[rng.integers(len(read), size=args.per_round)].copy()
+            readings = np.concatenate(read)
+            postures = readings[rng.integers(len(readings), size=args.per_round)]
             postures[:, :7] += rng.normal(0.0, sigma, (len(postures), 7))
             postures[:, 7:] = np.clip(postures[:, 7:], 0.0, 0.04)
             nx, nq = view.features(postures)
@@ -234,7 +234,7 @@ def main() -> None:
             reader = JointReader(x, q, args.fit_steps, rng)
             read = score(f"synthesis {r + 1}", reader, len(x))
     if args.labelled:
-        write_labelled(args.label, args.labelled, read_episodes(reader), label.stamps_ns, env.joint_names)
+        write_labelled(args.label, args.labelled, read, label.stamps_ns, env.joint_names)
         print(f"wrote {args.labelled}: {args.label} and the joints read off its frames", flush=True)
     report["command"] = " ".join(sys.argv)
     args.out.write_text(json.dumps(report, indent=1) + "\n")
