@@ -79,11 +79,18 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
 
     run = tmp_path / "run"
     shutil.copytree(video_run, run)
-    assert main(["train", "--run", str(run), "--steps", "100", "--set", "seed_frames=50", "--quiet"]) == 0
-    # config/kitchen.yaml's demonstrations need joint readings, which a video alone has not
-    assert "no joint_states beside the video; phase 2 without demonstrations" in capsys.readouterr().out
+    # a video alone has no joint readings for the demonstrations: they are read off its frames, by a
+    # reader of the robot's own frames (play, a round of re-enactment, then its replay at each refit)
+    reader = ["joint_reader_play=24", "joint_reader_rounds=1", "joint_reader_every=50", "joint_reader_fit_steps=20"]
+    reader.append("seed_frames=50")
+    args = ["--steps", "150", *(a for setting in reader for a in ("--set", setting)), "--quiet"]
+    assert main(["train", "--run", str(run), *args]) == 0
+    assert "the demonstrations' joints read off its frames" in capsys.readouterr().out
     meta = json.loads((run / "run.json").read_text())
-    assert meta["env_steps"] == 100 and meta["phase"] == "train"
+    assert meta["env_steps"] == 150 and meta["phase"] == "train"
+    logged = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+    refits = [r for r in logged if r["phase"] == "train" and "joint_reader/new_replay_error" in r]
+    assert refits, "the reader was never refitted on the replay"
     out = tmp_path / "eval"
     assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())

@@ -207,7 +207,11 @@ class KitchenExpert:
         return jac.T @ np.linalg.inv(jac @ jac.T + DAMPING * np.eye(len(jac))), jac
 
     def _solve_ik(
-        self, position: np.ndarray, rot: np.ndarray, seed: tuple[float, ...] | None = None, iterations: int = 400
+        self,
+        position: np.ndarray,
+        rot: np.ndarray,
+        seed: tuple[float, ...] | np.ndarray | None = None,
+        iterations: int = 400,
     ) -> np.ndarray:
         """Joint positions that put the gripper at (``position``, ``rot``), from the reference."""
         kin = self._mujoco.MjData(self.env.model)
@@ -222,6 +226,41 @@ class KitchenExpert:
             null = (np.eye(7) - pinv @ jac) @ (0.05 * (self._home - q))
             q = np.clip(q + pinv @ err + null, self.env.joint_low[:7], self.env.joint_high[:7])
         return q
+
+
+#: reaching play (``reaching_postures``): m from the Panda's shoulder its gripper reaches, the
+#: shoulder's height above the arm's base, and the most a posture's gripper may miss its target by
+REACH = 0.85
+SHOULDER_HEIGHT = 0.333
+REACH_MISS = 0.02
+
+
+def reaching_postures(env: Kitchen, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` postures (n × 9) of reaching play: the gripper at a random point within the arm's
+    reach, in front of it and above its base, turned up to 70° in yaw, 45° in pitch and 90° about
+    its own axis from the start pose, solved by the experts' IK on the robot's model (a target
+    missed by more than ``REACH_MISS`` is drawn again); the fingers open at random. Leaves the
+    env at its start pose."""
+    import mujoco
+
+    if n <= 0:
+        return np.zeros((0, len(env.joint_names)))
+    env.start_at(env.model.key_qpos[0][env.robot_qpos])
+    expert = KitchenExpert(env, "light_on", rng)  # for its IK from the start pose
+    base = env.data.xpos[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_BODY, "panda0_link0")].copy()
+    shoulder = base + [0.0, 0.0, SHOULDER_HEIGHT]
+    out: list[np.ndarray] = []
+    while len(out) < n:
+        target = shoulder + rng.uniform(-1.0, 1.0, 3) * REACH
+        if np.linalg.norm(target - shoulder) > REACH or target[1] < base[1] or target[2] < base[2]:
+            continue
+        pitch = _axis_angle(np.array([1.0, 0.0, 0.0]), np.radians(45) * rng.uniform(-1, 1))
+        rot = _rz(np.radians(70) * rng.uniform(-1, 1)) @ pitch @ expert._start_rot
+        rot = _axis_angle(rot[:, 2], np.radians(90) * rng.uniform(-1, 1)) @ rot
+        q = expert._solve_ik(target, rot, seed=expert._home + rng.normal(0.0, 0.1, 7), iterations=200)
+        if np.linalg.norm(expert._gripper_pose(expert._kin, q)[0] - target) <= REACH_MISS:
+            out.append(np.concatenate([q, rng.uniform(env.joint_low[7:], env.joint_high[7:])]))
+    return np.stack(out)
 
 
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:

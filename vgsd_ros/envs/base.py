@@ -67,6 +67,16 @@ class Env(abc.ABC):
         the controller's specification gives no such one-step command."""
         return None
 
+    def reaching_postures(self, n: int, rng: np.random.Generator) -> np.ndarray | None:
+        """``n`` joint postures (n × len(joint_names)) of the robot reaching about its workspace,
+        for it to see itself in (learning/joint_reading.py); None where the env offers none."""
+        return None
+
+    def show_posture(self, joints: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Place the robot at rest at ``joints`` for its camera, the scene's objects moved at
+        random; returns the joints it reads there (where ``reaching_postures`` gives postures)."""
+        raise ValueError(f"show_posture: {self.name} cannot be placed at a posture to see itself")
+
     def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist
         raise ValueError(f"task: {self.name} has no task {task!r}")
 

@@ -255,6 +255,7 @@ class Kitchen(MujocoEnv):
         self.robot_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in ROBOT_JOINTS])
         self.robot_dofs = np.array([self.model.jnt_dofadr[jid(n)] for n in ROBOT_JOINTS])
         self._object_qpos = np.array([self.model.jnt_qposadr[jid(n)] for n in OBJECT_JOINTS])
+        self._object_ranges = self.model.jnt_range[[jid(n) for n in OBJECT_JOINTS]].copy()
         self.joint_low = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 0].copy()
         self.joint_high = self.model.jnt_range[[jid(n) for n in ROBOT_JOINTS], 1].copy()
         self.camera = self._make_camera(camera, view_offset)
@@ -321,6 +322,23 @@ class Kitchen(MujocoEnv):
 
     def joint_positions(self) -> np.ndarray:
         return self.data.qpos[self.robot_qpos].copy()
+
+    def show_posture(self, joints: np.ndarray, rng: np.random.Generator, moved: float = 0.5) -> np.ndarray:
+        """The robot at rest at ``joints``, each task object moved to a random position of its
+        range with probability ``moved`` (a video's arm is seen beside doors open and shut);
+        returns the joints it reads there. For seeing itself, not for an episode."""
+        self._rest_at(np.clip(joints, self.joint_low, self.joint_high))
+        for adr, (low, high) in zip(self._object_qpos, self._object_ranges):
+            if high > low and rng.random() < moved:
+                self.data.qpos[adr] = rng.uniform(low, high)
+        self._mujoco.mj_forward(self.model, self.data)
+        return self.joint_positions()
+
+    def reaching_postures(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` postures of reaching play (``kitchen_experts.reaching_postures``)."""
+        from vgsd_ros.data.kitchen_experts import reaching_postures
+
+        return reaching_postures(self, n, rng)
 
     def commands_between(self, joints: np.ndarray) -> np.ndarray:
         """The arm's commands are its joint velocities over each step, in units of

@@ -16,8 +16,9 @@ from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.ddpg import relabel_skills
 from vgsd_ros.learning.intrinsic_reward import IntrinsicReward
+from vgsd_ros.learning.joint_reading import VideoJointReading
 from vgsd_ros.learning.learner import Batch, DDPGLearner
-from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos
+from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos, read_demos
 from vgsd_ros.learning.skill_discovery import SkillDiscovery
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
@@ -82,6 +83,8 @@ class VGSDAgent(DDPGLearner):
         )
         self.demo_obs: np.ndarray | None = None  # the prior's episodes as the policy observes them (use_prior_demos)
         self.demo_commands: np.ndarray | None = None  # ...their commands, where the robot's controller gives them
+        # where the demonstrations' joints are read off a video (demo_joints): the reading, refitted on the replay
+        self.joint_reading: VideoJointReading | None = None
 
     @property
     def cfg(self) -> VGSDConfig:
@@ -168,9 +171,14 @@ class VGSDAgent(DDPGLearner):
         """Before each episode's updates: the uniform negatives' box widened over the robot's
         states, and, once, the demonstrations' commands and skills (``label_demos``)."""
         self.value_training.widen_noise_box(replay.obs[: replay.size])
+        metrics: dict[str, float] = {}
+        if self.joint_reading is not None and self.joint_reading.due(replay):
+            # the demonstrations' joints read again by a reader that has seen the robot's newest steps
+            metrics = self.joint_reading.refit(replay)
+            self.use_prior_demos(*read_demos(self.joint_reading))
         if self.demo_obs is not None and self.demos is None:
-            return self.label_demos(replay, rng)
-        return {}
+            metrics.update(self.label_demos(replay, rng))
+        return metrics
 
     def use_prior_demos(self, obs: np.ndarray, commands: np.ndarray | None = None) -> None:
         """The prior's episodes as the policy would observe them (E × T+1 × obs_dim: what the

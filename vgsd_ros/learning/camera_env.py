@@ -71,6 +71,27 @@ class CameraEnv(Env):
     def command_towards(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         return self.env.command_towards(joints, target)
 
+    def reaching_postures(self, n: int, rng: np.random.Generator) -> np.ndarray | None:
+        return self.env.reaching_postures(n, rng)
+
+    def show_posture(self, joints: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return self.env.show_posture(joints, rng)
+
+    def seen_at(
+        self, postures: np.ndarray, rng: np.random.Generator, batch: int = 256
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The features of the robot's camera with the robot at each of ``postures`` (the scene's
+        objects moved at random: ``show_posture``), and the joints it reads there; N × d, N × n.
+        Leaves the env mid-scene: reset it before the next episode."""
+        features, joints = [], []
+        for i in range(0, len(postures), batch):
+            frames = []
+            for q in postures[i : i + batch]:
+                joints.append(self.env.show_posture(q, rng))
+                frames.append(self.env.render(self.width, self.height))
+            features.append(self.observer(np.stack(frames)))
+        return np.concatenate(features).astype(np.float32), np.stack(joints).astype(np.float32)
+
     def task_success(self, task: str) -> bool:
         return self.env.task_success(task)
 

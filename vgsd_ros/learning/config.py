@@ -19,6 +19,7 @@ CHOICES = {
     "obs_scaling": ("per_dimension", "shared"),
     "finetune_keep": ("actor_and_critic", "actor"),
     "actor_inputs": ("all", "joints"),
+    "demo_joints": ("auto", "recorded", "read"),
     "finetune_seed": ("random", "skills", "skill_paths", "springboard", "search"),
 }
 
@@ -31,6 +32,7 @@ POSITIVE_INTS = (
     "pretrain_batch",
     "train_steps",
     "batch_size",
+    "joint_reader_fit_steps",
     "nstep",
     "update_every",
     "reward_horizon",
@@ -46,6 +48,9 @@ NON_NEGATIVE_INTS = (
     "feature_dim",
     "augment_views",
     "augment_shift",
+    "joint_reader_play",
+    "joint_reader_rounds",
+    "joint_reader_every",
 )
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("pretrain_lr", "value_temperature", "lr")
@@ -123,6 +128,15 @@ class VGSDConfig:
     # controller moves in proportion to its commands, each command corrected back by half the command for that move
     # (DART's corrective labels, from the controller's specification: Env.command_gains); 0: as recorded
     demo_joint_noise: float = 0.0
+    # with demo_fraction on a video: the demonstrations' joints as the bag recorded them beside the frames |
+    # read: read off the frames by a reader the robot trains on its own camera and joints (reaching play, then
+    # joint_reader_rounds of re-enacting what it reads, then its phase-2 replay every joint_reader_every env
+    # steps; learning/joint_reading.py) | auto: recorded where the bag has them, else read
+    demo_joints: str = "auto"
+    joint_reader_play: int = 6000  # postures of reaching play the reader first learns from
+    joint_reader_rounds: int = 5  # rounds of analysis by synthesis (at most 5)
+    joint_reader_every: int = 2000  # env steps of phase 2 between refits on the replay; 0: never
+    joint_reader_fit_steps: int = 8000  # Adam steps of 256 frames a fit (each fit starts afresh)
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)

@@ -10,6 +10,8 @@ arm), the commands that controller is given for those joint moves; and where it 
 commands (``Env.command_towards``), the robot rehearses each demonstration in its seed phase,
 tracking its joint path closed loop, and what it did there replaces it (``rehearsal_paths``).
 Each source is used where the env offers it, the first of rehearsal, controller, inverse dynamics.
+A prior that is only video has no joint readings; its joints are then read off its frames by a
+reader the robot trains on its own camera and joints (``demo_joints``: learning/joint_reading.py).
 The skill of each demonstration is the one q_enc gives most of its frames (labels are never read),
 and its reward the intrinsic reward, as for the robot's own episodes (docs/kitchen.md).
 """
@@ -25,6 +27,7 @@ from torch import nn
 
 from vgsd_ros.data.bag_reader import PriorData, has_topic, read_prior
 from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.joint_reading import VideoJointReading
 from vgsd_ros.learning.nets import adam, mlp
 
 
@@ -136,24 +139,59 @@ def labelled_demos(obs: np.ndarray, skills: np.ndarray, commands: np.ndarray) ->
     return demos
 
 
+def demo_joint_source(cfg, data: PriorData, paths: Sequence[Path], env) -> str | None:
+    """Where the demonstrations' joints come from (``demo_joints``): "state" (a state prior: its
+    states are the joints), "recorded" (the bag's joint_states), "read" (read off the frames:
+    learning/joint_reading.py) or None (a video alone and nothing to read them with: the reward
+    alone). A ValueError where ``demo_joints`` asks for what the prior or the env cannot give."""
+    if data.kind != "features":
+        if cfg.demo_joints == "read":
+            raise ValueError("demo_joints: read reads joints off a video's frames; this prior is states")
+        return "state"
+    recorded = all(has_topic(p, "joint_states") for p in paths)
+    if cfg.demo_joints == "recorded" or (cfg.demo_joints == "auto" and recorded):
+        return "recorded" if recorded else None
+    if cfg.demo_joints == "auto" and env.reaching_postures(0, np.random.default_rng(0)) is None:
+        return None
+    return "read"
+
+
 def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
     """Give ``agent`` the prior's episodes as demonstrations where ``demo_fraction`` asks for them,
-    their commands from the robot's controller where the env gives them (until the robot has
-    rehearsed them, ``rehearsal_paths``)."""
-    if agent.cfg.demo_fraction <= 0:
+    their joints as ``demo_joint_source`` says, their commands from the robot's controller where
+    the env gives them (until the robot has rehearsed them, ``rehearsal_paths``)."""
+    cfg = agent.cfg
+    if cfg.demo_fraction <= 0:
         return
-    if data.kind == "features" and not all(has_topic(p, "joint_states") for p in paths):
+    source = demo_joint_source(cfg, data, paths, env)
+    if source is None:
         # a video alone: nothing to pair its frames with, so the robot learns from the reward alone
         print(
             f"prior {', '.join(map(str, paths))}: no joint_states beside the video; phase 2 without "
             "demonstrations (demo_fraction ignored)"
         )
         return
-    demos = prior_demo_observations(data, paths, env)
-    known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
-    commands = None if any(c is None for c in known) else np.stack(known).astype(np.float32)
-    agent.use_prior_demos(demos, commands)
-    if agent.cfg.demo_joint_noise > 0:
+    if source == "read":
+        reading = VideoJointReading(
+            data.episodes,
+            env,
+            cfg.joint_reader_play,
+            cfg.joint_reader_rounds,
+            cfg.joint_reader_every,
+            cfg.joint_reader_fit_steps,
+            np.random.default_rng(cfg.seed),
+        )
+        print(
+            f"prior {', '.join(map(str, paths))}: the demonstrations' joints read off its frames "
+            f"({cfg.joint_reader_play} postures of reaching play, {cfg.joint_reader_rounds} rounds of re-enactment)"
+        )
+        reading.bootstrap(print)
+        agent.joint_reading = reading
+        agent.use_prior_demos(*read_demos(reading))
+    else:
+        demos = prior_demo_observations(data, paths, env)
+        agent.use_prior_demos(demos, controller_commands(env, demos))
+    if cfg.demo_joint_noise > 0:
         gains = env.command_gains()
         if gains is None:
             raise ValueError(
@@ -161,6 +199,19 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
                 "(Env.command_gains) to correct the moved demonstrations by; set demo_joint_noise: 0"
             )
         agent.demo_command_gains = torch.as_tensor(gains, dtype=torch.float32)
+
+
+def controller_commands(env, demos: np.ndarray) -> np.ndarray | None:
+    """The commands (E × T × A) ``env``'s controller is given along the demonstrations' joints
+    (``demos``' last values), or None where it gives none (``Env.commands_between``)."""
+    known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
+    return None if any(c is None for c in known) else np.stack(known).astype(np.float32)
+
+
+def read_demos(reading: VideoJointReading) -> tuple[np.ndarray, np.ndarray | None]:
+    """The demonstrations of ``reading``'s latest readings: observations and controller commands."""
+    demos = first_steps(reading.paired(), reading.env.episode_length)
+    return demos, controller_commands(reading.env, demos)
 
 
 def rehearsal_paths(agent, env) -> np.ndarray | None:

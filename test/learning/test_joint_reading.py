@@ -1,0 +1,96 @@
+"""Reading a video's joints off its frames, from what the robot sees of itself
+(learning/joint_reading.py), and where phase 2's demonstrations take their joints from."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vgsd_ros.data.bag_reader import PriorData
+from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.envs.kitchen import Kitchen
+from vgsd_ros.envs.pointmass import PointMass
+from vgsd_ros.learning.config import VGSDConfig
+from vgsd_ros.learning.joint_reading import JointReader, VideoJointReading, smoothed
+from vgsd_ros.learning.prior_demos import demo_joint_source, read_demos
+
+
+def test_the_reader_learns_joints_it_was_not_shown():
+    """Fitted on features that hold the joints (a random linear view of them plus noise), it
+    reads held-out frames' joints far better than their mean does."""
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1.0, 1.0, (600, 3))
+    x = q @ rng.normal(size=(3, 16)) + 0.01 * rng.normal(size=(600, 16))
+    reader = JointReader(x[:500], q[:500], 300, rng)
+    err = np.abs(reader(x[500:]) - q[500:]).mean()
+    assert err < 0.25 * np.abs(q[500:] - q[:500].mean(0)).mean()
+
+
+def test_smoothing_averages_along_each_episode_and_holds_its_ends():
+    q = np.array([[[0.0], [0.0], [3.0], [0.0], [0.0]]])
+    out = smoothed(q, window=3)
+    np.testing.assert_allclose(out[0, :, 0], [0.0, 1.0, 1.0, 1.0, 0.0])
+
+
+def test_reaching_postures_are_within_the_arm_s_range():
+    env = Kitchen(seed=0)
+    q = env.reaching_postures(5, np.random.default_rng(0))
+    assert q.shape == (5, 9)
+    assert (q >= env.joint_low - 1e-9).all() and (q <= env.joint_high + 1e-9).all()
+    assert np.abs(q[:, :7] - env.model.key_qpos[0][env.robot_qpos][:7]).max() > 0.1  # not the start pose
+    assert env.reaching_postures(0, np.random.default_rng(0)).shape == (0, 9)
+    # shown at a posture, the robot reads that posture, and objects were moved at random
+    rng = np.random.default_rng(1)
+    read = [env.show_posture(p, rng, moved=1.0) for p in q]
+    np.testing.assert_allclose(read[-1], q[-1], atol=1e-9)
+    assert np.abs(env.object_positions()).max() > 0.01
+
+
+def _video(kind: str = "features") -> PriorData:
+    return PriorData([np.zeros((4, 2))], [None], kind)
+
+
+def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_path: Path):
+    """auto: recorded where the bag has joint_states, else read where the env can see itself,
+    else none (the reward alone); read and recorded as asked, a clear error where impossible."""
+    from test_video_skills import write_video_bag
+
+    bag = write_video_bag(tmp_path / "video", range(1), compressed=False)  # no joint_states
+    cfg = VGSDConfig(env="kitchen")
+    kitchen, pointmass = Kitchen(seed=0), PointMass(seed=0)
+    assert demo_joint_source(cfg, _video(), [bag], kitchen) == "read"
+    assert demo_joint_source(cfg, _video(), [bag], pointmass) is None
+    assert demo_joint_source(cfg.updated({"demo_joints": "recorded"}), _video(), [bag], kitchen) is None
+    assert demo_joint_source(cfg, _video("state"), [bag], pointmass) == "state"
+    with pytest.raises(ValueError, match="demo_joints: read reads joints off a video"):
+        demo_joint_source(cfg.updated({"demo_joints": "read"}), _video("state"), [bag], pointmass)
+    with pytest.raises(ValueError, match="demo_joints must be one of auto, recorded, read"):
+        cfg.updated({"demo_joints": "guess"})
+
+
+@pytest.mark.xdist_group("video_run")
+def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run):
+    """Play and a round of re-enactment give every video episode a reading; a replay's new
+    episodes are scored before the refit, and the readings become demonstrations."""
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.pipeline import run_env
+
+    agent, meta = load_checkpoint(video_run)
+    env = run_env(agent.cfg, video_run, meta)
+    rng = np.random.default_rng(0)
+    video = [rng.normal(size=(7, env.feature_dim)).astype(np.float32) for _ in range(2)]
+    reading = VideoJointReading(video, env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    reading.bootstrap()
+    assert len(reading.seen_x) == 12 + 5  # play, then a round of 5/12 as many re-enactments
+    assert [r.shape for r in reading.readings] == [(7, 9), (7, 9)]
+    replay = EpisodeReplay(4, 10, env.obs_dim, 9)
+    assert not reading.due(replay)
+    for _ in range(2):
+        obs = [env.reset(seed=0)] + [env.step(rng.uniform(-1, 1, 9)) for _ in range(10)]
+        replay.add_episode(np.stack(obs), np.zeros((10, 9)), 0)
+    assert reading.due(replay)
+    m = reading.refit(replay)
+    assert np.isfinite(list(m.values())).all() and not reading.due(replay)
+    obs, commands = read_demos(reading)
+    assert obs.shape == (2, env.episode_length + 1, env.obs_dim) and commands.shape == (2, env.episode_length, 9)
+    np.testing.assert_allclose(obs[0, :7, -9:], reading.readings[0])
