@@ -50,20 +50,29 @@ def _video(kind: str = "features") -> PriorData:
     return PriorData([np.zeros((4, 2))], [None], kind)
 
 
-def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_path: Path):
-    """auto: recorded where the bag has joint_states, else read where the env can see itself,
-    else none (the reward alone); read and recorded as asked, a clear error where impossible."""
+@pytest.mark.xdist_group("video_run")
+def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_path: Path, video_run):
+    """auto: recorded where the bag has joint_states, else read where the robot sees itself
+    through the run's camera (vgsd train's CameraEnv), else none (the reward alone: PointMass,
+    or the trainer node's bare env); read and recorded as asked, a clear error where impossible."""
     from test_video_skills import write_video_bag
 
+    from vgsd_ros.learning.checkpoint import load_checkpoint
+    from vgsd_ros.pipeline import run_env
+
     bag = write_video_bag(tmp_path / "video", range(1), compressed=False)  # no joint_states
+    agent, meta = load_checkpoint(video_run)
+    camera = run_env(agent.cfg, video_run, meta)
     cfg = VGSDConfig(env="kitchen")
-    kitchen, pointmass = Kitchen(seed=0), PointMass(seed=0)
-    assert demo_joint_source(cfg, _video(), [bag], kitchen) == "read"
-    assert demo_joint_source(cfg, _video(), [bag], pointmass) is None
-    assert demo_joint_source(cfg.updated({"demo_joints": "recorded"}), _video(), [bag], kitchen) is None
-    assert demo_joint_source(cfg, _video("state"), [bag], pointmass) == "state"
+    assert demo_joint_source(cfg, _video(), [bag], camera) == "read"
+    assert demo_joint_source(cfg, _video(), [bag], Kitchen(seed=0)) is None
+    assert demo_joint_source(cfg, _video(), [bag], PointMass(seed=0)) is None
+    assert demo_joint_source(cfg.updated({"demo_joints": "recorded"}), _video(), [bag], camera) is None
+    assert demo_joint_source(cfg, _video("state"), [bag], PointMass(seed=0)) == "state"
     with pytest.raises(ValueError, match="demo_joints: read reads joints off a video"):
-        demo_joint_source(cfg.updated({"demo_joints": "read"}), _video("state"), [bag], pointmass)
+        demo_joint_source(cfg.updated({"demo_joints": "read"}), _video("state"), [bag], PointMass(seed=0))
+    with pytest.raises(ValueError, match="cannot see itself through the run's camera"):
+        demo_joint_source(cfg.updated({"demo_joints": "read"}), _video(), [bag], Kitchen(seed=0))
     with pytest.raises(ValueError, match="demo_joints must be one of auto, recorded, read"):
         cfg.updated({"demo_joints": "guess"})
 

@@ -27,6 +27,7 @@ from torch import nn
 
 from vgsd_ros.data.bag_reader import PriorData, has_topic, read_prior
 from vgsd_ros.data.replay import EpisodeReplay
+from vgsd_ros.learning.camera_env import CameraEnv
 from vgsd_ros.learning.joint_reading import VideoJointReading
 from vgsd_ros.learning.nets import adam, mlp
 
@@ -151,9 +152,14 @@ def demo_joint_source(cfg, data: PriorData, paths: Sequence[Path], env) -> str |
     recorded = all(has_topic(p, "joint_states") for p in paths)
     if cfg.demo_joints == "recorded" or (cfg.demo_joints == "auto" and recorded):
         return "recorded" if recorded else None
-    if cfg.demo_joints == "auto" and env.reaching_postures(0, np.random.default_rng(0)) is None:
-        return None
-    return "read"
+    # the reader learns from the robot's camera through the run's encoder, at postures the env gives
+    sees_itself = isinstance(env, CameraEnv) and env.reaching_postures(0, np.random.default_rng(0)) is not None
+    if cfg.demo_joints == "read" and not sees_itself:
+        raise ValueError(
+            f"demo_joints: read: {env.name} cannot see itself through the run's camera at postures of its own "
+            "(a CameraEnv whose env gives Env.reaching_postures: vgsd train in the kitchen); set demo_joints: recorded"
+        )
+    return "read" if sees_itself else None
 
 
 def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
