@@ -23,6 +23,7 @@ from vgsd_ros.envs import make_env
 from vgsd_ros.learning.actor_process import ACTOR_PROCESSES
 from vgsd_ros.learning.checkpoint import load_checkpoint, repair_run_dir, run_settings, save_checkpoint
 from vgsd_ros.learning.config import CHECKPOINT_EVERY, EVAL_EPISODES_PER_SKILL, VGSDConfig
+from vgsd_ros.learning.joint_reading import JOINT_READING_FILE
 from vgsd_ros.learning.pretrain import pretrain
 from vgsd_ros.learning.prior_demos import give_prior_demos
 from vgsd_ros.learning.train import REPLAY_SIZE, train_skills
@@ -298,7 +299,7 @@ def phase2_of(
     env = run_env(agent.cfg, run, meta, **env_options)
     start = int(meta.get("env_steps", 0))
     replay = _saved_replay(run, agent, env, start, steps)
-    give_prior_demos(agent, data, paths, env)
+    give_prior_demos(agent, data, paths, env, saved_reading=run / JOINT_READING_FILE if start else None)
     return Phase2(run, agent, meta, EpisodeIndex(data.episodes), env, replay, start, steps, env_options)
 
 
@@ -340,6 +341,8 @@ def train_run(
         meta.update(phase="train", env_steps=step, train_seconds=round(seconds + time.perf_counter() - t0, 1))
         save_checkpoint(run, agent, meta)  # the model first: a replay newer than its model is never read
         replay.save(run / REPLAY_FILE)
+        if getattr(agent, "joint_reading", None) is not None:  # a baseline reads no joints
+            agent.joint_reading.save(run / JOINT_READING_FILE)
 
     with contextlib.ExitStack() as stack:
         if workers:

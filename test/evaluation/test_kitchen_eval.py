@@ -91,6 +91,10 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     logged = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
     refits = [r for r in logged if r["phase"] == "train" and "joint_reader/new_replay_error" in r]
     assert refits, "the reader was never refitted on the replay"
+    # continued, phase 2 goes on from the saved reading instead of playing again
+    assert (run / "joint_reading.npz").is_file()
+    assert main(["train", "--run", str(run), "--steps", "50", "--quiet"]) == 0
+    assert "joint_reading.npz last read them" in capsys.readouterr().out
     out = tmp_path / "eval"
     assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())

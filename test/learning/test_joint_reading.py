@@ -78,7 +78,7 @@ def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_p
 
 
 @pytest.mark.xdist_group("video_run")
-def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run):
+def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run, tmp_path):
     """Play and a round of re-enactment give every video episode a reading; a replay's new
     episodes are scored before the refit, and the readings become demonstrations."""
     from vgsd_ros.learning.checkpoint import load_checkpoint
@@ -103,3 +103,15 @@ def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run):
     obs, commands = read_demos(reading)
     assert obs.shape == (2, env.episode_length + 1, env.obs_dim) and commands.shape == (2, env.episode_length, 9)
     np.testing.assert_allclose(obs[0, :7, -9:], reading.readings[0])
+    # saved and loaded into a reading of the same video it goes on from there; of another, refused
+    reading.save(tmp_path / "reading.npz")
+    again = VideoJointReading(video, env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    again.load(tmp_path / "reading.npz")
+    np.testing.assert_array_equal(np.concatenate(again.readings), np.concatenate(reading.readings))
+    assert len(again.seen_x) == 17 and not again.due(replay)
+    other = VideoJointReading(video[:1], env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    with pytest.raises(ValueError, match="remove it to read the prior afresh"):
+        other.load(tmp_path / "reading.npz")
+    (tmp_path / "bad.npz").write_bytes(b"not a reading")
+    with pytest.raises(ValueError, match="not a saved reading"):
+        other.load(tmp_path / "bad.npz")

@@ -19,10 +19,12 @@ No joint reading, label or object state of the prior is read.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from vgsd_ros.data.atomic import atomic_write_bytes
 from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.learning.nets import adam, mlp
 
@@ -32,6 +34,7 @@ SYNTHESIS_SHARE = 5 / 12  # postures re-enacted a round, as a share of the play'
 READER_HIDDEN = 512
 SMOOTHING = 5  # steps of the moving average along each episode's readings
 ARM_JOINTS = 7  # the noise moves the arm; a gripper's fingers stay within their range
+JOINT_READING_FILE = "joint_reading.npz"  # a run's reading, saved at each phase-2 checkpoint
 
 
 class JointReader:
@@ -130,15 +133,50 @@ class VideoJointReading:
         and how far the video's readings moved (rad, mean over the arm)."""
         d = self.env.feature_dim
         obs = replay.obs[: replay.size]
-        new = max(1, replay.added - self.reread_at // replay.T)
-        fresh = replay.obs[replay.recent_episodes(new)].reshape(-1, obs.shape[-1])
-        error = np.abs(self.reader(fresh[:, :d]) - fresh[:, d:])[:, :ARM_JOINTS].mean()
+        metrics = {}
+        if self.reader is not None:  # a resumed reading has its readings, not its last reader
+            new = max(1, replay.added - self.reread_at // replay.T)
+            fresh = replay.obs[replay.recent_episodes(new)].reshape(-1, obs.shape[-1])
+            error = np.abs(self.reader(fresh[:, :d]) - fresh[:, d:])[:, :ARM_JOINTS].mean()
+            metrics["joint_reader/new_replay_error"] = float(error)
         before = np.concatenate(self.readings)
         own = obs.reshape(-1, obs.shape[-1])
         self._fit(np.concatenate([self.seen_x, own[:, :d]]), np.concatenate([self.seen_q, own[:, d:]]))
         self.reread_at = replay.added * replay.T
         moved = np.abs(np.concatenate(self.readings) - before)[:, :ARM_JOINTS].mean()
-        return {"joint_reader/new_replay_error": float(error), "joint_reader/reading_change": float(moved)}
+        return metrics | {"joint_reader/reading_change": float(moved)}
+
+    def save(self, path: str | Path) -> None:
+        """The robot's frames of itself, the latest readings and when they were read (written
+        atomically): a resumed phase 2 goes on from them instead of playing again."""
+        atomic_write_bytes(
+            Path(path),
+            lambda f: np.savez(
+                f,
+                seen_x=self.seen_x,
+                seen_q=self.seen_q,
+                readings=np.concatenate(self.readings),
+                lengths=np.array([len(r) for r in self.readings]),
+                reread_at=self.reread_at,
+            ),
+        )
+
+    def load(self, path: str | Path) -> None:
+        """A saved reading of the same video (``save``); a ValueError naming the file where it is
+        not one or read another video."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                seen_x, seen_q, readings, lengths = z["seen_x"], z["seen_q"], z["readings"], z["lengths"]
+                reread_at = int(z["reread_at"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"joint reading {path}: not a saved reading ({type(exc).__name__}: {exc})") from None
+        if lengths.tolist() != [len(f) for f in self.video] or seen_x.shape[1:] != self.seen_x.shape[1:]:
+            raise ValueError(
+                f"joint reading {path}: read {len(lengths)} episodes of other lengths or features than this "
+                f"prior's {len(self.video)}; remove it to read the prior afresh"
+            )
+        self.seen_x, self.seen_q, self.reread_at = seen_x, seen_q, reread_at
+        self.readings = np.split(readings, np.cumsum(lengths)[:-1])
 
     def paired(self) -> list[np.ndarray]:
         """Each episode's observations as the policy's: its frame features beside the read joints."""

@@ -162,10 +162,11 @@ def demo_joint_source(cfg, data: PriorData, paths: Sequence[Path], env) -> str |
     return "read" if sees_itself else None
 
 
-def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None:
+def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_reading: Path | None = None) -> None:
     """Give ``agent`` the prior's episodes as demonstrations where ``demo_fraction`` asks for them,
     their joints as ``demo_joint_source`` says, their commands from the robot's controller where
-    the env gives them (until the robot has rehearsed them, ``rehearsal_paths``)."""
+    the env gives them (until the robot has rehearsed them, ``rehearsal_paths``). Joints read off
+    the frames go on from ``saved_reading`` where that file is (a resumed run's)."""
     cfg = agent.cfg
     if cfg.demo_fraction <= 0:
         return
@@ -187,11 +188,15 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env) -> None
             cfg.joint_reader_fit_steps,
             np.random.default_rng(cfg.seed),
         )
-        print(
-            f"prior {', '.join(map(str, paths))}: the demonstrations' joints read off its frames "
-            f"({cfg.joint_reader_play} postures of reaching play, {cfg.joint_reader_rounds} rounds of re-enactment)"
-        )
-        reading.bootstrap(print)
+        if saved_reading is not None and saved_reading.is_file():
+            reading.load(saved_reading)
+            print(f"prior {', '.join(map(str, paths))}: the demonstrations' joints as {saved_reading} last read them")
+        else:
+            print(
+                f"prior {', '.join(map(str, paths))}: the demonstrations' joints read off its frames "
+                f"({cfg.joint_reader_play} postures of reaching play, {cfg.joint_reader_rounds} rounds of re-enactment)"
+            )
+            reading.bootstrap(print)
         agent.joint_reading = reading
         agent.use_prior_demos(*read_demos(reading))
     else:
