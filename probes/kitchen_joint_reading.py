@@ -25,6 +25,8 @@ them on a bag with joints, where phase 2 cannot:
 ``--label VIDEO_BAG`` re-enacts from that bag's frames instead (a video alone: none of its joints is
 read, it has none) and ``--labelled OUT_BAG`` writes it again with the last reader's joints beside
 each frame: a prior phase 2 takes demonstrations from (``vgsd train`` on a run pretrained on it).
+``--reading RUN/joint_reading.npz`` scores what a phase 2 on the video alone (``demo_joints``)
+read last, against the joints ``--prior`` (the same episodes, with joints) recorded.
 ``--keep-replay`` keeps the run's replay in the reader's frames beside play and re-enactments (a
 run trained on such a prior: the robot's own phase 2, where it went, teaches the next reader).
 """
@@ -64,7 +66,7 @@ def write_labelled(video: Path, out: Path, joints: list[np.ndarray], stamps: lis
 
 def main() -> None:
     from vgsd_ros.learning.checkpoint import load_checkpoint
-    from vgsd_ros.learning.prior_demos import prior_demo_observations
+    from vgsd_ros.learning.prior_demos import first_steps, prior_demo_observations
     from vgsd_ros.pipeline import observed_prior, prior_paths, run_env
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -78,6 +80,12 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=ROOT / "probes/kitchen_joint_reading.json")
     p.add_argument("--label", type=Path, default=None, help="a video-only bag: re-enacted from and labelled")
     p.add_argument("--labelled", type=Path, default=None, help="with --label: the bag written, it and the read joints")
+    p.add_argument(
+        "--reading",
+        type=Path,
+        default=None,
+        help="a phase-2 run's joint_reading.npz (demo_joints: read) of a video of --prior's episodes: scored alone",
+    )
     args = p.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -104,6 +112,20 @@ def main() -> None:
         report["readers"][name] = {"trained_on_frames": frames, "mae_per_joint": err.astype(float).round(3).tolist()}
         print(f"{name:14s} {frames:6d} frames  MAE per joint {err.round(3)}  arm {err[:7].mean():.3f} rad", flush=True)
         return read_episodes(reader) if label else list(read)
+
+    if args.reading:  # the readings phase 2 labelled its demonstrations with, as they stood at its last checkpoint
+        with np.load(args.reading) as z:
+            episodes = np.split(z["readings"], np.cumsum(z["lengths"])[:-1])
+        read = first_steps(episodes, env.episode_length)
+        err = np.abs(read - recorded).reshape(-1, recorded.shape[-1]).mean(0)
+        report["readers"]["phase 2"] = {
+            "reading": str(args.reading),
+            "mae_per_joint": err.astype(float).round(3).tolist(),
+        }
+        print(f"phase 2's reading  MAE per joint {err.round(3)}  arm {err[:7].mean():.3f} rad", flush=True)
+        report["command"] = " ".join(sys.argv)
+        args.out.write_text(json.dumps(report, indent=1) + "\n")
+        return
 
     replay = np.load(args.run / "replay.npz")["obs"]
     own = replay.reshape(-1, replay.shape[-1])

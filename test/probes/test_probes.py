@@ -210,3 +210,17 @@ def test_kitchen_joint_reading(tmp_path, kitchen_prior):
     frames = read_prior(tmp_path / "labelled", topic="camera/image_raw")
     assert [len(e) for e in joints.episodes] == [len(e) for e in frames.episodes] == [11]
     assert joints.labels == ["light_on"] and np.isfinite(joints.episodes[0]).all()
+    # a phase-2 reading (demo_joints: read) of the prior's episodes, scored against the joints it recorded
+    lengths = [len(e) for e in read_prior(kitchen_prior, topic="camera/image_raw").episodes]
+    np.savez(tmp_path / "reading.npz", readings=np.zeros((sum(lengths), 9)), lengths=lengths)
+    args = [
+        "--prior",
+        str(kitchen_prior),
+        "--reading",
+        str(tmp_path / "reading.npz"),
+        "--out",
+        str(tmp_path / "p.json"),
+    ]
+    assert "phase 2's reading" in probe("kitchen_joint_reading.py", *args)
+    scored = json.loads((tmp_path / "p.json").read_text())["readers"]["phase 2"]["mae_per_joint"]
+    assert len(scored) == 9 and scored[3] > 0.5  # the Panda's elbow is far from 0 rad
