@@ -92,9 +92,6 @@ def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run, tmp_
     reading.bootstrap()
     assert len(reading.seen_x) == 12 + 5  # play, then a round of 5/12 as many re-enactments
     assert [r.shape for r in reading.readings] == [(7, 9), (7, 9)]
-    # the readings are the mean of the recent fits' (play's and the round's), smoothed
-    assert len(reading.recent) == 2
-    np.testing.assert_allclose(reading.readings[1], smoothed(np.mean([r[1] for r in reading.recent], 0)[None])[0])
     replay = EpisodeReplay(4, 10, env.obs_dim, 9)
     assert not reading.due(replay)
     for _ in range(2):

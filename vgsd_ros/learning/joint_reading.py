@@ -33,10 +33,6 @@ SYNTHESIS_NOISE = (0.3, 0.2, 0.12, 0.08, 0.05)
 SYNTHESIS_SHARE = 5 / 12  # postures re-enacted a round, as a share of the play's (2500 of 6000)
 READER_HIDDEN = 512
 SMOOTHING = 5  # steps of the moving average along each episode's readings
-# the readings are the mean of the last this many fits' (the latest reader and the ones before it):
-# two fits on the same frames read the video 0.12 rad apart, which moved the demonstrations by more
-# than DART's noise at every refit; their mean is also nearer (0.219 rad against 0.22-0.24 each)
-READINGS_AVERAGED = 3
 ARM_JOINTS = 7  # the noise moves the arm; a gripper's fingers stay within their range
 JOINT_READING_FILE = "joint_reading.npz"  # a run's reading, saved at each phase-2 checkpoint
 
@@ -95,8 +91,7 @@ class VideoJointReading:
         self.seen_x = np.zeros((0, d), np.float32)  # the robot's frames of itself: play and re-enactments
         self.seen_q = np.zeros((0, n), np.float32)
         self.reader: JointReader | None = None
-        self.readings: list[np.ndarray] = []  # per episode T × n: the mean of the recent fits', smoothed
-        self.recent: list[list[np.ndarray]] = []  # per recent fit, its raw reading of each episode
+        self.readings: list[np.ndarray] = []  # per episode T × n: the latest reader's
         self.reread_at = 0  # env steps the replay had taken in at the last refit
 
     def _see(self, postures: np.ndarray) -> None:
@@ -105,8 +100,7 @@ class VideoJointReading:
 
     def _fit(self, x: np.ndarray, q: np.ndarray) -> None:
         reader = JointReader(x, q, self.fit_steps, self.rng)
-        self.recent = [*self.recent[-(READINGS_AVERAGED - 1) :], [reader(f) for f in self.video]]
-        self.readings = [smoothed(np.mean(r, 0)[None])[0] for r in zip(*self.recent)]
+        self.readings = [smoothed(reader(f)[None])[0] for f in self.video]
         self.reader = reader
 
     def bootstrap(self, progress: Callable[[str], None] | None = None) -> None:
@@ -162,7 +156,6 @@ class VideoJointReading:
                 seen_x=self.seen_x,
                 seen_q=self.seen_q,
                 readings=np.concatenate(self.readings),
-                recent=np.stack([np.concatenate(r) for r in self.recent]),
                 lengths=np.array([len(r) for r in self.readings]),
                 reread_at=self.reread_at,
             ),
@@ -174,7 +167,6 @@ class VideoJointReading:
         try:
             with np.load(path, allow_pickle=False) as z:
                 seen_x, seen_q, readings, lengths = z["seen_x"], z["seen_q"], z["readings"], z["lengths"]
-                recent = z["recent"]
                 reread_at = int(z["reread_at"])
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"joint reading {path}: not a saved reading ({type(exc).__name__}: {exc})") from None
@@ -184,9 +176,7 @@ class VideoJointReading:
                 f"prior's {len(self.video)}; remove it to read the prior afresh"
             )
         self.seen_x, self.seen_q, self.reread_at = seen_x, seen_q, reread_at
-        cuts = np.cumsum(lengths)[:-1]
-        self.readings = np.split(readings, cuts)
-        self.recent = [np.split(r, cuts) for r in recent]
+        self.readings = np.split(readings, np.cumsum(lengths)[:-1])
 
     def paired(self) -> list[np.ndarray]:
         """Each episode's observations as the policy's: its frame features beside the read joints."""
