@@ -45,7 +45,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vgsd_ros.learning.joint_reading import JointReader, smoothed  # noqa: E402
+from vgsd_ros.learning.joint_reading import JointReader, reenacted_postures, saved_readings, smoothed  # noqa: E402
 
 
 def write_labelled(video: Path, out: Path, joints: list[np.ndarray], stamps: list[np.ndarray], names) -> None:
@@ -114,9 +114,7 @@ def main() -> None:
         return read_episodes(reader) if label else list(read)
 
     if args.reading:  # the readings phase 2 labelled its demonstrations with, as they stood at its last checkpoint
-        with np.load(args.reading) as z:
-            episodes = np.split(z["readings"], np.cumsum(z["lengths"])[:-1])
-        read = first_steps(episodes, env.episode_length)
+        read = first_steps(saved_readings(args.reading), env.episode_length)
         err = np.abs(read - recorded).reshape(-1, recorded.shape[-1]).mean(0)
         report["readers"]["phase 2"] = {
             "reading": str(args.reading),
@@ -140,11 +138,7 @@ def main() -> None:
         reader = JointReader(x, q, args.fit_steps, rng)
         read = score("play", reader, len(x))
         for r, sigma in enumerate(float(s) for s in args.rounds.split(",")):
-            readings = np.concatenate(read)
-            postures = readings[rng.integers(len(readings), size=args.per_round)]
-            postures[:, :7] += rng.normal(0.0, sigma, (len(postures), 7))
-            postures[:, 7:] = np.clip(postures[:, 7:], 0.0, 0.04)
-            nx, nq = env.seen_at(postures, rng)
+            nx, nq = env.seen_at(reenacted_postures(np.concatenate(read), args.per_round, sigma, rng), rng)
             x, q = np.concatenate([x, nx]), np.concatenate([q, nq])
             reader = JointReader(x, q, args.fit_steps, rng)
             read = score(f"synthesis {r + 1}", reader, len(x))

@@ -68,6 +68,20 @@ def smoothed(q: np.ndarray, window: int = SMOOTHING) -> np.ndarray:
     return np.mean([padded[:, i : i + q.shape[1]] for i in range(window)], 0)
 
 
+def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` postures drawn from ``readings`` (N × J), the arm's joints moved by Gaussian noise of
+    ``noise`` rad: a round of analysis by synthesis (the env keeps them within the joints' range)."""
+    postures = readings[rng.integers(len(readings), size=n)]
+    postures[:, :ARM_JOINTS] += rng.normal(0.0, noise, (n, ARM_JOINTS))
+    return postures
+
+
+def saved_readings(path: str | Path) -> list[np.ndarray]:
+    """The per-episode readings a saved reading holds (``VideoJointReading.save``)."""
+    with np.load(path, allow_pickle=False) as z:
+        return np.split(z["readings"], np.cumsum(z["lengths"])[:-1])
+
+
 class VideoJointReading:
     """The joints of each of a video's episodes (``video``: per episode T × d frame features), as
     the latest reader reads them; ``env`` (a ``CameraEnv``) is the robot that sees itself."""
@@ -116,10 +130,7 @@ class VideoJointReading:
         for r, sigma in enumerate(SYNTHESIS_NOISE[: self.rounds]):
             if progress:
                 progress(f"joint reader: synthesis round {r + 1} of {self.rounds}")
-            read = np.concatenate(self.readings)
-            postures = read[self.rng.integers(len(read), size=self.per_round)]
-            postures[:, :ARM_JOINTS] += self.rng.normal(0.0, sigma, (len(postures), ARM_JOINTS))
-            self._see(postures)
+            self._see(reenacted_postures(np.concatenate(self.readings), self.per_round, sigma, self.rng))
             self._fit(self.seen_x, self.seen_q)
         self.env.reset()
 
@@ -165,18 +176,17 @@ class VideoJointReading:
         """A saved reading of the same video (``save``); a ValueError naming the file where it is
         not one or read another video."""
         try:
+            readings = saved_readings(path)
             with np.load(path, allow_pickle=False) as z:
-                seen_x, seen_q, readings, lengths = z["seen_x"], z["seen_q"], z["readings"], z["lengths"]
-                reread_at = int(z["reread_at"])
+                seen_x, seen_q, reread_at = z["seen_x"], z["seen_q"], int(z["reread_at"])
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"joint reading {path}: not a saved reading ({type(exc).__name__}: {exc})") from None
-        if lengths.tolist() != [len(f) for f in self.video] or seen_x.shape[1:] != self.seen_x.shape[1:]:
+        if [len(r) for r in readings] != [len(f) for f in self.video] or seen_x.shape[1:] != self.seen_x.shape[1:]:
             raise ValueError(
-                f"joint reading {path}: read {len(lengths)} episodes of other lengths or features than this "
+                f"joint reading {path}: read {len(readings)} episodes of other lengths or features than this "
                 f"prior's {len(self.video)}; remove it to read the prior afresh"
             )
-        self.seen_x, self.seen_q, self.reread_at = seen_x, seen_q, reread_at
-        self.readings = np.split(readings, np.cumsum(lengths)[:-1])
+        self.seen_x, self.seen_q, self.reread_at, self.readings = seen_x, seen_q, reread_at, readings
 
     def paired(self) -> list[np.ndarray]:
         """Each episode's observations as the policy's: its frame features beside the read joints."""
