@@ -80,21 +80,19 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     run = tmp_path / "run"
     shutil.copytree(video_run, run)
     # a video alone has no joint readings for the demonstrations: they are read off its frames, by a
-    # reader of the robot's own frames (play, a round of re-enactment, then its replay at each refit)
-    reader = ["joint_reader_play=24", "joint_reader_rounds=1", "joint_reader_every=50", "joint_reader_fit_steps=20"]
-    reader.append("seed_frames=50")
+    # reader of the robot's own frames (play, then a round of re-enactment)
+    reader = ["joint_reader_play=24", "joint_reader_rounds=1", "joint_reader_fit_steps=20"]
+    reader += ["joint_reader_refine_steps=10", "seed_frames=50"]
     args = ["--steps", "150", *(a for setting in reader for a in ("--set", setting)), "--quiet"]
     assert main(["train", "--run", str(run), *args]) == 0
-    assert "the demonstrations' joints read off its frames" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "the demonstrations' joints read off its frames" in said and "synthesis round 1 of 1" in said
     meta = json.loads((run / "run.json").read_text())
     assert meta["env_steps"] == 150 and meta["phase"] == "train"
-    logged = [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
-    refits = [r for r in logged if r["phase"] == "train" and "joint_reader/new_replay_error" in r]
-    assert refits, "the reader was never refitted on the replay"
     # continued, phase 2 goes on from the saved reading instead of playing again
     assert (run / "joint_reading.npz").is_file()
     assert main(["train", "--run", str(run), "--steps", "50", "--quiet"]) == 0
-    assert "joint_reading.npz last read them" in capsys.readouterr().out
+    assert "joint_reading.npz read them" in capsys.readouterr().out
     out = tmp_path / "eval"
     assert main(["eval", "--run", str(run), "--out", str(out), "--episodes-per-skill", "1"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())

@@ -89,6 +89,27 @@ def test_a_checkpoint_of_another_format_is_refused_with_what_to_do(tmp_path):
         load_learner(tmp_path / "newer.pt")
 
 
+def test_a_run_of_an_earlier_version_loads_without_its_retired_settings(tmp_path):
+    """A setting that no longer exists (RETIRED_SETTINGS), in a saved model and in its run's
+    config.yaml, is dropped on load; an unknown one is still refused."""
+    from vgsd_ros.learning.checkpoint import CONFIG_FILE, run_settings
+
+    save_checkpoint(tmp_path / "run", VGSDAgent(small_cfg(), 2, 2), {})
+    payload = torch.load(tmp_path / "run" / "model.pt", weights_only=False)
+    payload["config"]["joint_reader_every"] = 2000
+    torch.save(payload, tmp_path / "run" / "model.pt")
+    config = tmp_path / "run" / CONFIG_FILE
+    config.write_text(config.read_text().replace("    seed:", "    joint_reader_every: 2000\n    seed:", 1))
+    assert "joint_reader_every: 2000" in config.read_text()
+    assert "joint_reader_every" not in run_settings(tmp_path / "run")
+    loaded, _ = load_checkpoint(tmp_path / "run", run_settings(tmp_path / "run"))
+    assert loaded.cfg == small_cfg()
+    payload["config"]["no_such_setting"] = 1
+    torch.save(payload, tmp_path / "run" / "model.pt")
+    with pytest.raises(ValueError, match="unknown parameter 'no_such_setting'"):
+        load_checkpoint(tmp_path / "run")
+
+
 @pytest.mark.parametrize("learner", [AdaptingVGSD, VGSDWithoutFill])
 def test_an_ablation_is_saved_and_loaded_as_its_own_learner(tmp_path, learner):
     torch.manual_seed(0)

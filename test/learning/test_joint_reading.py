@@ -7,23 +7,28 @@ import numpy as np
 import pytest
 
 from vgsd_ros.data.bag_reader import PriorData
-from vgsd_ros.data.replay import EpisodeReplay
 from vgsd_ros.envs.kitchen import Kitchen
 from vgsd_ros.envs.pointmass import PointMass
 from vgsd_ros.learning.config import VGSDConfig
 from vgsd_ros.learning.joint_reading import JointReader, VideoJointReading, smoothed
-from vgsd_ros.learning.prior_demos import demo_joint_source, read_demos
+from vgsd_ros.learning.prior_demos import demo_joint_source
 
 
 def test_the_reader_learns_joints_it_was_not_shown():
-    """Fitted on features that hold the joints (a random linear view of them plus noise), it
-    reads held-out frames' joints far better than their mean does."""
+    """Fitted on frames that show the joints (a bright square whose place is two joints' values),
+    it reads held-out frames' joints far better than their mean does, and refining goes on from
+    what it learnt."""
     rng = np.random.default_rng(0)
-    q = rng.uniform(-1.0, 1.0, (600, 3))
-    x = q @ rng.normal(size=(3, 16)) + 0.01 * rng.normal(size=(600, 16))
-    reader = JointReader(x[:500], q[:500], 300, rng)
-    err = np.abs(reader(x[500:]) - q[500:]).mean()
-    assert err < 0.25 * np.abs(q[500:] - q[:500].mean(0)).mean()
+    q = rng.uniform(0.0, 1.0, (600, 2))
+    frames = np.zeros((600, 24, 24, 3), np.uint8)
+    for f, (r, c) in zip(frames, (3 + q * 16).astype(int)):
+        f[r : r + 4, c : c + 4] = 255
+    reader = JointReader(frames[:500], q[:500], 400, rng)
+    baseline = np.abs(q[500:] - q[:500].mean(0)).mean()
+    err = np.abs(reader(frames[500:]) - q[500:]).mean()
+    assert err < 0.3 * baseline
+    reader.refine(frames[:500], q[:500], 200)
+    assert np.abs(reader(frames[500:]) - q[500:]).mean() < 0.3 * baseline
 
 
 def test_smoothing_averages_along_each_episode_and_holds_its_ends():
@@ -78,40 +83,35 @@ def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_p
 
 
 @pytest.mark.xdist_group("video_run")
-def test_a_reading_bootstraps_from_play_and_refits_on_the_replay(video_run, tmp_path):
-    """Play and a round of re-enactment give every video episode a reading; a replay's new
-    episodes are scored before the refit, and the readings become demonstrations."""
+def test_a_reading_bootstraps_from_play_and_re_enactment(video_run, tmp_path):
+    """Play and a round of re-enactment give every video episode a reading of the robot's joints;
+    saved, a reading of the same video goes on from it, of another is refused."""
     from vgsd_ros.learning.checkpoint import load_checkpoint
     from vgsd_ros.pipeline import run_env
 
     agent, meta = load_checkpoint(video_run)
     env = run_env(agent.cfg, video_run, meta)
     rng = np.random.default_rng(0)
-    video = [rng.normal(size=(7, env.feature_dim)).astype(np.float32) for _ in range(2)]
-    reading = VideoJointReading(video, env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    video = [rng.integers(0, 256, (7, env.height, env.width, 3), dtype=np.uint8) for _ in range(2)]
+    reading = VideoJointReading(video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng)
     reading.bootstrap()
-    assert len(reading.seen_x) == 12 + 5  # play, then a round of 5/12 as many re-enactments
+    assert reading.seen == 12 + 5  # play, then a round of 5/12 as many re-enactments
     assert [r.shape for r in reading.readings] == [(7, 9), (7, 9)]
-    replay = EpisodeReplay(4, 10, env.obs_dim, 9)
-    assert not reading.due(replay)
-    for _ in range(2):
-        obs = [env.reset(seed=0)] + [env.step(rng.uniform(-1, 1, 9)) for _ in range(10)]
-        replay.add_episode(np.stack(obs), np.zeros((10, 9)), 0)
-    assert reading.due(replay)
-    m = reading.refit(replay)
-    assert np.isfinite(list(m.values())).all() and not reading.due(replay)
-    obs, commands = read_demos(reading)
-    assert obs.shape == (2, env.episode_length + 1, env.obs_dim) and commands.shape == (2, env.episode_length, 9)
-    np.testing.assert_allclose(obs[0, :7, -9:], reading.readings[0])
-    # saved and loaded into a reading of the same video it goes on from there; of another, refused
+    assert np.isfinite(np.concatenate(reading.readings)).all()
+    features = [rng.normal(size=(7, env.feature_dim)) for _ in video]
+    paired = reading.paired(features)
+    assert paired[0].shape == (7, env.obs_dim)
+    np.testing.assert_allclose(paired[1][:, -9:], reading.readings[1])
     reading.save(tmp_path / "reading.npz")
-    again = VideoJointReading(video, env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    again = VideoJointReading(video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng)
     again.load(tmp_path / "reading.npz")
     np.testing.assert_array_equal(np.concatenate(again.readings), np.concatenate(reading.readings))
-    assert len(again.seen_x) == 17 and not again.due(replay)
-    other = VideoJointReading(video[:1], env, play=12, rounds=1, every=20, fit_steps=5, rng=rng)
+    assert again.seen == 17
+    other = VideoJointReading(video[:1], env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng)
     with pytest.raises(ValueError, match="remove it to read the prior afresh"):
         other.load(tmp_path / "reading.npz")
     (tmp_path / "bad.npz").write_bytes(b"not a reading")
     with pytest.raises(ValueError, match="not a saved reading"):
         other.load(tmp_path / "bad.npz")
+    with pytest.raises(ValueError, match="joint_reader_rounds: expected 0..5"):
+        VideoJointReading(video, env, play=12, rounds=6, fit_steps=5, refine_steps=5, rng=rng)

@@ -188,23 +188,21 @@ def test_kitchen_camera(tmp_path):
 
 
 def test_kitchen_joint_reading(tmp_path, kitchen_prior):
-    """The readers are scored on the prior; a video-only bag is re-enacted from and written again
-    with a joint reading beside each of its frames; --keep-replay keeps the run's replay in the
-    reader's frames."""
+    """The reader is scored on the prior after play and each round; a video-only bag is
+    re-enacted from and written again with a joint reading beside each of its frames."""
     from vgsd_ros.cli import main
     from vgsd_ros.data.bag_reader import has_topic, read_prior
 
     video = tmp_path / "video"
     cmd = ["prior", "kitchen", "--tasks", "light_on", "--episodes", "1", "--steps", "10", "--video-only"]
     assert main([*cmd, "--compressed", "jpeg", "--out", str(video)]) == 0
-    args = ["--prior", str(kitchen_prior), "--play", "20", "--rounds", "0.1", "--per-round", "10", "--fit-steps", "5"]
-    args += ["--label", str(video), "--labelled", str(tmp_path / "labelled"), "--keep-replay"]
+    args = ["--prior", str(kitchen_prior), "--play", "20", "--rounds", "0.1", "--per-round", "10"]
+    args += ["--fit-steps", "5", "--refine-steps", "5", "--label", str(video), "--labelled", str(tmp_path / "labelled")]
     out = probe("kitchen_joint_reading.py", *args, "--out", str(tmp_path / "r.json"))
     report = json.loads((tmp_path / "r.json").read_text())
-    assert "synthesis 1" in out and set(report["readers"]) == {"replay", "play", "synthesis 1"}
+    assert "synthesis 1" in out and set(report["readers"]) == {"play", "synthesis 1"}
     assert len(report["readers"]["play"]["mae_per_joint"]) == 9
-    own = report["readers"]["replay"]["trained_on_frames"]  # the run's replay, kept beside play and re-enactments
-    assert own > 0 and report["readers"]["synthesis 1"]["trained_on_frames"] == own + 30
+    assert report["readers"]["synthesis 1"]["trained_on_frames"] == 20 + 10
     assert not has_topic(video, "joint_states")
     joints = read_prior(tmp_path / "labelled", topic="joint_states")
     frames = read_prior(tmp_path / "labelled", topic="camera/image_raw")
@@ -221,6 +219,6 @@ def test_kitchen_joint_reading(tmp_path, kitchen_prior):
         "--out",
         str(tmp_path / "p.json"),
     ]
-    assert "phase 2's reading" in probe("kitchen_joint_reading.py", *args)
+    assert "phase 2 " in probe("kitchen_joint_reading.py", *args)
     scored = json.loads((tmp_path / "p.json").read_text())["readers"]["phase 2"]["mae_per_joint"]
     assert len(scored) == 9 and scored[3] > 0.5  # the Panda's elbow is far from 0 rad

@@ -18,7 +18,7 @@ from vgsd_ros.learning.ddpg import relabel_skills
 from vgsd_ros.learning.intrinsic_reward import IntrinsicReward
 from vgsd_ros.learning.joint_reading import VideoJointReading
 from vgsd_ros.learning.learner import Batch, DDPGLearner
-from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos, read_demos
+from vgsd_ros.learning.prior_demos import InverseDynamics, labelled_demos
 from vgsd_ros.learning.skill_discovery import SkillDiscovery
 from vgsd_ros.learning.skill_model import SkillModel
 from vgsd_ros.learning.value_model import ValueModel
@@ -172,10 +172,6 @@ class VGSDAgent(DDPGLearner):
         states, and, once, the demonstrations' commands and skills (``label_demos``)."""
         self.value_training.widen_noise_box(replay.obs[: replay.size])
         metrics: dict[str, float] = {}
-        if self.joint_reading is not None and self.joint_reading.due(replay):
-            # the demonstrations' joints read again by a reader that has seen the robot's newest steps
-            metrics = self.joint_reading.refit(replay)
-            self.use_prior_demos(*read_demos(self.joint_reading))
         if self.demo_obs is not None and self.demos is None:
             metrics.update(self.label_demos(replay, rng))
         return metrics

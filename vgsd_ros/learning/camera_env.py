@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from vgsd_ros.envs.base import Env
-from vgsd_ros.learning.frame_features import FrameObserver
+from vgsd_ros.learning.frame_features import FrameObserver, coded_like_the_prior
 
 
 class CameraEnv(Env):
@@ -77,20 +77,19 @@ class CameraEnv(Env):
     def show_posture(self, joints: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return self.env.show_posture(joints, rng)
 
-    def seen_at(
-        self, postures: np.ndarray, rng: np.random.Generator, batch: int = 256
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The features of the robot's camera with the robot at each of ``postures`` (the scene's
-        objects moved at random: ``show_posture``), and the joints it reads there; N × d, N × n.
-        Leaves the env mid-scene: reset it before the next episode."""
-        features, joints = [], []
-        for i in range(0, len(postures), batch):
-            frames = []
-            for q in postures[i : i + batch]:
-                joints.append(self.env.show_posture(q, rng))
-                frames.append(self.env.render(self.width, self.height))
-            features.append(self.observer(np.stack(frames)))
-        return np.concatenate(features).astype(np.float32), np.stack(joints).astype(np.float32)
+    def frames_at(self, postures: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's camera frames, coded as the prior's were, with the robot at each of
+        ``postures`` (the scene's objects moved at random: ``show_posture``), and the joints it
+        reads there; N × H × W × 3 uint8, N × n. Leaves the env mid-scene: reset it before the
+        next episode."""
+        frames, joints = [], []
+        for q in postures:
+            joints.append(self.env.show_posture(q, rng))
+            frames.append(self.env.render(self.width, self.height))
+        if not frames:
+            return np.zeros((0, self.height, self.width, 3), np.uint8), np.zeros((0, len(self.joint_names)), np.float32)
+        coded = coded_like_the_prior(np.stack(frames), self.observer.projection.frame_codec)
+        return coded, np.stack(joints).astype(np.float32)
 
     def task_success(self, task: str) -> bool:
         return self.env.task_success(task)

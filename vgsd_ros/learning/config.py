@@ -50,8 +50,10 @@ NON_NEGATIVE_INTS = (
     "augment_shift",
     "joint_reader_play",
     "joint_reader_rounds",
-    "joint_reader_every",
+    "joint_reader_refine_steps",
 )
+#: settings of earlier versions a saved run may hold, which no longer mean anything: dropped on load
+RETIRED_SETTINGS = frozenset({"joint_reader_every"})  # the reader refitted on the replay (features, not pixels)
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("pretrain_lr", "value_temperature", "lr")
 
@@ -129,14 +131,14 @@ class VGSDConfig:
     # (DART's corrective labels, from the controller's specification: Env.command_gains); 0: as recorded
     demo_joint_noise: float = 0.0
     # with demo_fraction on a video: the demonstrations' joints as the bag recorded them beside the frames |
-    # read: read off the frames by a reader the robot trains on its own camera and joints (reaching play, then
-    # joint_reader_rounds of re-enacting what it reads, then its phase-2 replay every joint_reader_every env
-    # steps; learning/joint_reading.py) | auto: recorded where the bag has them, else read
+    # read: read off the frames by a reader the robot trains on its own camera and joints before phase 2 (reaching
+    # play, then joint_reader_rounds of re-enacting what it reads; learning/joint_reading.py) | auto: recorded
+    # where the bag has them, else read
     demo_joints: str = "auto"
     joint_reader_play: int = 6000  # postures of reaching play the reader first learns from
-    joint_reader_rounds: int = 5  # rounds of analysis by synthesis (at most 5)
-    joint_reader_every: int = 2000  # env steps of phase 2 between refits on the replay; 0: never
-    joint_reader_fit_steps: int = 8000  # Adam steps of 256 frames a fit (each fit starts afresh)
+    joint_reader_rounds: int = 3  # rounds of analysis by synthesis (at most 5)
+    joint_reader_fit_steps: int = 3000  # Adam steps of 64 frames the reader first learns by
+    joint_reader_refine_steps: int = 1000  # Adam steps a round of re-enactment adds
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)

@@ -1,18 +1,18 @@
 """A video's joints, read off its frames by a reader the robot trains on what it sees of itself.
 
 A prior that is only video has no joint readings for phase 2's demonstrations to pair its frames
-with (prior_demos.py). The robot, though, sees its own camera beside its own joints. A reader, an
-MLP from a frame's features (the run's encoder and projection, as every reader of frames applies
-them) to the joints, learns from that in three stages:
+with (prior_demos.py). The robot, though, sees its own camera beside its own joints. A reader, a
+small CNN from a camera frame (coded as the prior's were) to the joints, learns from that in two
+stages:
 
 1. reaching play: postures all about the robot's workspace (``Env.reaching_postures``), seen with
    the scene's objects moved at random;
 2. analysis by synthesis: the robot re-enacts the postures the reader reads off the video, moved by
-   noise that falls round by round (``SYNTHESIS_NOISE``), sees itself there and the reader refits;
-3. in phase 2, the robot's own replay, refitted every ``joint_reader_every`` env steps: as its
-   skills go where the video's arm goes, the reader sees the robot there and reads the video
-   better, and the demonstrations are relabelled from it (docs/kitchen_video_only.md).
+   noise that falls round by round (``SYNTHESIS_NOISE``), sees itself there and the reader goes on
+   learning from all it has seen (docs/kitchen_video_only.md).
 
+Pixels, not the run's 64 projected features: on those an MLP read the arm 0.28 rad off after the
+same play and re-enactment, the CNN reads its four big joints to 0.05-0.06 rad.
 No joint reading, label or object state of the prior is read.
 """
 
@@ -23,42 +23,84 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from vgsd_ros.data.atomic import atomic_write_bytes
-from vgsd_ros.data.replay import EpisodeReplay
-from vgsd_ros.learning.nets import adam, mlp
 
 #: rad of Gaussian noise on the arm joints of each synthesis round's re-enacted postures, in turn
 SYNTHESIS_NOISE = (0.3, 0.2, 0.12, 0.08, 0.05)
 SYNTHESIS_SHARE = 5 / 12  # postures re-enacted a round, as a share of the play's (2500 of 6000)
-READER_HIDDEN = 512
 SMOOTHING = 5  # steps of the moving average along each episode's readings
 ARM_JOINTS = 7  # the noise moves the arm; a gripper's fingers stay within their range
-JOINT_READING_FILE = "joint_reading.npz"  # a run's reading, saved at each phase-2 checkpoint
+JOINT_READING_FILE = "joint_reading.npz"  # a run's reading, saved with each phase-2 checkpoint
+BATCH = 64  # frames an Adam step
+SHIFT = 2  # px of random shift a training frame is moved by: the reader reads the arm, not the pixel grid
+LEARNING_RATE, REFINE_RATE = 1e-3, 3e-4  # a first fit's, and a refinement's on more frames
+
+
+class _ReaderNet(nn.Module):
+    """Four 3 × 3 convolutions (stride 2, 1, 2, 2) keeping where things are, then a linear head."""
+
+    def __init__(self, size: tuple[int, int], out: int) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, 32, 3, 2), nn.ReLU(), nn.Conv2d(32, 32, 3, 1), nn.ReLU(),
+            nn.Conv2d(32, 64, 3, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 2), nn.ReLU(),
+        )  # fmt: skip
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, 3, *size)).numel()
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 256), nn.LayerNorm(256), nn.ReLU(), nn.Linear(256, out))
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.head(self.conv(frames))
+
+
+def _pixels(frames: np.ndarray) -> torch.Tensor:
+    """N × H × W × 3 uint8 → N × 3 × H × W in [-0.5, 0.5]."""
+    return torch.as_tensor(frames).permute(0, 3, 1, 2).float().div(255.0).sub(0.5)
+
+
+def _shifted(x: torch.Tensor, rng: np.random.Generator, pad: int = SHIFT) -> torch.Tensor:
+    """The batch moved by up to ``pad`` px each way (edges repeated), one shift a batch."""
+    h, w = x.shape[-2:]
+    i, j = rng.integers(0, 2 * pad + 1, 2)
+    return nn.functional.pad(x, (pad,) * 4, mode="replicate")[..., i : i + h, j : j + w]
 
 
 class JointReader:
-    """Frame features → joint readings: an MLP on standardised inputs and targets, fitted on
-    construction."""
+    """Camera frames (N × H × W × 3 uint8) → joint readings: a CNN on standardised targets, fitted
+    on construction by ``steps`` Adam steps; ``refine`` goes on learning on more frames."""
 
-    def __init__(self, features: np.ndarray, joints: np.ndarray, steps: int, rng: np.random.Generator) -> None:
-        x, y = torch.as_tensor(features, dtype=torch.float32), torch.as_tensor(joints, dtype=torch.float32)
-        self.x_mean, self.x_std = x.mean(0), x.std(0) + 1e-6
+    def __init__(self, frames: np.ndarray, joints: np.ndarray, steps: int, rng: np.random.Generator) -> None:
+        y = torch.as_tensor(joints, dtype=torch.float32)
         self.y_mean, self.y_std = y.mean(0), y.std(0) + 1e-6
-        self.net = mlp(x.shape[1], READER_HIDDEN, y.shape[1], layernorm_trunk=False)
-        opt = adam(self.net.parameters(), 1e-3)
-        xn, yn = (x - self.x_mean) / self.x_std, (y - self.y_mean) / self.y_std
+        self.net = _ReaderNet(frames.shape[1:3], y.shape[1])
+        self.rng = rng
+        self._train(frames, joints, steps, LEARNING_RATE)
+
+    def _train(self, frames: np.ndarray, joints: np.ndarray, steps: int, lr: float) -> None:
+        target = (torch.as_tensor(joints, dtype=torch.float32) - self.y_mean) / self.y_std
+        opt = torch.optim.Adam(self.net.parameters(), lr)
+        # cosine decay: the last steps settle instead of jumping by a full step's noise
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
+        self.net.train()
         for _ in range(steps):
-            i = torch.as_tensor(rng.integers(len(x), size=256))
-            loss = (self.net(xn[i]) - yn[i]).pow(2).mean()
-            opt.zero_grad()
+            i = self.rng.integers(len(frames), size=BATCH)
+            loss = (self.net(_shifted(_pixels(frames[i]), self.rng)) - target[i]).pow(2).mean()
+            opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            schedule.step()
+        self.net.eval()
+
+    def refine(self, frames: np.ndarray, joints: np.ndarray, steps: int) -> None:
+        """``steps`` more Adam steps, at a lower rate, on ``frames`` (what it learnt from and more)."""
+        self._train(frames, joints, steps, REFINE_RATE)
 
     @torch.no_grad()
-    def __call__(self, features: np.ndarray) -> np.ndarray:
-        x = (torch.as_tensor(features, dtype=torch.float32) - self.x_mean) / self.x_std
-        return (self.net(x) * self.y_std + self.y_mean).numpy()
+    def __call__(self, frames: np.ndarray, batch: int = 512) -> np.ndarray:
+        out = [self.net(_pixels(frames[i : i + batch])) for i in range(0, len(frames), batch)]
+        return (torch.cat(out) * self.y_std + self.y_mean).numpy()
 
 
 def smoothed(q: np.ndarray, window: int = SMOOTHING) -> np.ndarray:
@@ -83,8 +125,8 @@ def saved_readings(path: str | Path) -> list[np.ndarray]:
 
 
 class VideoJointReading:
-    """The joints of each of a video's episodes (``video``: per episode T × d frame features), as
-    the latest reader reads them; ``env`` (a ``CameraEnv``) is the robot that sees itself."""
+    """The joints of each of a video's episodes (``video``: per episode T × H × W × 3 frames), as
+    the reader reads them; ``env`` (a ``CameraEnv``) is the robot that sees itself."""
 
     def __init__(
         self,
@@ -92,83 +134,53 @@ class VideoJointReading:
         env,
         play: int,
         rounds: int,
-        every: int,
         fit_steps: int,
+        refine_steps: int,
         rng: np.random.Generator,
     ) -> None:
         if not 0 <= rounds <= len(SYNTHESIS_NOISE):
             raise ValueError(f"joint_reader_rounds: expected 0..{len(SYNTHESIS_NOISE)} rounds, got {rounds}")
         self.video, self.env, self.rng = video, env, rng
-        self.play, self.rounds, self.every, self.fit_steps = play, rounds, every, fit_steps
+        self.play, self.rounds, self.fit_steps, self.refine_steps = play, rounds, fit_steps, refine_steps
         self.per_round = max(1, round(play * SYNTHESIS_SHARE))
-        d, n = env.feature_dim, len(env.joint_names)
-        self.seen_x = np.zeros((0, d), np.float32)  # the robot's frames of itself: play and re-enactments
-        self.seen_q = np.zeros((0, n), np.float32)
-        self.reader: JointReader | None = None
-        self.readings: list[np.ndarray] = []  # per episode T × n: the latest reader's
-        self.reread_at = 0  # env steps the replay had taken in at the last refit
+        self.seen = 0  # frames of itself the reader learnt from
+        self.readings: list[np.ndarray] = []  # per episode T × n joints
 
-    def _see(self, postures: np.ndarray) -> None:
-        x, q = self.env.seen_at(postures, self.rng)
-        self.seen_x, self.seen_q = np.concatenate([self.seen_x, x]), np.concatenate([self.seen_q, q])
-
-    def _fit(self, x: np.ndarray, q: np.ndarray) -> None:
-        reader = JointReader(x, q, self.fit_steps, self.rng)
+    def _read(self, reader: JointReader) -> None:
         self.readings = [smoothed(reader(f)[None])[0] for f in self.video]
-        self.reader = reader
 
     def bootstrap(self, progress: Callable[[str], None] | None = None) -> None:
-        """Stages 1 and 2: reaching play, then ``rounds`` of analysis by synthesis."""
+        """Reaching play, then ``rounds`` of analysis by synthesis; leaves the env reset."""
         postures = self.env.reaching_postures(self.play, self.rng)
         if postures is None:
             raise ValueError(
                 f"demo_joints: read: {self.env.name} offers no postures to see itself in (Env.reaching_postures); "
                 "record the joints beside the video, or set demo_fraction: 0"
             )
-        self._see(postures)
-        self._fit(self.seen_x, self.seen_q)
+        frames, joints = self.env.frames_at(postures, self.rng)
+        reader = JointReader(frames, joints, self.fit_steps, self.rng)
+        self._read(reader)
         for r, sigma in enumerate(SYNTHESIS_NOISE[: self.rounds]):
             if progress:
                 progress(f"joint reader: synthesis round {r + 1} of {self.rounds}")
-            self._see(reenacted_postures(np.concatenate(self.readings), self.per_round, sigma, self.rng))
-            self._fit(self.seen_x, self.seen_q)
+            postures = reenacted_postures(np.concatenate(self.readings), self.per_round, sigma, self.rng)
+            more, at = self.env.frames_at(postures, self.rng)
+            frames, joints = np.concatenate([frames, more]), np.concatenate([joints, at])
+            reader.refine(frames, joints, self.refine_steps)
+            self._read(reader)
+        self.seen = len(frames)
         self.env.reset()
 
-    def due(self, replay: EpisodeReplay) -> bool:
-        """Whether ``every`` more env steps have reached the replay since the last refit."""
-        return self.every > 0 and replay.added * replay.T - self.reread_at >= self.every
-
-    def refit(self, replay: EpisodeReplay) -> dict[str, float]:
-        """Stage 3: a reader on the robot's frames of itself and all its replay; returns, before
-        the refit, the last reader's error on the replay's new episodes (frames it had not seen),
-        and how far the video's readings moved (rad, mean over the arm)."""
-        d = self.env.feature_dim
-        obs = replay.obs[: replay.size]
-        metrics = {}
-        if self.reader is not None:  # a resumed reading has its readings, not its last reader
-            new = max(1, replay.added - self.reread_at // replay.T)
-            fresh = replay.obs[replay.recent_episodes(new)].reshape(-1, obs.shape[-1])
-            error = np.abs(self.reader(fresh[:, :d]) - fresh[:, d:])[:, :ARM_JOINTS].mean()
-            metrics["joint_reader/new_replay_error"] = float(error)
-        before = np.concatenate(self.readings)
-        own = obs.reshape(-1, obs.shape[-1])
-        self._fit(np.concatenate([self.seen_x, own[:, :d]]), np.concatenate([self.seen_q, own[:, d:]]))
-        self.reread_at = replay.added * replay.T
-        moved = np.abs(np.concatenate(self.readings) - before)[:, :ARM_JOINTS].mean()
-        return metrics | {"joint_reader/reading_change": float(moved)}
-
     def save(self, path: str | Path) -> None:
-        """The robot's frames of itself, the latest readings and when they were read (written
-        atomically): a resumed phase 2 goes on from them instead of playing again."""
+        """The readings (written atomically): a resumed phase 2 goes on from them instead of
+        playing again."""
         atomic_write_bytes(
             Path(path),
             lambda f: np.savez(
                 f,
-                seen_x=self.seen_x,
-                seen_q=self.seen_q,
                 readings=np.concatenate(self.readings),
                 lengths=np.array([len(r) for r in self.readings]),
-                reread_at=self.reread_at,
+                seen=self.seen,
             ),
         )
 
@@ -178,16 +190,17 @@ class VideoJointReading:
         try:
             readings = saved_readings(path)
             with np.load(path, allow_pickle=False) as z:
-                seen_x, seen_q, reread_at = z["seen_x"], z["seen_q"], int(z["reread_at"])
+                seen = int(z["seen"])
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"joint reading {path}: not a saved reading ({type(exc).__name__}: {exc})") from None
-        if [len(r) for r in readings] != [len(f) for f in self.video] or seen_x.shape[1:] != self.seen_x.shape[1:]:
+        n = len(self.env.joint_names)
+        if [len(r) for r in readings] != [len(f) for f in self.video] or readings[0].shape[1:] != (n,):
             raise ValueError(
-                f"joint reading {path}: read {len(readings)} episodes of other lengths or features than this "
+                f"joint reading {path}: read {len(readings)} episodes of other lengths or joints than this "
                 f"prior's {len(self.video)}; remove it to read the prior afresh"
             )
-        self.seen_x, self.seen_q, self.reread_at, self.readings = seen_x, seen_q, reread_at, readings
+        self.readings, self.seen = readings, seen
 
-    def paired(self) -> list[np.ndarray]:
-        """Each episode's observations as the policy's: its frame features beside the read joints."""
-        return [np.concatenate([f, q], 1) for f, q in zip(self.video, self.readings)]
+    def paired(self, features: list[np.ndarray]) -> list[np.ndarray]:
+        """Each episode's observations as the policy's: its frame ``features`` beside the read joints."""
+        return [np.concatenate([f, q], 1) for f, q in zip(features, self.readings)]

@@ -179,18 +179,22 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
         )
         return
     if source == "read":
+        # the reader reads pixels: the same bags' frames, cut into the same episodes
+        frames = read_prior(paths, topic=cfg.observation_topic).episodes
+        if [len(f) for f in frames] != [len(e) for e in data.episodes]:
+            raise ValueError(f"prior {', '.join(map(str, paths))}: its frames and its features cut other episodes")
         reading = VideoJointReading(
-            data.episodes,
+            frames,
             env,
             cfg.joint_reader_play,
             cfg.joint_reader_rounds,
-            cfg.joint_reader_every,
             cfg.joint_reader_fit_steps,
+            cfg.joint_reader_refine_steps,
             np.random.default_rng(cfg.seed),
         )
         if saved_reading is not None and saved_reading.is_file():
             reading.load(saved_reading)
-            print(f"prior {', '.join(map(str, paths))}: the demonstrations' joints as {saved_reading} last read them")
+            print(f"prior {', '.join(map(str, paths))}: the demonstrations' joints as {saved_reading} read them")
         else:
             print(
                 f"prior {', '.join(map(str, paths))}: the demonstrations' joints read off its frames "
@@ -198,7 +202,8 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
             )
             reading.bootstrap(print)
         agent.joint_reading = reading
-        agent.use_prior_demos(*read_demos(reading))
+        demos = first_steps(reading.paired(data.episodes), env.episode_length)
+        agent.use_prior_demos(demos, controller_commands(env, demos))
     else:
         demos = prior_demo_observations(data, paths, env)
         agent.use_prior_demos(demos, controller_commands(env, demos))
@@ -217,12 +222,6 @@ def controller_commands(env, demos: np.ndarray) -> np.ndarray | None:
     (``demos``' last values), or None where it gives none (``Env.commands_between``)."""
     known = [env.commands_between(q) for q in demos[..., -len(env.joint_names) :]]
     return None if any(c is None for c in known) else np.stack(known).astype(np.float32)
-
-
-def read_demos(reading: VideoJointReading) -> tuple[np.ndarray, np.ndarray | None]:
-    """The demonstrations of ``reading``'s latest readings: observations and controller commands."""
-    demos = first_steps(reading.paired(), reading.env.episode_length)
-    return demos, controller_commands(reading.env, demos)
 
 
 def rehearsal_paths(agent, env) -> np.ndarray | None:
