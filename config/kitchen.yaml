@@ -50,8 +50,9 @@
     # corrected back by half. Tasks by their own skill on 3 seeds: 2, 2, 2 without; 5, 3, 4
     # with them (docs/kitchen.md)
     actor_inputs: joints
-    # a bag that is only video: the demonstrations' joints read off its frames by a reader the robot
-    # trains on its own camera and joints (1, 2, 1 tasks on 3 seeds; docs/kitchen_video_only.md)
+    # a bag that is only video: the demonstrations' joints read off its frames by a reader (a CNN) the
+    # robot trains on its own camera and joints before phase 2 (1, 1, 0 tasks on 3 seeds; the reader of
+    # the features before it 1, 2, 1; docs/kitchen_video_only.md)
     demo_joints: auto
     demo_joint_noise: 0.08
     # TD3+BC's alpha: the critic's term at a quarter of the default's 0.02 beside the imitation;

@@ -97,10 +97,23 @@ def main() -> None:
     report: dict = {"run": str(args.run), "prior": [str(x) for x in paths], "frames": int(np.prod(recorded.shape[:2]))}
     report["readers"] = {}
 
+    from vgsd_ros.data.kitchen_experts import KitchenExpert
+
+    kinematics = KitchenExpert(env.env, "light_on", np.random.default_rng(0))  # a kinematic copy of the arm
+
+    def gripper_at(q: np.ndarray) -> np.ndarray:
+        return np.stack([kinematics._gripper_pose(kinematics._kin, j[:7])[0] for j in q.reshape(-1, q.shape[-1])])
+
+    true_gripper = gripper_at(recorded)
+
     def scored(name: str, read: np.ndarray, **about) -> None:
-        err = np.abs(first_steps(list(read), env.episode_length) - recorded).reshape(-1, recorded.shape[-1]).mean(0)
-        report["readers"][name] = about | {"mae_per_joint": err.astype(float).round(3).tolist()}
-        print(f"{name:14s} MAE per joint {err.round(3)}  arm {err[:7].mean():.3f} rad", flush=True)
+        read = first_steps(list(read), env.episode_length)
+        err = np.abs(read - recorded).reshape(-1, recorded.shape[-1]).mean(0)
+        # where the gripper is at the read joints against the recorded: what a demonstration's reach misses by
+        gripper = float(np.linalg.norm(gripper_at(read) - true_gripper, axis=1).mean())
+        report["readers"][name] = about | {"mae_per_joint": err.astype(float).round(3).tolist(), "gripper_m": gripper}
+        arm = err[:7].mean()
+        print(f"{name:14s} MAE per joint {err.round(3)}  arm {arm:.3f} rad  gripper {gripper:.3f} m", flush=True)
 
     if args.reading:  # the readings phase 2 labelled its demonstrations with
         scored("phase 2", saved_readings(args.reading), reading=str(args.reading))

@@ -12,12 +12,13 @@ stages:
    learning from all it has seen (docs/kitchen_video_only.md).
 
 Pixels, not the run's 64 projected features: on those an MLP read the arm 0.28 rad off after the
-same play and re-enactment, the CNN reads its four big joints to 0.05-0.06 rad.
+same play and re-enactment, the CNN 0.17 rad, its four big joints 0.05-0.07 (docs/kitchen_video_only.md).
 No joint reading, label or object state of the prior is read.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -26,6 +27,7 @@ import torch
 from torch import nn
 
 from vgsd_ros.data.atomic import atomic_write_bytes
+from vgsd_ros.learning.nets import adam
 
 #: rad of Gaussian noise on the arm joints of each synthesis round's re-enacted postures, in turn
 SYNTHESIS_NOISE = (0.3, 0.2, 0.12, 0.08, 0.05)
@@ -80,17 +82,16 @@ class JointReader:
 
     def _train(self, frames: np.ndarray, joints: np.ndarray, steps: int, lr: float) -> None:
         target = (torch.as_tensor(joints, dtype=torch.float32) - self.y_mean) / self.y_std
-        opt = torch.optim.Adam(self.net.parameters(), lr)
-        # cosine decay: the last steps settle instead of jumping by a full step's noise
-        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(1, steps))
+        opt = adam(self.net.parameters(), lr)
         self.net.train()
-        for _ in range(steps):
+        for step in range(steps):
+            # cosine decay: the last steps settle instead of jumping by a full step's noise
+            opt.param_groups[0]["lr"] = 0.5 * lr * (1.0 + math.cos(math.pi * step / steps))
             i = self.rng.integers(len(frames), size=BATCH)
             loss = (self.net(_shifted(_pixels(frames[i]), self.rng)) - target[i]).pow(2).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            schedule.step()
         self.net.eval()
 
     def refine(self, frames: np.ndarray, joints: np.ndarray, steps: int) -> None:
@@ -157,12 +158,13 @@ class VideoJointReading:
                 f"demo_joints: read: {self.env.name} offers no postures to see itself in (Env.reaching_postures); "
                 "record the joints beside the video, or set demo_fraction: 0"
             )
+        say = progress or (lambda _: None)
+        say(f"joint reader: {len(postures)} postures of reaching play seen, then {self.fit_steps} steps of learning")
         frames, joints = self.env.frames_at(postures, self.rng)
         reader = JointReader(frames, joints, self.fit_steps, self.rng)
         self._read(reader)
         for r, sigma in enumerate(SYNTHESIS_NOISE[: self.rounds]):
-            if progress:
-                progress(f"joint reader: synthesis round {r + 1} of {self.rounds}")
+            say(f"joint reader: synthesis round {r + 1} of {self.rounds}")
             postures = reenacted_postures(np.concatenate(self.readings), self.per_round, sigma, self.rng)
             more, at = self.env.frames_at(postures, self.rng)
             frames, joints = np.concatenate([frames, more]), np.concatenate([joints, at])
