@@ -128,8 +128,10 @@ def main() -> None:
     episodes = label.episodes if label else prior_frames
 
     def read_all(reader: JointReader, name: str, frames: int) -> list[np.ndarray]:
-        scored(name, [smoothed(reader(f)[None])[0] for f in prior_frames], trained_on_frames=frames)
-        return [smoothed(reader(f)[None])[0] for f in episodes]
+        """Scores ``reader`` on the prior; returns its readings of the episodes it re-enacts from."""
+        read = [smoothed(reader(f)[None])[0] for f in prior_frames]
+        scored(name, read, trained_on_frames=frames)
+        return [smoothed(reader(f)[None])[0] for f in episodes] if label else read
 
     t0 = time.time()
     x, q = env.frames_at(env.reaching_postures(args.play, rng), rng)

@@ -15,7 +15,7 @@ from vgsd_ros.data.pairs import EpisodeIndex
 from vgsd_ros.learning.ablations import VGSD_LEARNERS
 from vgsd_ros.learning.agent import VGSDAgent
 from vgsd_ros.learning.baselines import BASELINES, ScratchDDPG, make_baseline
-from vgsd_ros.learning.config import RETIRED_SETTINGS, TRAINER_SECTION, VGSDConfig, config_text, read_ros_params
+from vgsd_ros.learning.config import TRAINER_SECTION, VGSDConfig, config_text, read_ros_params, without_retired
 from vgsd_ros.learning.finite import NonFiniteError, non_finite_tensors
 
 MODEL_FILE = "model.pt"
@@ -185,7 +185,7 @@ def _read_model(checkpoint: str | Path) -> tuple[Path, dict[str, Any], VGSDConfi
             "pretrain' and 'vgsd train', or load it with the vgsd_ros release that wrote it"
         )
     try:
-        saved = VGSDConfig().updated({k: v for k, v in values.items() if k not in RETIRED_SETTINGS})
+        saved = VGSDConfig().updated(without_retired(values))
     except ValueError as exc:
         raise ValueError(f"checkpoint {model}: not a vgsd_ros model ({exc})") from exc
     return model, payload, saved
@@ -219,5 +219,4 @@ def run_settings(run_dir: str | Path) -> dict[str, Any]:
     """The settings written in a run's ``config.yaml`` (none if it has no such file; retired ones
     dropped)."""
     path = Path(run_dir) / CONFIG_FILE
-    settings = read_ros_params(path, TRAINER_SECTION) if path.is_file() else {}
-    return {k: v for k, v in settings.items() if k not in RETIRED_SETTINGS}
+    return without_retired(read_ros_params(path, TRAINER_SECTION)) if path.is_file() else {}

@@ -54,6 +54,13 @@ NON_NEGATIVE_INTS = (
 )
 #: settings of earlier versions a saved run may hold, which no longer mean anything: dropped on load
 RETIRED_SETTINGS = frozenset({"joint_reader_every"})  # the reader refitted on the replay (features, not pixels)
+
+
+def without_retired(settings: dict[str, Any]) -> dict[str, Any]:
+    """A saved run's ``settings`` less the ``RETIRED_SETTINGS`` an earlier version wrote there."""
+    return {k: v for k, v in settings.items() if k not in RETIRED_SETTINGS}
+
+
 #: rates, temperatures and widths that must be above 0
 POSITIVE_FLOATS = ("pretrain_lr", "value_temperature", "lr")
 

@@ -203,10 +203,9 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
             reading.bootstrap(print)
         agent.joint_reading = reading
         demos = first_steps(reading.paired(data.episodes), env.episode_length)
-        agent.use_prior_demos(demos, controller_commands(env, demos))
     else:
         demos = prior_demo_observations(data, paths, env)
-        agent.use_prior_demos(demos, controller_commands(env, demos))
+    agent.use_prior_demos(demos, controller_commands(env, demos))
     if cfg.demo_joint_noise > 0:
         gains = env.command_gains()
         if gains is None:
