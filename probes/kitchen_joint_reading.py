@@ -2,7 +2,8 @@
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_joint_reading.py \
         [--run checkpoints/kitchen] [--prior BAG] [--play 6000] [--rounds 0.3,0.2,0.12] \
-        [--per-round 2500] [--fit-steps 3000] [--refine-steps 1000] [--label VIDEO_BAG --labelled OUT_BAG] \
+        [--per-round 2500] [--fit-steps 3000] [--refine-steps 1000] [--compare-every 5] \
+        [--label VIDEO_BAG --labelled OUT_BAG] \
         [--out FILE.json]
 
 A video-only prior has no joint readings to pair its frames with (phase 2's demonstrations need
@@ -19,13 +20,19 @@ phase 2 cannot, after each stage:
 - ``synthesis``: analysis by synthesis from ``play`` — the reader reads the prior, the robot
   re-enacts each read posture (smoothed along its episode, moved by Gaussian noise of each
   ``--rounds`` rad in turn), sees itself and the reader goes on learning from all it has seen;
-  ``--per-round`` postures a round.
+  ``--per-round`` postures a round;
+- ``render and compare``: the last reading corrected at every ``--compare-every``-th frame, the
+  robot's own rendering at a posture moved until it comes closest to the video's frame (0: none).
 
 ``--label VIDEO_BAG`` re-enacts from that bag's frames instead (a video alone: none of its joints is
 read, it has none) and ``--labelled OUT_BAG`` writes it again with the last reader's joints beside
 each frame: a prior phase 2 takes demonstrations from (``vgsd train`` on a run pretrained on it).
 ``--reading RUN/joint_reading.npz`` scores what a phase 2 on the video alone (``demo_joints``)
-read, against the joints ``--prior`` (the same episodes, with joints) recorded.
+read, against the joints ``--prior`` (the same episodes, with joints) recorded; with
+``--compared-out FILE`` also that reading after render and compare, saved to FILE. ``--visibility N``
+asks what a frame shows at all: at N of ``--prior``'s frames, how far (``frame_distance``) the
+robot's own rendering at the recorded posture moves when the fingers go from shut to open,
+against when the first joint moves by 0.02 rad.
 """
 
 from __future__ import annotations
@@ -42,7 +49,13 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from vgsd_ros.learning.joint_reading import JointReader, reenacted_postures, saved_readings, smoothed  # noqa: E402
+from vgsd_ros.learning.joint_reading import (  # noqa: E402
+    JointReader,
+    compared,
+    reenacted_postures,
+    saved_readings,
+    smoothed,
+)
 
 
 def write_labelled(video: Path, out: Path, joints: list[np.ndarray], stamps: list[np.ndarray], names) -> None:
@@ -75,6 +88,7 @@ def main() -> None:
     p.add_argument("--per-round", type=int, default=2500)
     p.add_argument("--fit-steps", type=int, default=3000)
     p.add_argument("--refine-steps", type=int, default=1000)
+    p.add_argument("--compare-every", type=int, default=5, help="render and compare at every Nth frame; 0: none")
     p.add_argument("--out", type=Path, default=ROOT / "probes/kitchen_joint_reading.json")
     p.add_argument("--label", type=Path, default=None, help="a video-only bag: re-enacted from and labelled")
     p.add_argument("--labelled", type=Path, default=None, help="with --label: the bag written, it and the read joints")
@@ -84,6 +98,10 @@ def main() -> None:
         default=None,
         help="a phase-2 run's joint_reading.npz (demo_joints: read) of a video of --prior's episodes: scored alone",
     )
+    p.add_argument(
+        "--compared-out", type=Path, default=None, help="with --reading: that reading after render and compare, saved"
+    )
+    p.add_argument("--visibility", type=int, default=0, help="frames to measure what the fingers change in, alone")
     args = p.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -115,8 +133,41 @@ def main() -> None:
         arm = err[:7].mean()
         print(f"{name:14s} MAE per joint {err.round(3)}  arm {arm:.3f} rad  gripper {gripper:.3f} m", flush=True)
 
+    if args.visibility:  # what the camera shows of the fingers, against a small move of the arm
+        from vgsd_ros.learning.joint_reading import frame_distance
+
+        video = read_prior(paths, topic=topic).episodes
+        pairs = [(e[t], d[t]) for e, d in zip(video, recorded) for t in range(min(len(e), len(d)))]
+        frames, postures = [f for f, _ in pairs], [q for _, q in pairs]
+        picked = np.random.default_rng(0).choice(len(frames), size=min(args.visibility, len(frames)), replace=False)
+        fingers, arm = [], []
+        for i in picked:
+            q = postures[i].astype(np.float64)
+            shut, wide, moved = q.copy(), q.copy(), q.copy()
+            shut[7:], wide[7:] = env.env.joint_low[7:], env.env.joint_high[7:]
+            moved[0] += 0.02
+            at = env.frame_at(q)[0]
+            fingers.append(frame_distance(env.frame_at(shut)[0], env.frame_at(wide)[0]))
+            arm.append(frame_distance(at, env.frame_at(moved)[0]))
+        report["visibility"] = {
+            "frames": len(picked),
+            "fingers_shut_to_open": float(np.mean(fingers)),
+            "joint1_by_0.02_rad": float(np.mean(arm)),
+        }
+        print(f"frame distance, fingers shut to open: {np.mean(fingers):.3f}; joint 1 by 0.02 rad: {np.mean(arm):.3f}")
+        report["command"] = " ".join(sys.argv)
+        args.out.write_text(json.dumps(report, indent=1) + "\n")
+        return
+
     if args.reading:  # the readings phase 2 labelled its demonstrations with
         scored("phase 2", saved_readings(args.reading), reading=str(args.reading))
+        if args.compared_out:  # that reading corrected by render and compare, as phase 2 would
+            read = [
+                smoothed(compared(f, q, env.frame_at, args.compare_every)[None])[0]
+                for f, q in zip(read_prior(paths, topic=topic).episodes, saved_readings(args.reading))
+            ]
+            scored("render and compare", read, every=args.compare_every)
+            np.savez(args.compared_out, readings=np.concatenate(read), lengths=[len(r) for r in read], seen=0)
         report["command"] = " ".join(sys.argv)
         args.out.write_text(json.dumps(report, indent=1) + "\n")
         return
@@ -143,6 +194,17 @@ def main() -> None:
         x, q = np.concatenate([x, nx]), np.concatenate([q, nq])
         reader.refine(x, q, args.refine_steps)
         read = read_all(reader, f"synthesis {r + 1}", len(x))
+    if args.compare_every > 0:
+
+        def compared_all(episodes: list[np.ndarray]) -> list[np.ndarray]:
+            read = [smoothed(reader(f)[None])[0] for f in episodes]
+            return [smoothed(compared(f, q, env.frame_at, args.compare_every)[None])[0] for f, q in zip(episodes, read)]
+
+        t0 = time.time()
+        prior_read = compared_all(prior_frames)
+        scored("render and compare", prior_read, every=args.compare_every)
+        print(f"render and compare in {time.time() - t0:.0f} s", flush=True)
+        read = compared_all(episodes) if label else prior_read
     if args.labelled:
         write_labelled(args.label, args.labelled, read, label.stamps_ns, env.joint_names)
         print(f"wrote {args.labelled}: {args.label} and the joints read off its frames", flush=True)

@@ -80,13 +80,14 @@ def test_train_and_eval_a_video_run_in_the_kitchen(tmp_path, video_run, capsys):
     run = tmp_path / "run"
     shutil.copytree(video_run, run)
     # a video alone has no joint readings for the demonstrations: they are read off its frames, by a
-    # reader of the robot's own frames (play, then a round of re-enactment)
+    # reader of the robot's own frames (play, then a round of re-enactment, then render and compare)
     reader = ["joint_reader_play=24", "joint_reader_rounds=1", "joint_reader_fit_steps=20"]
-    reader += ["joint_reader_refine_steps=10", "seed_frames=50"]
+    reader += ["joint_reader_refine_steps=10", "joint_reader_compare_every=10", "seed_frames=50"]
     args = ["--steps", "150", *(a for setting in reader for a in ("--set", setting)), "--quiet"]
     assert main(["train", "--run", str(run), *args]) == 0
     said = capsys.readouterr().out
     assert "the demonstrations' joints read off its frames" in said and "synthesis round 1 of 1" in said
+    assert "render and compare at every 10th frame" in said
     meta = json.loads((run / "run.json").read_text())
     assert meta["env_steps"] == 150 and meta["phase"] == "train"
     # continued, phase 2 goes on from the saved reading instead of playing again

@@ -10,7 +10,7 @@ from vgsd_ros.data.bag_reader import PriorData
 from vgsd_ros.envs.kitchen import Kitchen
 from vgsd_ros.envs.pointmass import PointMass
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.joint_reading import JointReader, VideoJointReading, smoothed
+from vgsd_ros.learning.joint_reading import JointReader, VideoJointReading, compared, compared_posture, smoothed
 from vgsd_ros.learning.prior_demos import demo_joint_source
 
 
@@ -29,6 +29,37 @@ def test_the_reader_learns_joints_it_was_not_shown():
     assert err < 0.3 * baseline
     reader.refine(frames[:500], q[:500], 200)
     assert np.abs(reader(frames[500:]) - q[500:]).mean() < 0.3 * baseline
+
+
+def _blob(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A toy camera: a soft bright spot whose place is two joints' values (each in [0, 1])."""
+    q = np.clip(q, 0.0, 1.0)
+    r, c = 4 + q * 16
+    y, x = np.mgrid[:24, :24]
+    spot = 255 * np.exp(-((y - r) ** 2 + (x - c) ** 2) / 8.0)
+    return np.repeat(spot[..., None], 3, 2).astype(np.uint8), q
+
+
+def test_render_and_compare_finds_the_posture_a_frame_shows():
+    """From a reading 0.15 off, moving a joint at a time while the rendering comes closer finds
+    the posture the frame was rendered at; a start out of range is brought into it."""
+    truth = np.array([0.4, 0.7])
+    frame = _blob(truth)[0]
+    found = compared_posture(frame, truth + [0.15, -0.15], _blob)
+    assert np.abs(found - truth).max() < 0.02
+    assert (compared_posture(_blob(np.array([1.0, 0.0]))[0], np.array([1.3, -0.2]), _blob) == [1.0, 0.0]).all()
+
+
+def test_render_and_compare_corrects_an_episode_between_its_key_frames():
+    """Compared at every 4th frame (and the last), an episode's readings come close to the postures
+    shown all along it, the frames between corrected by interpolation."""
+    t = np.linspace(0.0, 1.0, 11)[:, None]
+    truth = np.concatenate([0.2 + 0.5 * t, 0.8 - 0.4 * t], 1)
+    frames = np.stack([_blob(q)[0] for q in truth])
+    read = truth + [0.12, 0.1]
+    out = compared(frames, read, _blob, every=4)
+    assert out.shape == read.shape
+    assert np.abs(out - truth).mean() < 0.2 * np.abs(read - truth).mean()
 
 
 def test_smoothing_averages_along_each_episode_and_holds_its_ends():
@@ -84,7 +115,7 @@ def test_the_demonstrations_joints_come_from_where_the_prior_and_env_allow(tmp_p
 
 @pytest.mark.xdist_group("video_run")
 def test_a_reading_bootstraps_from_play_and_re_enactment(video_run, tmp_path):
-    """Play and a round of re-enactment give every video episode a reading of the robot's joints;
+    """Play, a round of re-enactment and render and compare give every video episode a reading of the robot's joints;
     saved, a reading of the same video goes on from it, of another is refused."""
     from vgsd_ros.learning.checkpoint import load_checkpoint
     from vgsd_ros.pipeline import run_env
@@ -93,7 +124,10 @@ def test_a_reading_bootstraps_from_play_and_re_enactment(video_run, tmp_path):
     env = run_env(agent.cfg, video_run, meta)
     rng = np.random.default_rng(0)
     video = [rng.integers(0, 256, (7, env.height, env.width, 3), dtype=np.uint8) for _ in range(2)]
-    reading = VideoJointReading(video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng)
+    frame, at = env.frame_at(np.full(9, 9.0))  # render and compare's view: in range, as the prior's frames
+    assert frame.shape == video[0].shape[1:] and frame.dtype == np.uint8
+    np.testing.assert_allclose(at, env.env.joint_high)
+    reading = VideoJointReading(video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng, compare_every=3)
     reading.bootstrap()
     assert reading.seen == 12 + 5  # play, then a round of 5/12 as many re-enactments
     assert [r.shape for r in reading.readings] == [(7, 9), (7, 9)]

@@ -188,19 +188,21 @@ def test_kitchen_camera(tmp_path):
 
 
 def test_kitchen_joint_reading(tmp_path, kitchen_prior):
-    """The reader is scored on the prior after play and each round; a video-only bag is
+    """The reader is scored on the prior after play, each round and render and compare; a video-only bag is
     re-enacted from and written again with a joint reading beside each of its frames."""
     from vgsd_ros.cli import main
     from vgsd_ros.data.bag_reader import has_topic, read_prior
+    from vgsd_ros.learning.joint_reading import saved_readings
 
     video = tmp_path / "video"
     cmd = ["prior", "kitchen", "--tasks", "light_on", "--episodes", "1", "--steps", "10", "--video-only"]
     assert main([*cmd, "--compressed", "jpeg", "--out", str(video)]) == 0
     args = ["--prior", str(kitchen_prior), "--play", "20", "--rounds", "0.1", "--per-round", "10"]
-    args += ["--fit-steps", "5", "--refine-steps", "5", "--label", str(video), "--labelled", str(tmp_path / "labelled")]
+    args += ["--fit-steps", "5", "--refine-steps", "5", "--compare-every", "8"]
+    args += ["--label", str(video), "--labelled", str(tmp_path / "labelled")]
     out = probe("kitchen_joint_reading.py", *args, "--out", str(tmp_path / "r.json"))
     report = json.loads((tmp_path / "r.json").read_text())
-    assert "synthesis 1" in out and set(report["readers"]) == {"play", "synthesis 1"}
+    assert "synthesis 1" in out and set(report["readers"]) == {"play", "synthesis 1", "render and compare"}
     assert len(report["readers"]["play"]["mae_per_joint"]) == 9
     assert report["readers"]["synthesis 1"]["trained_on_frames"] == 20 + 10
     assert not has_topic(video, "joint_states")
@@ -209,8 +211,13 @@ def test_kitchen_joint_reading(tmp_path, kitchen_prior):
     assert [len(e) for e in joints.episodes] == [len(e) for e in frames.episodes] == [11]
     assert joints.labels == ["light_on"] and np.isfinite(joints.episodes[0]).all()
     # a phase-2 reading (demo_joints: read) of the prior's episodes, scored against the joints it recorded
-    lengths = [len(e) for e in read_prior(kitchen_prior, topic="camera/image_raw").episodes]
-    np.savez(tmp_path / "reading.npz", readings=np.zeros((sum(lengths), 9)), lengths=lengths)
+    frames = read_prior(kitchen_prior, topic="camera/image_raw")
+    joints = read_prior(kitchen_prior, topic="joint_states")
+    lengths = [len(e) for e in frames.episodes]
+    # the recorded joints at each frame's stamp, the arm's big joints 0.1 rad off
+    at = [np.clip(np.searchsorted(j, f), 0, len(j) - 1) for f, j in zip(frames.stamps_ns, joints.stamps_ns)]
+    reading = np.concatenate([q[i] for q, i in zip(joints.episodes, at)]) + np.r_[[0.1] * 4, [0.0] * 5]
+    np.savez(tmp_path / "reading.npz", readings=reading, lengths=lengths)
     args = [
         "--prior",
         str(kitchen_prior),
@@ -219,6 +226,18 @@ def test_kitchen_joint_reading(tmp_path, kitchen_prior):
         "--out",
         str(tmp_path / "p.json"),
     ]
+    args += ["--compare-every", "30", "--compared-out", str(tmp_path / "compared.npz")]
     assert "phase 2 " in probe("kitchen_joint_reading.py", *args)
-    scored = json.loads((tmp_path / "p.json").read_text())["readers"]["phase 2"]["mae_per_joint"]
-    assert len(scored) == 9 and scored[3] > 0.5  # the Panda's elbow is far from 0 rad
+    readers = json.loads((tmp_path / "p.json").read_text())["readers"]
+    scored = readers["phase 2"]["mae_per_joint"]
+    assert len(scored) == 9 and 0.09 < np.mean(scored[:4]) < 0.11
+    # render and compare brings the big joints closer to the recorded (the wrist, a few pixels of this
+    # small frame, it may turn to a posture that looks alike)
+    assert np.mean(readers["render and compare"]["mae_per_joint"][:4]) < 0.7 * np.mean(scored[:4])
+    assert saved_readings(tmp_path / "compared.npz")[0].shape == (lengths[0], 9)
+    # what the frames show: the fingers' whole range moves the robot's rendering less than 0.02 rad of its base
+    args = ["--prior", str(kitchen_prior), "--visibility", "4", "--out", str(tmp_path / "v.json")]
+    out = probe("kitchen_joint_reading.py", *args)
+    seen = json.loads((tmp_path / "v.json").read_text())["visibility"]
+    assert "fingers shut to open" in out and seen["frames"] == 4
+    assert 0.0 < seen["fingers_shut_to_open"] < seen["joint1_by_0.02_rad"]

@@ -72,9 +72,10 @@ class Env(abc.ABC):
         for it to see itself in (learning/joint_reading.py); None where the env offers none."""
         return None
 
-    def show_posture(self, joints: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Place the robot at rest at ``joints`` for its camera, the scene's objects moved at
-        random; returns the joints it reads there (where ``reaching_postures`` gives postures)."""
+    def show_posture(self, joints: np.ndarray, rng: np.random.Generator, moved: float = 0.5) -> np.ndarray:
+        """Place the robot at rest at ``joints`` for its camera, each of the scene's objects moved at
+        random with probability ``moved``; returns the joints it reads there (where
+        ``reaching_postures`` gives postures)."""
         raise ValueError(f"show_posture: {self.name} cannot be placed at a posture to see itself")
 
     def task_success(self, task: str) -> bool:  # pragma: no cover - overridden where tasks exist

@@ -27,6 +27,7 @@ class CameraEnv(Env):
         self.feature_dim = observer.dim
         self.frame: np.ndarray | None = None  # the last rendered frame
         self.seconds = {"physics": 0.0, "render": 0.0, "encode": 0.0}
+        self._unmoved = np.random.default_rng(0)  # show_posture's, drawn from for no object when moved=0
 
     @property
     def obs_dim(self) -> int:
@@ -74,8 +75,8 @@ class CameraEnv(Env):
     def reaching_postures(self, n: int, rng: np.random.Generator) -> np.ndarray | None:
         return self.env.reaching_postures(n, rng)
 
-    def show_posture(self, joints: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return self.env.show_posture(joints, rng)
+    def show_posture(self, joints: np.ndarray, rng: np.random.Generator, moved: float = 0.5) -> np.ndarray:
+        return self.env.show_posture(joints, rng, moved)
 
     def frames_at(self, postures: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """The robot's camera frames, coded as the prior's were, with the robot at each of
@@ -90,6 +91,14 @@ class CameraEnv(Env):
             return np.zeros((0, self.height, self.width, 3), np.uint8), np.zeros((0, len(self.joint_names)), np.float32)
         coded = coded_like_the_prior(np.stack(frames), self.observer.projection.frame_codec)
         return coded, np.stack(joints).astype(np.float32)
+
+    def frame_at(self, posture: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's camera frame, coded as the prior's were, with the robot at rest at
+        ``posture`` and the scene's objects where an episode starts, and the posture it took
+        there (within its joints' range); for render and compare (learning/joint_reading.py)."""
+        joints = self.env.show_posture(posture, self._unmoved, moved=0.0)
+        frame = self.env.render(self.width, self.height)[None]
+        return coded_like_the_prior(frame, self.observer.projection.frame_codec)[0], joints
 
     def task_success(self, task: str) -> bool:
         return self.env.task_success(task)

@@ -51,6 +51,7 @@ NON_NEGATIVE_INTS = (
     "joint_reader_play",
     "joint_reader_rounds",
     "joint_reader_refine_steps",
+    "joint_reader_compare_every",
 )
 #: settings of earlier versions a saved run may hold, which no longer mean anything: dropped on load
 RETIRED_SETTINGS = frozenset({"joint_reader_every"})  # the reader refitted on the replay (features, not pixels)
@@ -139,13 +140,15 @@ class VGSDConfig:
     demo_joint_noise: float = 0.0
     # with demo_fraction on a video: the demonstrations' joints as the bag recorded them beside the frames |
     # read: read off the frames by a reader the robot trains on its own camera and joints before phase 2 (reaching
-    # play, then joint_reader_rounds of re-enacting what it reads; learning/joint_reading.py) | auto: recorded
-    # where the bag has them, else read
+    # play, joint_reader_rounds of re-enacting what it reads, render and compare; learning/joint_reading.py) |
+    # auto: recorded where the bag has them, else read
     demo_joints: str = "auto"
     joint_reader_play: int = 6000  # postures of reaching play the reader first learns from
     joint_reader_rounds: int = 3  # rounds of analysis by synthesis (at most 5)
     joint_reader_fit_steps: int = 3000  # Adam steps of 64 frames the reader first learns by
     joint_reader_refine_steps: int = 1000  # Adam steps a round of re-enactment adds
+    # render and compare the reading at every this-many-th frame of each video episode (interpolated between); 0: off
+    joint_reader_compare_every: int = 5
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)

@@ -9,7 +9,12 @@ stages:
    the scene's objects moved at random;
 2. analysis by synthesis: the robot re-enacts the postures the reader reads off the video, moved by
    noise that falls round by round (``SYNTHESIS_NOISE``), sees itself there and the reader goes on
-   learning from all it has seen (docs/kitchen_video_only.md).
+   learning from all it has seen (docs/kitchen_video_only.md);
+3. render and compare: at every few frames of the video the robot takes the posture read there and
+   moves it, a joint at a time, while its own frame comes closer to the video's (``compared``).
+
+The third stage is what the gripper's place needed: the reader puts it 0.10 m from where the video
+has it, render and compare 0.05 (docs/kitchen_video_only.md).
 
 Pixels, not the run's 64 projected features: on those an MLP read the arm 0.28 rad off after the
 same play and re-enactment, the CNN 0.17 rad, its four big joints 0.05-0.07 (docs/kitchen_video_only.md).
@@ -18,6 +23,7 @@ No joint reading, label or object state of the prior is read.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -38,6 +44,9 @@ JOINT_READING_FILE = "joint_reading.npz"  # a run's reading, saved with each pha
 BATCH = 64  # frames an Adam step
 SHIFT = 2  # px of random shift a training frame is moved by: the reader reads the arm, not the pixel grid
 LEARNING_RATE, REFINE_RATE = 1e-3, 3e-4  # a first fit's, and a refinement's on more frames
+COMPARE_STEPS = (0.08, 0.04, 0.02, 0.01)  # rad a joint moves by in render and compare, coarse to fine
+COMPARE_SWEEPS = 3  # passes over the arm's joints at each step size, at most
+WRIST, WRIST_GRID = (4, 5, 6), 0.5  # the wrist's joints (0-based), and rad between the turns first tried
 
 
 class _ReaderNet(nn.Module):
@@ -111,6 +120,75 @@ def smoothed(q: np.ndarray, window: int = SMOOTHING) -> np.ndarray:
     return np.mean([padded[:, i : i + q.shape[1]] for i in range(window)], 0)
 
 
+def frame_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean absolute difference of two frames' pixels: where the arm is drawn in one and not the
+    other, the doors and drawers open or shut in both alike."""
+    return float(np.abs(a.astype(np.float32) - b.astype(np.float32)).mean())
+
+
+def compared_posture(
+    frame: np.ndarray, start: np.ndarray, render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+) -> np.ndarray:
+    """The posture near ``start`` whose rendering comes closest to ``frame``: the best of a grid of
+    wrist turns, then coordinate descent on the arm's joints (``COMPARE_STEPS``, each tried both
+    ways and followed while it helps).
+    ``render(posture)`` gives the robot's frame there and the posture it could take (its range)."""
+    best, best_q = math.inf, start
+    # first the wrist's turns a grid apart: its joints look alike a step away, and a joint at a time
+    # does not undo a turn of two (on the light's and knob's episodes the gripper came 0.06 m off
+    # without the grid, 0.04 with it)
+    wrist = [j for j in WRIST if j < len(start)]
+    for offset in itertools.product((-WRIST_GRID, 0.0, WRIST_GRID), repeat=len(wrist)):
+        trial = start.copy()
+        trial[wrist] += offset
+        seen, trial = render(trial)
+        d = frame_distance(seen, frame)
+        if d < best:
+            best, best_q = d, trial
+    for step in COMPARE_STEPS:
+        for _ in range(COMPARE_SWEEPS):
+            improved = False
+            for j in range(min(ARM_JOINTS, len(start))):
+                for sign in (1.0, -1.0):
+                    moved = False
+                    while True:  # a move that helps is followed on the same way
+                        trial = best_q.copy()
+                        trial[j] += sign * step
+                        seen, trial = render(trial)
+                        d = frame_distance(seen, frame)
+                        if d >= best:
+                            break
+                        best, best_q, moved = d, trial, True
+                    if moved:
+                        improved = True
+                        break
+            if not improved:
+                break
+    return best_q
+
+
+def compared(
+    frames: np.ndarray,
+    readings: np.ndarray,
+    render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    every: int,
+) -> np.ndarray:
+    """An episode's ``readings`` (T × J) corrected by render and compare at every ``every``-th of
+    its ``frames`` and its last, the corrections between them interpolated. Each such frame starts
+    from its reading moved by the last frame's correction (the video's arm moves smoothly), or from
+    its reading alone where that renders closer."""
+    keys = sorted({*range(0, len(frames), every), len(frames) - 1})
+    corrections = np.zeros((len(keys), readings.shape[1]))
+    last = np.zeros(readings.shape[1])
+    for k, t in enumerate(keys):
+        start = readings[t] + last
+        if frame_distance(render(readings[t])[0], frames[t]) < frame_distance(render(start)[0], frames[t]):
+            start = readings[t]
+        last = corrections[k] = compared_posture(frames[t], start, render) - readings[t]
+    at = np.arange(len(frames))
+    return readings + np.stack([np.interp(at, keys, c) for c in corrections.T], 1)
+
+
 def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.random.Generator) -> np.ndarray:
     """``n`` postures drawn from ``readings`` (N × J), the arm's joints moved by Gaussian noise of
     ``noise`` rad: a round of analysis by synthesis (the env keeps them within the joints' range)."""
@@ -138,11 +216,13 @@ class VideoJointReading:
         fit_steps: int,
         refine_steps: int,
         rng: np.random.Generator,
+        compare_every: int = 0,
     ) -> None:
         if not 0 <= rounds <= len(SYNTHESIS_NOISE):
             raise ValueError(f"joint_reader_rounds: expected 0..{len(SYNTHESIS_NOISE)} rounds, got {rounds}")
         self.video, self.env, self.rng = video, env, rng
         self.play, self.rounds, self.fit_steps, self.refine_steps = play, rounds, fit_steps, refine_steps
+        self.compare_every = compare_every
         self.per_round = max(1, round(play * SYNTHESIS_SHARE))
         self.seen = 0  # frames of itself the reader learnt from
         self.readings: list[np.ndarray] = []  # per episode T × n joints
@@ -151,7 +231,8 @@ class VideoJointReading:
         self.readings = [smoothed(reader(f)[None])[0] for f in self.video]
 
     def bootstrap(self, progress: Callable[[str], None] | None = None) -> None:
-        """Reaching play, then ``rounds`` of analysis by synthesis; leaves the env reset."""
+        """Reaching play, then ``rounds`` of analysis by synthesis, then render and compare at every
+        ``compare_every``-th frame (0: none); leaves the env reset."""
         postures = self.env.reaching_postures(self.play, self.rng)
         if postures is None:
             raise ValueError(
@@ -171,7 +252,18 @@ class VideoJointReading:
             reader.refine(frames, joints, self.refine_steps)
             self._read(reader)
         self.seen = len(frames)
+        if self.compare_every > 0:
+            self._compare(say)
         self.env.reset()
+
+    def _compare(self, say: Callable[[str], None]) -> None:
+        from tqdm import tqdm
+
+        say(f"joint reader: render and compare at every {self.compare_every}th frame")
+        with tqdm(total=len(self.video), desc="render and compare", unit="episode", leave=False) as bar:
+            for i, (f, r) in enumerate(zip(self.video, self.readings)):
+                self.readings[i] = smoothed(compared(f, r, self.env.frame_at, self.compare_every)[None])[0]
+                bar.update()
 
     def save(self, path: str | Path) -> None:
         """The readings (written atomically): a resumed phase 2 goes on from them instead of
