@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 
 from vgsd_ros.learning.joint_reading import (  # noqa: E402
     JointReader,
-    compared,
+    compared_readings,
     reenacted_postures,
     saved_readings,
     smoothed,
@@ -162,10 +162,8 @@ def main() -> None:
     if args.reading:  # the readings phase 2 labelled its demonstrations with
         scored("phase 2", saved_readings(args.reading), reading=str(args.reading))
         if args.compared_out:  # that reading corrected by render and compare, as phase 2 would
-            read = [
-                smoothed(compared(f, q, env.frame_at, args.compare_every)[None])[0]
-                for f, q in zip(read_prior(paths, topic=topic).episodes, saved_readings(args.reading))
-            ]
+            video = read_prior(paths, topic=topic).episodes
+            read = compared_readings(video, saved_readings(args.reading), env.frame_at, args.compare_every, bar=True)
             scored("render and compare", read, every=args.compare_every)
             np.savez(args.compared_out, readings=np.concatenate(read), lengths=[len(r) for r in read], seen=0)
         report["command"] = " ".join(sys.argv)
@@ -198,7 +196,7 @@ def main() -> None:
 
         def compared_all(episodes: list[np.ndarray]) -> list[np.ndarray]:
             read = [smoothed(reader(f)[None])[0] for f in episodes]
-            return [smoothed(compared(f, q, env.frame_at, args.compare_every)[None])[0] for f, q in zip(episodes, read)]
+            return compared_readings(episodes, read, env.frame_at, args.compare_every, bar=True)
 
         t0 = time.time()
         prior_read = compared_all(prior_frames)

@@ -11,7 +11,8 @@ stages:
    noise that falls round by round (``SYNTHESIS_NOISE``), sees itself there and the reader goes on
    learning from all it has seen (docs/kitchen_video_only.md);
 3. render and compare: at every few frames of the video the robot takes the posture read there and
-   moves it, a joint at a time, while its own frame comes closer to the video's (``compared``).
+   moves it (a grid of wrist turns, then a joint at a time) while its own frame comes closer to the
+   video's (``compared``).
 
 The third stage is what the gripper's place needed: the reader puts it 0.10 m from where the video
 has it, render and compare 0.05 (docs/kitchen_video_only.md).
@@ -189,6 +190,21 @@ def compared(
     return readings + np.stack([np.interp(at, keys, c) for c in corrections.T], 1)
 
 
+def compared_readings(
+    video: list[np.ndarray],
+    readings: list[np.ndarray],
+    render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    every: int,
+    bar: bool = False,
+) -> list[np.ndarray]:
+    """Each episode's readings after render and compare (``compared``), smoothed along it as the
+    reader's are; ``bar``: a progress bar over the episodes."""
+    from tqdm import tqdm
+
+    episodes = tqdm(list(zip(video, readings)), desc="render and compare", unit="episode", disable=not bar)
+    return [smoothed(compared(f, r, render, every)[None])[0] for f, r in episodes]
+
+
 def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.random.Generator) -> np.ndarray:
     """``n`` postures drawn from ``readings`` (N × J), the arm's joints moved by Gaussian noise of
     ``noise`` rad: a round of analysis by synthesis (the env keeps them within the joints' range)."""
@@ -253,17 +269,11 @@ class VideoJointReading:
             self._read(reader)
         self.seen = len(frames)
         if self.compare_every > 0:
-            self._compare(say)
+            say(f"joint reader: render and compare at every {self.compare_every}th frame")
+            self.readings = compared_readings(
+                self.video, self.readings, self.env.frame_at, self.compare_every, bar=progress is not None
+            )
         self.env.reset()
-
-    def _compare(self, say: Callable[[str], None]) -> None:
-        from tqdm import tqdm
-
-        say(f"joint reader: render and compare at every {self.compare_every}th frame")
-        with tqdm(total=len(self.video), desc="render and compare", unit="episode", leave=False) as bar:
-            for i, (f, r) in enumerate(zip(self.video, self.readings)):
-                self.readings[i] = smoothed(compared(f, r, self.env.frame_at, self.compare_every)[None])[0]
-                bar.update()
 
     def save(self, path: str | Path) -> None:
         """The readings (written atomically): a resumed phase 2 goes on from them instead of
