@@ -53,6 +53,7 @@ from vgsd_ros.learning.joint_reading import (  # noqa: E402
     JointReader,
     compared_readings,
     reenacted_postures,
+    save_readings,
     saved_readings,
     smoothed,
 )
@@ -160,12 +161,13 @@ def main() -> None:
         return
 
     if args.reading:  # the readings phase 2 labelled its demonstrations with
-        scored("phase 2", saved_readings(args.reading), reading=str(args.reading))
+        saved = saved_readings(args.reading)
+        scored("phase 2", saved, reading=str(args.reading))
         if args.compared_out:  # that reading corrected by render and compare, as phase 2 would
             video = read_prior(paths, topic=topic).episodes
-            read = compared_readings(video, saved_readings(args.reading), env.frame_at, args.compare_every, bar=True)
+            read = compared_readings(video, saved, env.frame_at, args.compare_every, bar=True)
             scored("render and compare", read, every=args.compare_every)
-            np.savez(args.compared_out, readings=np.concatenate(read), lengths=[len(r) for r in read], seen=0)
+            save_readings(args.compared_out, read)
         report["command"] = " ".join(sys.argv)
         args.out.write_text(json.dumps(report, indent=1) + "\n")
         return

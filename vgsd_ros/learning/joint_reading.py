@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -128,18 +128,29 @@ def frame_distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def compared_posture(
-    frame: np.ndarray, start: np.ndarray, render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    frame: np.ndarray,
+    start: np.ndarray,
+    render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    also: Sequence[np.ndarray] = (),
 ) -> np.ndarray:
-    """The posture near ``start`` whose rendering comes closest to ``frame``: the best of a grid of
-    wrist turns, then coordinate descent on the arm's joints (``COMPARE_STEPS``, each tried both
-    ways and followed while it helps).
+    """The posture near ``start`` (or near one of ``also``, where it renders closer) whose rendering
+    comes closest to ``frame``: the best of a grid of wrist turns, then coordinate descent on the
+    arm's joints (``COMPARE_STEPS``, each tried both ways and followed while it helps).
     ``render(posture)`` gives the robot's frame there and the posture it could take (its range)."""
-    best, best_q = math.inf, start
+    best = math.inf
+    for candidate in (start, *also):
+        seen, candidate = render(candidate)
+        d = frame_distance(seen, frame)
+        if d < best:
+            best, best_q = d, candidate
+    start = best_q
     # first the wrist's turns a grid apart: its joints look alike a step away, and a joint at a time
     # does not undo a turn of two (on the light's and knob's episodes the gripper came 0.06 m off
     # without the grid, 0.04 with it)
     wrist = [j for j in WRIST if j < len(start)]
     for offset in itertools.product((-WRIST_GRID, 0.0, WRIST_GRID), repeat=len(wrist)):
+        if not any(offset):
+            continue  # the start itself, rendered above
         trial = start.copy()
         trial[wrist] += offset
         seen, trial = render(trial)
@@ -182,10 +193,8 @@ def compared(
     corrections = np.zeros((len(keys), readings.shape[1]))
     last = np.zeros(readings.shape[1])
     for k, t in enumerate(keys):
-        start = readings[t] + last
-        if frame_distance(render(readings[t])[0], frames[t]) < frame_distance(render(start)[0], frames[t]):
-            start = readings[t]
-        last = corrections[k] = compared_posture(frames[t], start, render) - readings[t]
+        found = compared_posture(frames[t], readings[t] + last, render, also=[readings[t]])
+        last = corrections[k] = found - readings[t]
     at = np.arange(len(frames))
     return readings + np.stack([np.interp(at, keys, c) for c in corrections.T], 1)
 
@@ -213,8 +222,19 @@ def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.rando
     return postures
 
 
+def save_readings(path: str | Path, readings: list[np.ndarray], seen: int = 0) -> None:
+    """Per-episode ``readings`` written atomically as a saved reading (``saved_readings`` reads it),
+    with the frames of itself the reader learnt from (``seen``)."""
+    atomic_write_bytes(
+        Path(path),
+        lambda f: np.savez(
+            f, readings=np.concatenate(readings), lengths=np.array([len(r) for r in readings]), seen=seen
+        ),
+    )
+
+
 def saved_readings(path: str | Path) -> list[np.ndarray]:
-    """The per-episode readings a saved reading holds (``VideoJointReading.save``)."""
+    """The per-episode readings a saved reading holds (``save_readings``)."""
     with np.load(path, allow_pickle=False) as z:
         return np.split(z["readings"], np.cumsum(z["lengths"])[:-1])
 
@@ -278,15 +298,7 @@ class VideoJointReading:
     def save(self, path: str | Path) -> None:
         """The readings (written atomically): a resumed phase 2 goes on from them instead of
         playing again."""
-        atomic_write_bytes(
-            Path(path),
-            lambda f: np.savez(
-                f,
-                readings=np.concatenate(self.readings),
-                lengths=np.array([len(r) for r in self.readings]),
-                seen=self.seen,
-            ),
-        )
+        save_readings(path, self.readings, self.seen)
 
     def load(self, path: str | Path) -> None:
         """A saved reading of the same video (``save``); a ValueError naming the file where it is
