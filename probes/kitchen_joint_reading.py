@@ -2,7 +2,7 @@
 
     OMP_NUM_THREADS=1 MUJOCO_GL=egl .venv/bin/python probes/kitchen_joint_reading.py \
         [--run checkpoints/kitchen] [--prior BAG] [--play 6000] [--rounds 0.3,0.2,0.12] \
-        [--per-round 2500] [--fit-steps 3000] [--refine-steps 1000] [--compare-every 5] \
+        [--per-round 2500] [--fit-steps 3000] [--refine-steps 1000] [--compare-every 5] [--compare-hops 0] \
         [--label VIDEO_BAG --labelled OUT_BAG] \
         [--out FILE.json]
 
@@ -22,7 +22,8 @@ phase 2 cannot, after each stage:
   ``--rounds`` rad in turn), sees itself and the reader goes on learning from all it has seen;
   ``--per-round`` postures a round;
 - ``render and compare``: the last reading corrected at every ``--compare-every``-th frame, the
-  robot's own rendering at a posture moved until it comes closest to the video's frame (0: none).
+  robot's own rendering at a posture moved until it comes closest to the video's frame (0: none),
+  with ``--compare-hops`` basin hops a frame.
 
 ``--label VIDEO_BAG`` re-enacts from that bag's frames instead (a video alone: none of its joints is
 read, it has none) and ``--labelled OUT_BAG`` writes it again with the last reader's joints beside
@@ -90,6 +91,7 @@ def main() -> None:
     p.add_argument("--fit-steps", type=int, default=3000)
     p.add_argument("--refine-steps", type=int, default=1000)
     p.add_argument("--compare-every", type=int, default=5, help="render and compare at every Nth frame; 0: none")
+    p.add_argument("--compare-hops", type=int, default=0, help="render and compare's basin hops a frame")
     p.add_argument("--out", type=Path, default=ROOT / "probes/kitchen_joint_reading.json")
     p.add_argument("--label", type=Path, default=None, help="a video-only bag: re-enacted from and labelled")
     p.add_argument("--labelled", type=Path, default=None, help="with --label: the bag written, it and the read joints")
@@ -165,8 +167,10 @@ def main() -> None:
         scored("phase 2", saved, reading=str(args.reading))
         if args.compared_out:  # that reading corrected by render and compare, as phase 2 would
             video = read_prior(paths, topic=topic).episodes
-            read = compared_readings(video, saved, env.frame_at, args.compare_every, bar=True)
-            scored("render and compare", read, every=args.compare_every)
+            read = compared_readings(
+                video, saved, env.frame_at, args.compare_every, bar=True, hops=args.compare_hops, rng=rng
+            )
+            scored("render and compare", read, every=args.compare_every, hops=args.compare_hops)
             save_readings(args.compared_out, read)
         report["command"] = " ".join(sys.argv)
         args.out.write_text(json.dumps(report, indent=1) + "\n")
@@ -198,11 +202,13 @@ def main() -> None:
 
         def compared_all(episodes: list[np.ndarray]) -> list[np.ndarray]:
             read = [smoothed(reader(f)[None])[0] for f in episodes]
-            return compared_readings(episodes, read, env.frame_at, args.compare_every, bar=True)
+            return compared_readings(
+                episodes, read, env.frame_at, args.compare_every, bar=True, hops=args.compare_hops, rng=rng
+            )
 
         t0 = time.time()
         prior_read = compared_all(prior_frames)
-        scored("render and compare", prior_read, every=args.compare_every)
+        scored("render and compare", prior_read, every=args.compare_every, hops=args.compare_hops)
         print(f"render and compare in {time.time() - t0:.0f} s", flush=True)
         read = compared_all(episodes) if label else prior_read
     if args.labelled:

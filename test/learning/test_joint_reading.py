@@ -50,6 +50,30 @@ def test_render_and_compare_finds_the_posture_a_frame_shows():
     assert (compared_posture(_blob(np.array([1.0, 0.0]))[0], np.array([1.3, -0.2]), _blob) == [1.0, 0.0]).all()
 
 
+def _two_spots(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A toy camera with a false match: two narrow spots 0.35 apart along a row, placed by the
+    wrist's first joint (each joint in [0, 1]); a posture 0.35 too far matches one of them."""
+    q = np.clip(q, 0.0, 1.0)
+    y, x = np.mgrid[:24, :40]
+    spots = sum(255 * np.exp(-((x - 4 - 20 * c) ** 2 + (y - 12) ** 2)) for c in (q[4], q[4] + 0.35))
+    return np.repeat(np.clip(spots, 0, 255)[..., None], 3, 2).astype(np.uint8), q
+
+
+def test_basin_hops_leave_a_false_match_that_descent_stays_in():
+    """Started on the false match, a joint at a time (and the grid of wrist turns) stays there;
+    kicked at random and descended again, the hops find the posture the frame shows."""
+    truth = np.full(7, 0.5)
+    truth[4] = 0.2
+    frame, start = _two_spots(truth)[0], truth.copy()
+    start[4] = 0.55
+    assert compared_posture(frame, start, _two_spots)[4] == pytest.approx(0.55)
+    for seed in range(3):
+        found = compared_posture(frame, start, _two_spots, hops=20, rng=np.random.default_rng(seed))
+        assert abs(found[4] - 0.2) < 0.01
+    with pytest.raises(ValueError, match="hops need an rng"):
+        compared_posture(frame, start, _two_spots, hops=1)
+
+
 def test_render_and_compare_corrects_an_episode_between_its_key_frames():
     """Compared at every 4th frame (and the last), an episode's readings come close to the postures
     shown all along it, the frames between corrected by interpolation."""
@@ -127,7 +151,9 @@ def test_a_reading_bootstraps_from_play_and_re_enactment(video_run, tmp_path):
     frame, at = env.frame_at(np.full(9, 9.0))  # render and compare's view: in range, as the prior's frames
     assert frame.shape == video[0].shape[1:] and frame.dtype == np.uint8
     np.testing.assert_allclose(at, env.env.joint_high)
-    reading = VideoJointReading(video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng, compare_every=3)
+    reading = VideoJointReading(
+        video, env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng, compare_every=3, compare_hops=1
+    )
     reading.bootstrap()
     assert reading.seen == 12 + 5  # play, then a round of 5/12 as many re-enactments
     assert [r.shape for r in reading.readings] == [(7, 9), (7, 9)]

@@ -52,6 +52,7 @@ NON_NEGATIVE_INTS = (
     "joint_reader_rounds",
     "joint_reader_refine_steps",
     "joint_reader_compare_every",
+    "joint_reader_compare_hops",
 )
 #: settings of earlier versions a saved run may hold, which no longer mean anything: dropped on load
 RETIRED_SETTINGS = frozenset({"joint_reader_every"})  # the reader refitted on the replay (features, not pixels)
@@ -149,6 +150,8 @@ class VGSDConfig:
     joint_reader_refine_steps: int = 1000  # Adam steps a round of re-enactment adds
     # render and compare the reading at every this-many-th frame of each video episode (interpolated between); 0: off
     joint_reader_compare_every: int = 5
+    # ...and at each such frame, this many basin hops: the wrist kicked at random and descended again
+    joint_reader_compare_hops: int = 0
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)

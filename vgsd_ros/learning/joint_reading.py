@@ -48,6 +48,7 @@ LEARNING_RATE, REFINE_RATE = 1e-3, 3e-4  # a first fit's, and a refinement's on 
 COMPARE_STEPS = (0.08, 0.04, 0.02, 0.01)  # rad a joint moves by in render and compare, coarse to fine
 COMPARE_SWEEPS = 3  # passes over the arm's joints at each step size, at most
 WRIST, WRIST_GRID = (4, 5, 6), 0.5  # the wrist's joints (0-based), and rad between the turns first tried
+HOP_KICK = 0.3  # rad of Gaussian noise a basin hop kicks the wrist's joints by
 
 
 class _ReaderNet(nn.Module):
@@ -127,30 +128,23 @@ def frame_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.abs(a.astype(np.float32) - b.astype(np.float32)).mean())
 
 
-def compared_posture(
+def _descended(
     frame: np.ndarray,
     start: np.ndarray,
+    best: float,
     render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
-    also: Sequence[np.ndarray] = (),
-) -> np.ndarray:
-    """The posture near ``start`` (or near one of ``also``, where it renders closer) whose rendering
-    comes closest to ``frame``: the best of a grid of wrist turns, then coordinate descent on the
-    arm's joints (``COMPARE_STEPS``, each tried both ways and followed while it helps).
-    ``render(posture)`` gives the robot's frame there and the posture it could take (its range)."""
-    best = math.inf
-    for candidate in (start, *also):
-        seen, candidate = render(candidate)
-        d = frame_distance(seen, frame)
-        if d < best:
-            best, best_q = d, candidate
-    start = best_q
+) -> tuple[float, np.ndarray]:
+    """From ``start`` (rendering ``best`` from ``frame``): the best of a grid of wrist turns, then
+    coordinate descent on the arm's joints (``COMPARE_STEPS``, each tried both ways and followed
+    while it helps); the distance reached and its posture."""
+    best_q = start
     # first the wrist's turns a grid apart: its joints look alike a step away, and a joint at a time
     # does not undo a turn of two (on the light's and knob's episodes the gripper came 0.06 m off
     # without the grid, 0.04 with it)
     wrist = [j for j in WRIST if j < len(start)]
     for offset in itertools.product((-WRIST_GRID, 0.0, WRIST_GRID), repeat=len(wrist)):
         if not any(offset):
-            continue  # the start itself, rendered above
+            continue  # the start itself, rendered by the caller
         trial = start.copy()
         trial[wrist] += offset
         seen, trial = render(trial)
@@ -176,6 +170,42 @@ def compared_posture(
                         break
             if not improved:
                 break
+    return best, best_q
+
+
+def compared_posture(
+    frame: np.ndarray,
+    start: np.ndarray,
+    render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    also: Sequence[np.ndarray] = (),
+    hops: int = 0,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """The posture near ``start`` (or near one of ``also``, where it renders closer) whose rendering
+    comes closest to ``frame``: a grid of wrist turns, then a joint at a time (``_descended``), then
+    ``hops`` times the wrist kicked by ``HOP_KICK`` rad of noise (``rng``) and descended again, the
+    closer kept. ``render(posture)`` gives the robot's frame there and the posture it could take
+    (its range)."""
+    best = math.inf
+    for candidate in (start, *also):
+        seen, candidate = render(candidate)
+        d = frame_distance(seen, frame)
+        if d < best:
+            best, best_q = d, candidate
+    best, best_q = _descended(frame, best_q, best, render)
+    if hops and rng is None:
+        raise ValueError("compared_posture: hops need an rng to kick the wrist by")
+    wrist = [j for j in WRIST if j < len(start)]
+    for _ in range(hops):
+        # basin hopping: the descent stops where no single joint's move helps, and on the light's and
+        # knob's episodes that was farther from the video's frame than the recorded posture on 119 of
+        # 120 frames; a kick and a fresh descent leave that basin (docs/kitchen_video_only.md)
+        kicked = best_q.copy()
+        kicked[wrist] += rng.normal(0.0, HOP_KICK, len(wrist))
+        seen, kicked = render(kicked)
+        d, q = _descended(frame, kicked, frame_distance(seen, frame), render)
+        if d < best:
+            best, best_q = d, q
     return best_q
 
 
@@ -184,16 +214,18 @@ def compared(
     readings: np.ndarray,
     render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     every: int,
+    hops: int = 0,
+    rng: np.random.Generator | None = None,
 ) -> np.ndarray:
     """An episode's ``readings`` (T × J) corrected by render and compare at every ``every``-th of
     its ``frames`` and its last, the corrections between them interpolated. Each such frame starts
     from its reading moved by the last frame's correction (the video's arm moves smoothly), or from
-    its reading alone where that renders closer."""
+    its reading alone where that renders closer; ``hops``: ``compared_posture``'s."""
     keys = sorted({*range(0, len(frames), every), len(frames) - 1})
     corrections = np.zeros((len(keys), readings.shape[1]))
     last = np.zeros(readings.shape[1])
     for k, t in enumerate(keys):
-        found = compared_posture(frames[t], readings[t] + last, render, also=[readings[t]])
+        found = compared_posture(frames[t], readings[t] + last, render, also=[readings[t]], hops=hops, rng=rng)
         last = corrections[k] = found - readings[t]
     at = np.arange(len(frames))
     return readings + np.stack([np.interp(at, keys, c) for c in corrections.T], 1)
@@ -205,13 +237,15 @@ def compared_readings(
     render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     every: int,
     bar: bool = False,
+    hops: int = 0,
+    rng: np.random.Generator | None = None,
 ) -> list[np.ndarray]:
-    """Each episode's readings after render and compare (``compared``), smoothed along it as the
-    reader's are; ``bar``: a progress bar over the episodes."""
+    """Each episode's readings after render and compare (``compared``, with its ``hops``), smoothed
+    along it as the reader's are; ``bar``: a progress bar over the episodes."""
     from tqdm import tqdm
 
     episodes = tqdm(list(zip(video, readings)), desc="render and compare", unit="episode", disable=not bar)
-    return [smoothed(compared(f, r, render, every)[None])[0] for f, r in episodes]
+    return [smoothed(compared(f, r, render, every, hops, rng)[None])[0] for f, r in episodes]
 
 
 def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.random.Generator) -> np.ndarray:
@@ -253,12 +287,13 @@ class VideoJointReading:
         refine_steps: int,
         rng: np.random.Generator,
         compare_every: int = 0,
+        compare_hops: int = 0,
     ) -> None:
         if not 0 <= rounds <= len(SYNTHESIS_NOISE):
             raise ValueError(f"joint_reader_rounds: expected 0..{len(SYNTHESIS_NOISE)} rounds, got {rounds}")
         self.video, self.env, self.rng = video, env, rng
         self.play, self.rounds, self.fit_steps, self.refine_steps = play, rounds, fit_steps, refine_steps
-        self.compare_every = compare_every
+        self.compare_every, self.compare_hops = compare_every, compare_hops
         self.per_round = max(1, round(play * SYNTHESIS_SHARE))
         self.seen = 0  # frames of itself the reader learnt from
         self.readings: list[np.ndarray] = []  # per episode T × n joints
@@ -268,7 +303,8 @@ class VideoJointReading:
 
     def bootstrap(self, progress: Callable[[str], None] | None = None) -> None:
         """Reaching play, then ``rounds`` of analysis by synthesis, then render and compare at every
-        ``compare_every``-th frame (0: none); leaves the env reset."""
+        ``compare_every``-th frame (0: none) with ``compare_hops`` basin hops a frame; leaves the env
+        reset."""
         postures = self.env.reaching_postures(self.play, self.rng)
         if postures is None:
             raise ValueError(
@@ -289,9 +325,18 @@ class VideoJointReading:
             self._read(reader)
         self.seen = len(frames)
         if self.compare_every > 0:
-            say(f"joint reader: render and compare at every {self.compare_every}th frame")
+            say(
+                f"joint reader: render and compare at every {self.compare_every}th frame, "
+                f"{self.compare_hops} basin hops a frame"
+            )
             self.readings = compared_readings(
-                self.video, self.readings, self.env.frame_at, self.compare_every, bar=progress is not None
+                self.video,
+                self.readings,
+                self.env.frame_at,
+                self.compare_every,
+                bar=progress is not None,
+                hops=self.compare_hops,
+                rng=self.rng,
             )
         self.env.reset()
 

@@ -192,6 +192,7 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
             cfg.joint_reader_refine_steps,
             np.random.default_rng(cfg.seed),
             cfg.joint_reader_compare_every,
+            cfg.joint_reader_compare_hops,
         )
         if saved_reading is not None and saved_reading.is_file():
             reading.load(saved_reading)
@@ -200,7 +201,8 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
             print(
                 f"prior {', '.join(map(str, paths))}: the demonstrations' joints read off its frames "
                 f"({cfg.joint_reader_play} postures of reaching play, {cfg.joint_reader_rounds} rounds of "
-                f"re-enactment, render and compare at every {cfg.joint_reader_compare_every}th frame)"
+                f"re-enactment, render and compare at every {cfg.joint_reader_compare_every}th frame with "
+                f"{cfg.joint_reader_compare_hops} basin hops)"
             )
             reading.bootstrap(print)
         agent.joint_reading = reading
