@@ -133,15 +133,15 @@ def _descended(
     start: np.ndarray,
     best: float,
     render: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    wrist: list[int],
 ) -> tuple[float, np.ndarray]:
-    """From ``start`` (rendering ``best`` from ``frame``): the best of a grid of wrist turns, then
-    coordinate descent on the arm's joints (``COMPARE_STEPS``, each tried both ways and followed
-    while it helps); the distance reached and its posture."""
+    """From ``start`` (rendering ``best`` from ``frame``): the best of a grid of turns of the
+    ``wrist``'s joints, then coordinate descent on the arm's joints (``COMPARE_STEPS``, each tried
+    both ways and followed while it helps); the distance reached and its posture."""
     best_q = start
     # first the wrist's turns a grid apart: its joints look alike a step away, and a joint at a time
     # does not undo a turn of two (on the light's and knob's episodes the gripper came 0.06 m off
     # without the grid, 0.04 with it)
-    wrist = [j for j in WRIST if j < len(start)]
     for offset in itertools.product((-WRIST_GRID, 0.0, WRIST_GRID), repeat=len(wrist)):
         if not any(offset):
             continue  # the start itself, rendered by the caller
@@ -186,16 +186,16 @@ def compared_posture(
     ``hops`` times the wrist kicked by ``HOP_KICK`` rad of noise (``rng``) and descended again, the
     closer kept. ``render(posture)`` gives the robot's frame there and the posture it could take
     (its range)."""
+    if hops and rng is None:
+        raise ValueError("compared_posture: hops need an rng to kick the wrist by")
+    wrist = [j for j in WRIST if j < len(start)]
     best = math.inf
     for candidate in (start, *also):
         seen, candidate = render(candidate)
         d = frame_distance(seen, frame)
         if d < best:
             best, best_q = d, candidate
-    best, best_q = _descended(frame, best_q, best, render)
-    if hops and rng is None:
-        raise ValueError("compared_posture: hops need an rng to kick the wrist by")
-    wrist = [j for j in WRIST if j < len(start)]
+    best, best_q = _descended(frame, best_q, best, render, wrist)
     for _ in range(hops):
         # basin hopping: the descent stops where no single joint's move helps, and on the light's and
         # knob's episodes that was farther from the video's frame than the recorded posture on 119 of
@@ -203,7 +203,7 @@ def compared_posture(
         kicked = best_q.copy()
         kicked[wrist] += rng.normal(0.0, HOP_KICK, len(wrist))
         seen, kicked = render(kicked)
-        d, q = _descended(frame, kicked, frame_distance(seen, frame), render)
+        d, q = _descended(frame, kicked, frame_distance(seen, frame), render, wrist)
         if d < best:
             best, best_q = d, q
     return best_q
