@@ -78,11 +78,23 @@ class GraphHarness:
             time.sleep(0.02)
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
-    def call(self, client, request, timeout: float = 10.0):
+    def call(self, client, request, timeout: float = 10.0, resend_every: float | None = None):
+        """``resend_every``: for a request that is safe to repeat (a query), send it again when no
+        reply has come in that many seconds. A server that has not yet discovered the client's reply
+        reader drops the reply (Fast DDS waits only briefly for the match), which a loaded machine
+        makes likely on the first call to a freshly started node."""
         self.wait_for(client.service_is_ready, timeout, f"service {client.srv_name}")
-        future = client.call_async(request)
-        self.wait_for(future.done, timeout, f"reply from {client.srv_name}")
-        return future.result()
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            resend_at = deadline if resend_every is None else min(deadline, time.monotonic() + resend_every)
+            while not future.done() and time.monotonic() < resend_at:
+                time.sleep(0.02)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            if time.monotonic() >= deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for reply from {client.srv_name}")
 
     def close(self) -> None:
         self.executor.shutdown()

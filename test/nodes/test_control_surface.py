@@ -36,14 +36,15 @@ def episode(graph: GraphHarness, reset) -> np.ndarray:
     sub = graph.node.create_subscription(
         JointState, "joint_states", lambda m: states.append((stamp_to_ns(m.header.stamp), np.array(m.position))), 100
     )
-    start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+    start = json.loads(graph.call(reset, Trigger.Request(), timeout=30, resend_every=5).message)["stamp_ns"]
     graph.wait_for(lambda: sum(t >= start for t, _ in states) >= T + 1, 30, "an episode")
     graph.node.destroy_subscription(sub)
     return np.stack([x for t, x in states if t >= start][: T + 1])
 
 
 def set_parameter(graph: GraphHarness, client, name: str, value: ParameterValue):
-    result = graph.call(client, SetParameters.Request(parameters=[Parameter(name=name, value=value)]))
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+    result = graph.call(client, request, timeout=30, resend_every=5)  # setting a value twice is harmless
     return result.results[0]
 
 
@@ -128,14 +129,37 @@ def _values(status: DiagnosticStatus) -> dict[str, str]:
     return {kv.key: kv.value for kv in status.values}
 
 
-def change_state(graph: GraphHarness, node: str, transition: int) -> bool:
+# Where each transition lands when it succeeds.
+GOAL_STATE = {
+    Transition.TRANSITION_CONFIGURE: "inactive",
+    Transition.TRANSITION_ACTIVATE: "active",
+    Transition.TRANSITION_DEACTIVATE: "inactive",
+    Transition.TRANSITION_CLEANUP: "unconfigured",
+}
+
+
+def change_state(graph: GraphHarness, node: str, transition: int, timeout: float = 30.0) -> bool:
+    """The transition's success. A reply the server dropped (see ``GraphHarness.call``) is recovered
+    from the state: the goal state means it succeeded; an unchanged state means it failed or never
+    arrived, and sending it again is safe either way (a failed transition leaves the state as it was)."""
     client = graph.node.create_client(ChangeState, f"{node}/change_state")
-    return graph.call(client, ChangeState.Request(transition=Transition(id=transition)), timeout=30).success
+    request = ChangeState.Request(transition=Transition(id=transition))
+    before = lifecycle_state(graph, node)
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return graph.call(client, request, timeout=min(5.0, max(deadline - time.monotonic(), 0.1))).success
+        except AssertionError:
+            now = lifecycle_state(graph, node)
+            if now == GOAL_STATE[transition]:
+                return True
+            if now != before or time.monotonic() >= deadline:
+                raise
 
 
 def lifecycle_state(graph: GraphHarness, node: str) -> str:
     client = graph.node.create_client(GetState, f"{node}/get_state")
-    return graph.call(client, GetState.Request(), timeout=30).current_state.label
+    return graph.call(client, GetState.Request(), timeout=30, resend_every=5).current_state.label
 
 
 def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_path, shipped_checkpoint):
@@ -150,7 +174,7 @@ def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_pat
     try:
         reset = graph.node.create_client(Trigger, "reset")
         assert lifecycle_state(graph, "policy_node") == "unconfigured"
-        graph.call(reset, Trigger.Request())
+        graph.call(reset, Trigger.Request(), timeout=30, resend_every=5)
         time.sleep(1.5)  # the sim's heartbeat re-publishes its state: an unconfigured policy answers none
         assert commands == []
         assert change_state(graph, "policy_node", Transition.TRANSITION_CONFIGURE)
@@ -168,7 +192,7 @@ def test_a_managed_policy_acts_only_once_configured_and_activated(graph, tmp_pat
         graph.wait_for(lambda: commands and commands[-1] == [0.0, 0.0], 10, "the command to hold still")
         assert "holding the robot still" in policy.log()
         answered = len(commands)
-        graph.call(reset, Trigger.Request())
+        graph.call(reset, Trigger.Request(), timeout=30, resend_every=5)
         time.sleep(1.5)
         assert len(commands) == answered  # inactive: no answers
         assert change_state(graph, "policy_node", Transition.TRANSITION_CLEANUP)
@@ -252,7 +276,7 @@ def test_policy_drives_a_ros2_control_arm_at_its_control_rate(graph, tmp_path, s
         for skill, end in ends.items():
             value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=skill)
             assert set_parameter(graph, params, "default_skill", value).successful
-            graph.call(reset, Trigger.Request())
+            graph.call(reset, Trigger.Request(), timeout=30, resend_every=5)
             start, states_at = time.monotonic(), len(states)
             time.sleep(T * 0.1 + 0.3)  # an episode of the skill's 50 steps at 10 Hz
             reached = np.array([states[-1]["root_x"], states[-1]["root_y"]])

@@ -38,7 +38,7 @@ def run_episode(graph: GraphHarness, log: StateLog, reset, skill_pub, skill: int
     for _ in range(10):  # a reliable message right after discovery can still miss a reader
         skill_pub.publish(Int32(data=skill))
         time.sleep(0.1)
-    start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+    start = json.loads(graph.call(reset, Trigger.Request(), timeout=30, resend_every=5).message)["stamp_ns"]
     graph.wait_for(lambda: len(log.since(start)) >= T + 1, 30, f"an episode of skill {skill}")
     return np.stack(log.since(start)[: T + 1])
 
@@ -123,7 +123,7 @@ def test_bad_messages_do_not_kill_nodes(graph, tmp_path, shipped_checkpoint):
         # still working: a valid episode runs through the whole graph
         log = StateLog(graph)
         reset = node.create_client(Trigger, "reset")
-        start = json.loads(graph.call(reset, Trigger.Request()).message)["stamp_ns"]
+        start = json.loads(graph.call(reset, Trigger.Request(), timeout=30, resend_every=5).message)["stamp_ns"]
         graph.wait_for(lambda: len(log.since(start)) >= 10, 30, "states after the bad inputs")
         graph.wait_for(lambda: len(rewards) >= 5, 10, "intrinsic rewards")
         assert all(np.isfinite(rewards))

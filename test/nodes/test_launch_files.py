@@ -87,7 +87,7 @@ def test_every_parameter_a_launch_file_gives_is_one_its_node_declares(graph, tmp
         assert set(given) <= set(started)
         for executable, params in given.items():
             client = graph.node.create_client(ListParameters, f"{executable}/list_parameters")
-            declared = set(graph.call(client, ListParameters.Request(), timeout=30).result.names)
+            declared = set(graph.call(client, ListParameters.Request(), timeout=30, resend_every=5).result.names)
             assert "use_sim_time" in declared
             assert params <= declared, (executable, params - declared)
     finally:
