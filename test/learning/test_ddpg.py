@@ -58,6 +58,25 @@ def test_td3_bc_actor_step_imitates_the_demonstrations():
     )
 
 
+def test_a_command_weighted_zero_is_left_to_the_critic():
+    """``imitate_weights``: the demonstrations say +0.5 on the second command, the reward says
+    −0.5. Imitated there, the actor follows the demonstrations; weighted 0, it follows the critic,
+    and still imitates the first command."""
+    for weights, second in ((torch.tensor([1.0, 1.0]), 0.5), (torch.tensor([1.0, 0.0]), -0.5)):
+        torch.manual_seed(0)
+        ddpg = small_ddpg(actor_lr=3e-3)
+        obs, skill = torch.randn(128, 2), torch.arange(128) % 4
+        demos = (obs, skill, torch.stack([torch.full((128,), -0.5), torch.full((128,), 0.5)], 1))
+        for _ in range(300):
+            action = torch.rand(128, 2) * 2 - 1  # the robot's commands, all over the range
+            reward = -(action[:, 1:] + 0.5).pow(2)
+            ddpg.update(obs, skill, action, reward, obs, imitate=demos, imitate_alpha=0.05, imitate_weights=weights)
+        with torch.no_grad():
+            acted = ddpg.actor(obs, skill).mean(0)
+        assert abs(acted[0] + 0.5) < 0.1, (weights, acted)
+        assert abs(acted[1] - second) < 0.2, (weights, acted)
+
+
 def test_a_skill_set_to_a_code_acts_as_that_input_would():
     """``set_skill_code``: skill 1 then acts exactly as the actor fed the K weights ``code`` in
     place of a one-hot; the other skills, and the observation's weights, are untouched."""

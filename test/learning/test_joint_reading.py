@@ -10,8 +10,16 @@ from vgsd_ros.data.bag_reader import PriorData
 from vgsd_ros.envs.kitchen import Kitchen
 from vgsd_ros.envs.pointmass import PointMass
 from vgsd_ros.learning.config import VGSDConfig
-from vgsd_ros.learning.joint_reading import JointReader, VideoJointReading, compared, compared_posture, smoothed
-from vgsd_ros.learning.prior_demos import demo_joint_source
+from vgsd_ros.learning.joint_reading import (
+    JointReader,
+    VideoJointReading,
+    compared,
+    compared_posture,
+    explained_variance,
+    save_readings,
+    smoothed,
+)
+from vgsd_ros.learning.prior_demos import demo_joint_source, imitated_commands
 
 
 def test_the_reader_learns_joints_it_was_not_shown():
@@ -92,6 +100,24 @@ def test_smoothing_averages_along_each_episode_and_holds_its_ends():
     np.testing.assert_allclose(out[0, :, 0], [0.0, 1.0, 1.0, 1.0, 0.0])
 
 
+def test_a_joint_the_reading_does_not_explain_is_not_imitated():
+    """explained_variance: 1 for a joint read exactly, about 0 for one read as its mean; the joints
+    below joint_reader_min_explained get weight 0 in the imitation term, the rest 1."""
+    rng = np.random.default_rng(0)
+    truth = rng.normal(size=(500, 3))
+    read = np.stack([truth[:, 0], np.zeros(500) + truth[:, 1].mean(), truth[:, 2] + rng.normal(0, 0.5, 500)], 1)
+    np.testing.assert_allclose(explained_variance(read, truth), [1.0, 0.0, 0.75], atol=0.08)
+    env = Kitchen()
+    reading = VideoJointReading([], env, play=0, rounds=0, fit_steps=1, refine_steps=0, rng=rng)
+    assert imitated_commands(reading, 0.5, 9) is None  # not scored: every command imitated
+    reading.explained = np.array([0.97, 0.95, 0.9, 0.96, 0.8, 0.7, 0.55, 0.02, -0.01])
+    assert reading.unread(0.5) == ["robot:panda0_finger_joint1", "robot:panda0_finger_joint2"]
+    weights = imitated_commands(reading, 0.5, 9)
+    assert weights.tolist() == [1.0] * 7 + [0.0, 0.0]
+    assert imitated_commands(reading, 0.0, 9) is None  # 0: every command imitated
+    assert imitated_commands(reading, 0.5, 4) is None  # commands that are not its joints: all imitated
+
+
 def test_reaching_postures_are_within_the_arm_s_range():
     env = Kitchen(seed=0)
     q = env.reaching_postures(5, np.random.default_rng(0))
@@ -167,6 +193,13 @@ def test_a_reading_bootstraps_from_play_and_re_enactment(video_run, tmp_path):
     again.load(tmp_path / "reading.npz")
     np.testing.assert_array_equal(np.concatenate(again.readings), np.concatenate(reading.readings))
     assert again.seen == 17
+    # each joint scored on fresh postures of its own, and the score kept with the reading
+    assert reading.explained.shape == (9,) and (reading.explained <= 1.0).all()
+    np.testing.assert_array_equal(again.explained, reading.explained)
+    assert again.unread(1.5) == list(env.joint_names) and again.unread(-np.inf) == []
+    save_readings(tmp_path / "unscored.npz", reading.readings, 17)  # as saved before the score
+    again.load(tmp_path / "unscored.npz")
+    assert again.explained is None and again.unread(1.5) == []
     other = VideoJointReading(video[:1], env, play=12, rounds=1, fit_steps=5, refine_steps=5, rng=rng)
     with pytest.raises(ValueError, match="remove it to read the prior afresh"):
         other.load(tmp_path / "reading.npz")

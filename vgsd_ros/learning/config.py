@@ -152,6 +152,9 @@ class VGSDConfig:
     joint_reader_compare_every: int = 5
     # ...and at each such frame, this many basin hops: the wrist kicked at random and descended again
     joint_reader_compare_hops: int = 0
+    # the actor imitates no command of a joint the reader explains less than this share of the variance of on fresh
+    # postures of its own (a joint the frames do not show: the kitchen's fingers); the critic alone sets those; 0: all
+    joint_reader_min_explained: float = 0.5
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)
@@ -203,6 +206,10 @@ class VGSDConfig:
             raise ValueError(
                 "config: demo_fraction must be in [0, 1) (the rest of each batch is the robot's own), got "
                 f"{self.demo_fraction}"
+            )
+        if not 0.0 <= self.joint_reader_min_explained <= 1.0:
+            raise ValueError(
+                f"config: joint_reader_min_explained must be in [0, 1], got {self.joint_reader_min_explained}"
             )
         if not self.demo_bc >= 0.0:
             raise ValueError(f"config: demo_bc must be >= 0, got {self.demo_bc}")

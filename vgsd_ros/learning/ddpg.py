@@ -150,11 +150,15 @@ class DDPG(nn.Module):
         """``action`` plus the exploration noise (Gaussian, ``stddev``), kept in [−1, 1]."""
         return (action + torch.randn_like(action) * self.stddev).clamp(-1.0, 1.0)
 
-    def regression_loss(self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """The actor's squared error to commands ``action`` (summed over its dimensions, mean over rows)."""
+    def regression_loss(
+        self, obs: torch.Tensor, skill: torch.Tensor, action: torch.Tensor, weights: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """The actor's squared error to commands ``action`` (summed over its dimensions, each times
+        its ``weights`` where given, mean over rows)."""
         # inside tanh's range: a target of ±1 would drive the pre-tanh action without bound
         # into tanh's flat tail, where it could hardly move again (see action_l2)
-        return (self.actor(obs, skill) - action.clamp(-0.9, 0.9)).pow(2).sum(-1).mean()
+        error = (self.actor(obs, skill) - action.clamp(-0.9, 0.9)).pow(2)
+        return (error if weights is None else error * weights).sum(-1).mean()
 
     def update(
         self,
@@ -166,11 +170,13 @@ class DDPG(nn.Module):
         *,
         imitate: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
         imitate_alpha: float = 0.0,
+        imitate_weights: torch.Tensor | None = None,
     ) -> dict[str, float]:
         """One critic and one actor step on n-step returns (reward_seq: B × n). ``imitate``
         (demonstrations' actor inputs, skills, commands) and ``imitate_alpha`` > 0 give TD3+BC's
         actor step: the critic term scaled to alpha / mean |Q| plus the squared error to those
-        commands (``demo_bc``)."""
+        commands (``demo_bc``), on the command dimensions ``imitate_weights`` weighs 1 (all where
+        None; a 0 leaves that command to the critic alone)."""
         discounts = self.gamma ** torch.arange(reward_seq.shape[1], dtype=reward_seq.dtype)
         ret = (reward_seq * discounts).sum(1)
         with torch.no_grad():
@@ -199,7 +205,8 @@ class DDPG(nn.Module):
         if imitate is not None and imitate_alpha > 0:
             # TD3+BC (Fujimoto & Gu 2021): dividing by the batch's mean |Q| keeps the critic
             # term's weight against the imitation term whatever the reward's scale
-            imitation = self.regression_loss(*imitate) / imitate[2].shape[-1]  # per action dimension
+            imitated = imitate[2].shape[-1] if imitate_weights is None else imitate_weights.sum().clamp_min(1.0)
+            imitation = self.regression_loss(*imitate, imitate_weights) / imitated  # per imitated dimension
             actor_loss = (
                 -imitate_alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + imitation + self.action_l2 * tail
             )

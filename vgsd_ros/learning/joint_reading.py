@@ -49,6 +49,7 @@ COMPARE_STEPS = (0.08, 0.04, 0.02, 0.01)  # rad a joint moves by in render and c
 COMPARE_SWEEPS = 3  # passes over the arm's joints at each step size, at most
 WRIST, WRIST_GRID = (4, 5, 6), 0.5  # the wrist's joints (0-based), and rad between the turns first tried
 HOP_KICK = 0.3  # rad of Gaussian noise a basin hop kicks the wrist's joints by
+SCORE_SHARE = 1 / 20  # fresh postures of reaching play the reader is scored on, as a share of the play's (300)
 
 
 class _ReaderNet(nn.Module):
@@ -120,6 +121,12 @@ def smoothed(q: np.ndarray, window: int = SMOOTHING) -> np.ndarray:
     pad = window // 2
     padded = np.concatenate([q[:, :1].repeat(pad, 1), q, q[:, -1:].repeat(pad, 1)], 1)
     return np.mean([padded[:, i : i + q.shape[1]] for i in range(window)], 0)
+
+
+def explained_variance(read: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per joint (column), the share of ``truth``'s variance a reading explains: 1 − mean squared
+    error / variance (1: read exactly; 0 or below: no better than the joint's mean)."""
+    return 1.0 - ((read - truth) ** 2).mean(0) / np.maximum(truth.var(0), 1e-12)
 
 
 def frame_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -256,15 +263,16 @@ def reenacted_postures(readings: np.ndarray, n: int, noise: float, rng: np.rando
     return postures
 
 
-def save_readings(path: str | Path, readings: list[np.ndarray], seen: int = 0) -> None:
+def save_readings(
+    path: str | Path, readings: list[np.ndarray], seen: int = 0, explained: np.ndarray | None = None
+) -> None:
     """Per-episode ``readings`` written atomically as a saved reading (``saved_readings`` reads it),
-    with the frames of itself the reader learnt from (``seen``)."""
-    atomic_write_bytes(
-        Path(path),
-        lambda f: np.savez(
-            f, readings=np.concatenate(readings), lengths=np.array([len(r) for r in readings]), seen=seen
-        ),
-    )
+    with the frames of itself the reader learnt from (``seen``) and, where known, the share of each
+    joint's variance it explains on postures of its own (``explained``)."""
+    arrays = dict(readings=np.concatenate(readings), lengths=np.array([len(r) for r in readings]), seen=seen)
+    if explained is not None:
+        arrays["explained"] = np.asarray(explained, dtype=np.float64)
+    atomic_write_bytes(Path(path), lambda f: np.savez(f, **arrays))
 
 
 def saved_readings(path: str | Path) -> list[np.ndarray]:
@@ -297,6 +305,9 @@ class VideoJointReading:
         self.per_round = max(1, round(play * SYNTHESIS_SHARE))
         self.seen = 0  # frames of itself the reader learnt from
         self.readings: list[np.ndarray] = []  # per episode T × n joints
+        # per joint, the share of its variance the reader explains on fresh postures of its own: what
+        # the frames show of it (the kitchen's fingers, at 84 × 84: nothing); None: not scored
+        self.explained: np.ndarray | None = None
 
     def _read(self, reader: JointReader) -> None:
         self.readings = [smoothed(reader(f)[None])[0] for f in self.video]
@@ -324,6 +335,13 @@ class VideoJointReading:
             reader.refine(frames, joints, self.refine_steps)
             self._read(reader)
         self.seen = len(frames)
+        postures = self.env.reaching_postures(max(2, round(self.play * SCORE_SHARE)), self.rng)
+        frames, joints = self.env.frames_at(postures, self.rng)
+        self.explained = explained_variance(reader(frames), joints)
+        say(
+            "joint reader: share of each joint's variance read on fresh postures: "
+            + ", ".join(f"{n} {e:.2f}" for n, e in zip(self.env.joint_names, self.explained))
+        )
         if self.compare_every > 0:
             say(
                 f"joint reader: render and compare at every {self.compare_every}th frame, "
@@ -343,7 +361,7 @@ class VideoJointReading:
     def save(self, path: str | Path) -> None:
         """The readings (written atomically): a resumed phase 2 goes on from them instead of
         playing again."""
-        save_readings(path, self.readings, self.seen)
+        save_readings(path, self.readings, self.seen, self.explained)
 
     def load(self, path: str | Path) -> None:
         """A saved reading of the same video (``save``); a ValueError naming the file where it is
@@ -352,6 +370,7 @@ class VideoJointReading:
             readings = saved_readings(path)
             with np.load(path, allow_pickle=False) as z:
                 seen = int(z["seen"])
+                explained = z["explained"] if "explained" in z.files else None  # saved before 2026-12
         except (OSError, ValueError, KeyError) as exc:
             raise ValueError(f"joint reading {path}: not a saved reading ({type(exc).__name__}: {exc})") from None
         n = len(self.env.joint_names)
@@ -360,7 +379,16 @@ class VideoJointReading:
                 f"joint reading {path}: read {len(readings)} episodes of other lengths or joints than this "
                 f"prior's {len(self.video)}; remove it to read the prior afresh"
             )
-        self.readings, self.seen = readings, seen
+        if explained is not None and explained.shape != (n,):
+            raise ValueError(f"joint reading {path}: scores {explained.shape} joints, expected ({n},)")
+        self.readings, self.seen, self.explained = readings, seen, explained
+
+    def unread(self, min_explained: float) -> list[str]:
+        """The joints the reader explains less than ``min_explained`` of the variance of (none
+        where it was not scored)."""
+        if self.explained is None:
+            return []
+        return [n for n, e in zip(self.env.joint_names, self.explained) if e < min_explained]
 
     def paired(self, features: list[np.ndarray]) -> list[np.ndarray]:
         """Each episode's observations as the policy's: its frame ``features`` beside the read joints."""

@@ -85,6 +85,9 @@ class DDPGLearner(nn.Module):
         # J × A, the controller's commands per rad of each joint's move (Env.command_gains): the
         # corrective labels of ``demo_joint_noise``
         self.demo_command_gains: torch.Tensor | None = None
+        # A: 1 for each command the actor imitates the demonstrations' in, 0 where they carry
+        # nothing to imitate (a joint the video does not show: ``joint_reader_min_explained``); None: all
+        self.demo_imitated: torch.Tensor | None = None
 
     # ----- what subclasses define -----
     def meta_condition(self, skills: torch.Tensor) -> torch.Tensor:
@@ -302,7 +305,16 @@ class DDPGLearner(nn.Module):
             demo_skill = self.meta_condition(torch.as_tensor(batches[1].rows["skill"]))
             demo_inp, demo_action = self.imitation_rows(batches[1], obs[-demo_rows:], rng)
             imitate = (self.policy_input(demo_inp, demo_skill)[0], demo_skill, demo_action)
-        metrics = self.ddpg.update(inp, pol, action, rew, next_inp, imitate=imitate, imitate_alpha=cfg.demo_bc)
+        metrics = self.ddpg.update(
+            inp,
+            pol,
+            action,
+            rew,
+            next_inp,
+            imitate=imitate,
+            imitate_alpha=cfg.demo_bc,
+            imitate_weights=self.demo_imitated,
+        )
         metrics["task_reward" if task_reward is not None else self.reward_name] = rew.mean().item()
         return metrics
 

@@ -206,6 +206,7 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
             )
             reading.bootstrap(print)
         agent.joint_reading = reading
+        agent.demo_imitated = imitated_commands(reading, cfg.joint_reader_min_explained, agent.action_dim)
         demos = first_steps(reading.paired(data.episodes), env.episode_length)
     else:
         demos = prior_demo_observations(data, paths, env)
@@ -218,6 +219,23 @@ def give_prior_demos(agent, data: PriorData, paths: Sequence[Path], env, saved_r
                 "(Env.command_gains) to correct the moved demonstrations by; set demo_joint_noise: 0"
             )
         agent.demo_command_gains = torch.as_tensor(gains, dtype=torch.float32)
+
+
+def imitated_commands(reading: VideoJointReading, min_explained: float, action_dim: int) -> torch.Tensor | None:
+    """1 for each command the actor imitates the read demonstrations in, 0 for a joint the reading
+    does not read (``VideoJointReading.unread``); None: all. Command i drives joint i (the kitchen's
+    seven arm speeds and two fingers); a robot whose commands are not its joints imitates them all.
+
+    Why: read off frames that do not show it, a joint's reading is the reader's mean, and its
+    commands a guess (the kitchen's fingers: shut on every step); imitated, the guess overrules
+    what the critic learns of it (video alone: the right door opened on no seed; with the fingers
+    left to the critic, on one of 3; docs/kitchen_video_only.md)."""
+    names = list(reading.env.joint_names)
+    unread = reading.unread(min_explained) if min_explained > 0 else []  # 0: all imitated, however read
+    if not unread or len(names) != action_dim:
+        return None
+    print(f"joint reader: {', '.join(unread)} not read off the frames; their commands are left to the critic")
+    return torch.tensor([0.0 if n in unread else 1.0 for n in names])
 
 
 def controller_commands(env, demos: np.ndarray) -> np.ndarray | None:
