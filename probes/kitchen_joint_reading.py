@@ -56,6 +56,7 @@ from vgsd_ros.learning.joint_reading import (  # noqa: E402
     reenacted_postures,
     save_readings,
     saved_readings,
+    scored_joints,
     smoothed,
 )
 
@@ -106,6 +107,8 @@ def main() -> None:
     )
     p.add_argument("--visibility", type=int, default=0, help="frames to measure what the fingers change in, alone")
     args = p.parse_args()
+    if args.compared_out and args.compare_every <= 0:
+        p.error("--compared-out: render and compare needs --compare-every of at least 1")
     torch.set_num_threads(1)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -198,6 +201,10 @@ def main() -> None:
         x, q = np.concatenate([x, nx]), np.concatenate([q, nq])
         reader.refine(x, q, args.refine_steps)
         read = read_all(reader, f"synthesis {r + 1}", len(x))
+    # what phase 2 leaves to the critic: the joints the reader explains little of on postures of its own
+    explained = scored_joints(reader, env, args.play, rng)
+    report["explained_on_fresh_postures"] = dict(zip(env.joint_names, explained.round(3).tolist()))
+    print("share of each joint's variance read on fresh postures:", explained.round(2), flush=True)
     if args.compare_every > 0:
 
         def compared_all(episodes: list[np.ndarray]) -> list[np.ndarray]:

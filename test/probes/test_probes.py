@@ -205,6 +205,7 @@ def test_kitchen_joint_reading(tmp_path, kitchen_prior):
     assert "synthesis 1" in out and set(report["readers"]) == {"play", "synthesis 1", "render and compare"}
     assert len(report["readers"]["play"]["mae_per_joint"]) == 9
     assert report["readers"]["synthesis 1"]["trained_on_frames"] == 20 + 10
+    assert len(report["explained_on_fresh_postures"]) == 9
     assert not has_topic(video, "joint_states")
     joints = read_prior(tmp_path / "labelled", topic="joint_states")
     frames = read_prior(tmp_path / "labelled", topic="camera/image_raw")

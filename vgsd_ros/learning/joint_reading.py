@@ -129,6 +129,13 @@ def explained_variance(read: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return 1.0 - ((read - truth) ** 2).mean(0) / np.maximum(truth.var(0), 1e-12)
 
 
+def scored_joints(reader: JointReader, env, play: int, rng: np.random.Generator) -> np.ndarray:
+    """``explained_variance`` of ``reader`` per joint on fresh postures of reaching play
+    (``SCORE_SHARE`` of ``play``'s count) of ``env`` (a ``CameraEnv``)."""
+    frames, joints = env.frames_at(env.reaching_postures(max(2, round(play * SCORE_SHARE)), rng), rng)
+    return explained_variance(reader(frames), joints)
+
+
 def frame_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Mean absolute difference of two frames' pixels: where the arm is drawn in one and not the
     other, the doors and drawers open or shut in both alike."""
@@ -335,9 +342,7 @@ class VideoJointReading:
             reader.refine(frames, joints, self.refine_steps)
             self._read(reader)
         self.seen = len(frames)
-        postures = self.env.reaching_postures(max(2, round(self.play * SCORE_SHARE)), self.rng)
-        frames, joints = self.env.frames_at(postures, self.rng)
-        self.explained = explained_variance(reader(frames), joints)
+        self.explained = scored_joints(reader, self.env, self.play, self.rng)
         say(
             "joint reader: share of each joint's variance read on fresh postures: "
             + ", ".join(f"{n} {e:.2f}" for n, e in zip(self.env.joint_names, self.explained))
