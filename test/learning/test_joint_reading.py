@@ -109,13 +109,15 @@ def test_a_joint_the_reading_does_not_explain_is_not_imitated():
     np.testing.assert_allclose(explained_variance(read, truth), [1.0, 0.0, 0.75], atol=0.08)
     env = Kitchen()
     reading = VideoJointReading([], env, play=0, rounds=0, fit_steps=1, refine_steps=0, rng=rng)
-    assert imitated_commands(reading, 0.5, 9) is None  # not scored: every command imitated
-    reading.explained = np.array([0.97, 0.95, 0.9, 0.96, 0.8, 0.7, 0.55, 0.02, -0.01])
-    assert reading.unread(0.5) == ["robot:panda0_finger_joint1", "robot:panda0_finger_joint2"]
-    weights = imitated_commands(reading, 0.5, 9)
-    assert weights.tolist() == [1.0] * 7 + [0.0, 0.0]
+    default = VGSDConfig().joint_reader_min_explained
+    assert imitated_commands(reading, default, 9) is None  # not scored: every command imitated
+    # as the kitchen's reader scored on seed 0: the big joints, the wrist, the fingers no better than their mean
+    reading.explained = np.array([0.97, 0.94, 0.89, 0.84, 0.29, 0.51, 0.33, -0.03, -0.04])
+    assert reading.unread(default) == ["robot:panda0_finger_joint1", "robot:panda0_finger_joint2"]
+    assert imitated_commands(reading, default, 9).tolist() == [1.0] * 7 + [0.0, 0.0]
+    assert imitated_commands(reading, 0.5, 9).tolist() == [1.0] * 4 + [0.0, 1.0, 0.0, 0.0, 0.0]
     assert imitated_commands(reading, 0.0, 9) is None  # 0: every command imitated
-    assert imitated_commands(reading, 0.5, 4) is None  # commands that are not its joints: all imitated
+    assert imitated_commands(reading, default, 4) is None  # commands that are not its joints: all imitated
 
 
 def test_reaching_postures_are_within_the_arm_s_range():

@@ -153,8 +153,9 @@ class VGSDConfig:
     # ...and at each such frame, this many basin hops: the wrist kicked at random and descended again
     joint_reader_compare_hops: int = 0
     # the actor imitates no command of a joint the reader explains less than this share of the variance of on fresh
-    # postures of its own (a joint the frames do not show: the kitchen's fingers); the critic alone sets those; 0: all
-    joint_reader_min_explained: float = 0.5
+    # postures of its own: one it reads no better than its mean, which the frames do not show (the kitchen's fingers,
+    # -0.05 to -0.02; its wrist 0.20 to 0.58, its big joints 0.79 to 0.98); the critic alone sets those; 0: all
+    joint_reader_min_explained: float = 0.1
     # what the actor reads: all of the observation | joints: the robot's joint readings alone (a video prior's
     # features zeroed in its input; the critic reads everything). Imitated alone, the kitchen's demonstrations
     # made 2 of 6 tasks with the features in the actor's input, 5 of 6 without (docs/kitchen.md)
