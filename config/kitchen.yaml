@@ -51,8 +51,9 @@
     # with them (docs/kitchen.md)
     actor_inputs: joints
     # a bag that is only video: the demonstrations' joints read off its frames by a reader (a CNN) the
-    # robot trains on its own camera and joints before phase 2, then corrects by render and compare
-    # (2, 1, 2 tasks on 3 seeds; the CNN alone 1, 1, 0; docs/kitchen_video_only.md)
+    # robot trains on its own camera and joints before phase 2, then corrects by render and compare;
+    # the fingers, which it reads no better than their mean, are left to the critic
+    # (joint_reader_min_explained): 1, 3, 1 tasks on 3 seeds (the CNN alone 1, 1, 0; docs/kitchen_video_only.md)
     demo_joints: auto
     demo_joint_noise: 0.08
     # TD3+BC's alpha: the critic's term at a quarter of the default's 0.02 beside the imitation;

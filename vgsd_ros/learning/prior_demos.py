@@ -228,8 +228,9 @@ def imitated_commands(reading: VideoJointReading, min_explained: float, action_d
 
     Why: read off frames that do not show it, a joint's reading is the reader's mean, and its
     commands a guess (the kitchen's fingers: shut on every step); imitated, the guess overrules
-    what the critic learns of it (video alone: the right door opened on no seed; with the fingers
-    left to the critic, on one of 3; docs/kitchen_video_only.md)."""
+    what the critic learns of it (video alone: no grasp task on any run; with the fingers left to
+    the critic, the right door on one run of 9, and 17 tasks in those 9 runs against 10 in 6;
+    docs/kitchen_video_only.md)."""
     names = list(reading.env.joint_names)
     unread = reading.unread(min_explained) if min_explained > 0 else []  # 0: all imitated, however read
     if not unread or len(names) != action_dim:
